@@ -1,0 +1,37 @@
+cmake_minimum_required(VERSION 3.16)
+# C is enabled because FindMPI(C) needs it (see cmake/Dependencies.cmake).
+project(affordbench VERSION 0.1.0 LANGUAGES C CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(AFFORDBENCH_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
+option(AFFORDBENCH_WITH_TORCH "Build the LibTorch engine and everything that needs it" ON)
+
+add_compile_options(-Wall -Wextra -Wpedantic -Wno-sign-compare)
+if(AFFORDBENCH_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
+include(Dependencies)
+
+# Where the binaries find shipped data (assets/, scenarios/) when run from the build tree.
+set(AFFORDBENCH_SOURCE_DIR ${CMAKE_CURRENT_SOURCE_DIR})
+
+add_subdirectory(core)
+add_subdirectory(metrics)
+add_subdirectory(sim)
+if(AFFORDBENCH_WITH_TORCH)
+  add_subdirectory(engine)
+endif()
+
+enable_testing()
+add_subdirectory(tests)
+add_subdirectory(bench)

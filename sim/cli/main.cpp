@@ -1,0 +1,43 @@
+// affordbench: language-conditioned grasp benchmarking (3DAPNet engine + Bullet trials).
+#include <CLI/CLI.hpp>
+#include <cstdio>
+#include <exception>
+#include <string>
+
+#include "affordbench/core/error.h"
+#include "commands.h"
+
+int main(int argc, char** argv) {
+  CLI::App app{
+      "AffordBench: does a language-conditioned grasp work, and does it touch the part the "
+      "sentence means?\nPredicts affordance maps and 6-DoF poses with an embedded 3DAPNet "
+      "engine, executes them with a floating Robotiq 2F-85 in Bullet, and reports per "
+      "affordance.",
+      "affordbench"};
+  app.set_version_flag("--version", AFFORDBENCH_VERSION);
+  app.require_subcommand(1);
+  app.fallthrough(false);
+
+  int exit_code = affordbench::kExitOk;
+  affordbench::cli::AddTrialCommands(app, exit_code);
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::CallForHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForAllHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForVersion& e) {
+    return app.exit(e);
+  } catch (const CLI::ParseError& e) {
+    app.exit(e);
+    return affordbench::kExitBadInput;
+  } catch (const affordbench::InputError& e) {
+    std::fprintf(stderr, "affordbench: error: %s\n", e.what());
+    return affordbench::kExitBadInput;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "affordbench: internal error: %s\n", e.what());
+    return 3;
+  }
+  return exit_code;
+}
