@@ -27,10 +27,10 @@ set(AFFORDBENCH_SOURCE_DIR ${CMAKE_CURRENT_SOURCE_DIR})
 
 add_subdirectory(core)
 add_subdirectory(metrics)
-add_subdirectory(sim)
 if(AFFORDBENCH_WITH_TORCH)
   add_subdirectory(engine)
 endif()
+add_subdirectory(sim)
 
 enable_testing()
 add_subdirectory(tests)

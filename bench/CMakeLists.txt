@@ -1,6 +1,6 @@
 # Google Benchmark programs (never timed unit tests: machines here are shared and noisy).
 file(GLOB AFFORDBENCH_BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_bench.cpp)
-if(NOT TARGET affordbench_sim)
+if(NOT TARGET affordbench_sim_physics)
   return()
 endif()
 foreach(src ${AFFORDBENCH_BENCH_SOURCES})

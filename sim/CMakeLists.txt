@@ -1,27 +1,52 @@
-# sim: the Bullet world, the 2F-85 from URDF, objects from meshes, the trial protocol,
-# procedural objects and the dataset builder, offscreen rendering (torch-free library), plus
-# the runner and the `affordbench` CLI, which compose sim + engine + metrics.
-file(GLOB AFFORDBENCH_SIM_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
-if(NOT AFFORDBENCH_SIM_SOURCES)
-  return()  # module not written yet
-endif()
-add_library(affordbench_sim STATIC ${AFFORDBENCH_SIM_SOURCES})
+# sim: everything that touches Bullet, meshes or pixels, as component libraries, plus the
+# runner and the `affordbench` CLI, which compose sim + engine + metrics.
+#   affordbench_sim_objects  meshes (assimp), convex decomposition, mass properties,
+#                            procedural objects with affordance parts
+#   affordbench_sim_physics  the 2F-85 from URDF (urdfdom), Bullet world, shake-v1 trials
+#   affordbench_sim_dataset  labelled clouds, antipodal candidates, the dataset builder, 3DAP import
+#   affordbench_sim_render   OSMesa offscreen pictures for reports
+#   affordbench_sim_scenario scenario files (YAML schema, validation)
+#   affordbench_sim          all of the above (INTERFACE)
+set(AFFORDBENCH_SIM_INCLUDE ${CMAKE_CURRENT_SOURCE_DIR}/include)
+add_library(affordbench_sim INTERFACE)
 add_library(affordbench::sim ALIAS affordbench_sim)
-target_include_directories(affordbench_sim PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(affordbench_sim
-  PUBLIC affordbench_core affordbench_metrics Eigen3::Eigen
-  PRIVATE deps_bullet urdfdom::urdfdom_model assimp::assimp yaml-cpp
-          nlohmann_json::nlohmann_json PkgConfig::OSMESA PNG::PNG)
 
-# The runner and CLI link the engine (LibTorch) when it is built.
+function(affordbench_sim_component name folder)
+  file(GLOB sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/${folder}/*.cpp)
+  if(NOT sources)
+    return()  # component not written yet
+  endif()
+  add_library(${name} STATIC ${sources})
+  target_include_directories(${name} PUBLIC ${AFFORDBENCH_SIM_INCLUDE}
+                                     PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src/${folder})
+  target_link_libraries(${name} PUBLIC affordbench_core Eigen3::Eigen ${ARGN})
+  target_link_libraries(affordbench_sim INTERFACE ${name})
+endfunction()
+
+affordbench_sim_component(affordbench_sim_objects objects
+  PRIVATE assimp::assimp deps_bullet nlohmann_json::nlohmann_json)
+affordbench_sim_component(affordbench_sim_physics physics
+  PUBLIC affordbench_sim_objects PRIVATE deps_bullet urdfdom::urdfdom_model yaml-cpp
+  nlohmann_json::nlohmann_json)
+affordbench_sim_component(affordbench_sim_dataset dataset
+  PUBLIC affordbench_sim_physics affordbench_sim_objects
+  PRIVATE deps_bullet deps_pcl nlohmann_json::nlohmann_json)
+affordbench_sim_component(affordbench_sim_scenario scenario
+  PUBLIC affordbench_sim_physics PRIVATE yaml-cpp)
+affordbench_sim_component(affordbench_sim_render render
+  PUBLIC affordbench_sim_objects PRIVATE PkgConfig::OSMESA PNG::PNG)
+
+# The CLI: one TU per command family in cli/, composition code in runner/.
 file(GLOB AFFORDBENCH_RUNNER_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/runner/*.cpp)
 file(GLOB AFFORDBENCH_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cli/*.cpp)
-add_executable(affordbench ${AFFORDBENCH_RUNNER_SOURCES} ${AFFORDBENCH_CLI_SOURCES})
-target_include_directories(affordbench PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/runner ${CMAKE_CURRENT_SOURCE_DIR}/cli)
-target_link_libraries(affordbench PRIVATE affordbench_sim affordbench_metrics affordbench_core
-  CLI11::CLI11 nlohmann_json::nlohmann_json yaml-cpp Threads::Threads)
-target_compile_definitions(affordbench PRIVATE AFFORDBENCH_VERSION="${PROJECT_VERSION}")
-if(TARGET affordbench_engine)
-  target_link_libraries(affordbench PRIVATE affordbench_engine)
-  target_compile_definitions(affordbench PRIVATE AFFORDBENCH_WITH_TORCH=1)
+if(NOT TARGET affordbench_sim_physics OR NOT TARGET affordbench_engine OR NOT TARGET affordbench_metrics)
+  return()  # the CLI needs every module (e.g. not in the torch-free sanitizer build)
 endif()
+add_executable(affordbench ${AFFORDBENCH_RUNNER_SOURCES} ${AFFORDBENCH_CLI_SOURCES})
+target_include_directories(affordbench PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/runner
+                                               ${CMAKE_CURRENT_SOURCE_DIR}/cli)
+target_link_libraries(affordbench PRIVATE affordbench_sim affordbench_core
+  CLI11::CLI11 nlohmann_json::nlohmann_json yaml-cpp deps_bullet Threads::Threads)
+target_compile_definitions(affordbench PRIVATE AFFORDBENCH_VERSION="${PROJECT_VERSION}")
+target_link_libraries(affordbench PRIVATE affordbench_metrics affordbench_engine)
+target_compile_definitions(affordbench PRIVATE HAVE_AFFORDBENCH_ENGINE=1)

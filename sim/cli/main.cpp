@@ -20,6 +20,11 @@ int main(int argc, char** argv) {
 
   int exit_code = affordbench::kExitOk;
   affordbench::cli::AddTrialCommands(app, exit_code);
+  affordbench::cli::AddDatasetCommands(app, exit_code);
+  affordbench::cli::AddImport3dapCommand(*app.get_subcommand("dataset"), exit_code);
+  affordbench::cli::AddReportCommands(app, exit_code);
+  affordbench::cli::AddEngineCommands(app, exit_code);
+  affordbench::cli::AddRunCommands(app, exit_code);
 
   try {
     app.parse(argc, argv);

@@ -1,0 +1,93 @@
+// The AffordBench dataset on disk (a 3DAP-style dataset built by `affordbench dataset build`
+// or imported from the official pickle). Layout and rationale: core/README.md.
+//
+//   DIR/manifest.json          format id + version, seed, objects (id, category, split, files),
+//                              affordance vocabulary, held-out phrasings and categories
+//   DIR/objects/<id>.ply       the labelled 2048-point cloud (cloud.h)
+//   DIR/objects/<id>.grasps.json  every candidate pose with outcome and contacts, and per
+//                              affordance the indices of the verified affordance-specific poses
+#pragma once
+
+#include <Eigen/Core>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "affordbench/core/cloud.h"
+#include "affordbench/core/pose.h"
+
+namespace affordbench {
+
+inline constexpr const char* kDatasetFormat = "affordbench-dataset";
+inline constexpr int kDatasetFormatVersion = 1;
+
+struct DatasetObjectEntry {
+  std::string id;          // unique, file-name safe
+  std::string category;    // e.g. "mug"
+  std::string split;       // "train", "val", "test" or "heldout_category"
+  std::string cloud_file;  // relative to DIR
+  std::string grasps_file;
+};
+
+struct DatasetManifest {
+  std::string dir;
+  int version = kDatasetFormatVersion;
+  uint64_t seed = 0;
+  std::string source;  // "procedural" or "3dap-import"
+  std::vector<DatasetObjectEntry> objects;
+  std::vector<std::string> affordances;  // vocabulary (texts), sorted
+  // canonical affordance text -> phrasings never used in training (e.g. "grasp" -> {"grip"})
+  std::map<std::string, std::vector<std::string>> heldout_phrasings;
+  std::vector<std::string> heldout_categories;
+  int points_per_cloud = 2048;
+};
+
+// What the engine trains on: one object's cloud and its verified poses per affordance text.
+struct DatasetSample {
+  DatasetObjectEntry entry;
+  LabelledCloud cloud;
+  std::map<std::string, std::vector<Pose7>> poses;  // text -> X_OG as [qx,qy,qz,qw,tx,ty,tz]
+};
+
+// One contact of a pad with the object, as recorded by a trial (sim/trial.h Contact).
+struct GraspContactRecord {
+  int pad = 0;                                    // 0 = left (-x of G), 1 = right (+x of G)
+  Eigen::Vector3d p_O = Eigen::Vector3d::Zero();  // contact point, O frame, metres
+  Eigen::Vector3d n_O = Eigen::Vector3d::Zero();  // unit normal, O frame, into the object
+  double impulse = 0.0;                           // normal impulse over the last step (N s)
+};
+
+// One candidate pose and what happened to it.
+struct GraspCandidateRecord {
+  Pose7 pose{};         // X_OG as [qx,qy,qz,qw,tx,ty,tz], quaternion scalar-last
+  std::string outcome;  // trial outcome ("success", "slipped", ...) or "imported"
+  std::vector<GraspContactRecord> contacts_after_close;
+  std::vector<GraspContactRecord> contacts_final;  // after lift + shake
+};
+
+// DIR/objects/<id>.grasps.json: every candidate of one object, and per affordance text the
+// indices (into `candidates`) of its verified affordance-specific poses.
+struct ObjectGrasps {
+  std::string object_id;
+  std::string category;
+  std::string protocol;  // "shake-v1", or "none" for imported poses
+  std::vector<GraspCandidateRecord> candidates;
+  std::map<std::string, std::vector<int>> affordance_poses;  // text -> candidate indices
+};
+
+inline constexpr const char* kGraspsFormat = "affordbench-grasps";
+
+// Writes atomically; numbers are printed shortest-round-trip so output is byte-stable.
+void WriteObjectGrasps(const std::string& path, const ObjectGrasps& grasps);
+// Throws InputError naming the file and field (bad JSON, wrong format id, index out of range).
+ObjectGrasps ReadObjectGrasps(const std::string& path);
+
+// Reads and validates manifest.json. Throws InputError naming the file and field.
+DatasetManifest LoadDatasetManifest(const std::string& dir);
+void WriteDatasetManifest(const DatasetManifest& manifest);  // atomically, to manifest.dir
+
+// Loads the objects of one split ("train", "val", "test", "heldout_category" or "all").
+std::vector<DatasetSample> LoadDatasetSplit(const DatasetManifest& manifest,
+                                            const std::string& split);
+
+}  // namespace affordbench

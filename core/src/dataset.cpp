@@ -1,0 +1,273 @@
+// manifest.json and <id>.grasps.json (layout and rationale: core/README.md). nlohmann/json is
+// header-only, so core still links Eigen only.
+#include "affordbench/core/dataset.h"
+
+#include <nlohmann/json.hpp>
+#include <set>
+
+#include "affordbench/core/error.h"
+#include "affordbench/core/files.h"
+
+namespace affordbench {
+namespace {
+
+using nlohmann::json;
+
+json ParseJsonFile(const std::string& path) {
+  const std::string text = ReadFileOrThrow(path);
+  try {
+    return json::parse(text);
+  } catch (const json::parse_error& e) {
+    throw InputError(path, "", std::string("invalid JSON: ") + e.what());
+  }
+}
+
+const json& Field(const std::string& path, const json& object, const std::string& key,
+                  json::value_t type, const std::string& where) {
+  const std::string name = where.empty() ? key : where + "." + key;
+  if (!object.is_object() || !object.contains(key)) {
+    throw InputError(path, name, "missing");
+  }
+  const json& value = object.at(key);
+  const bool ok =
+      type == json::value_t::number_integer
+          ? value.is_number_integer()
+          : (type == json::value_t::number_float ? value.is_number() : value.type() == type);
+  if (!ok) throw InputError(path, name, std::string("has the wrong type ") + value.type_name());
+  return value;
+}
+
+std::string StringField(const std::string& path, const json& o, const std::string& key,
+                        const std::string& where) {
+  return Field(path, o, key, json::value_t::string, where).get<std::string>();
+}
+
+bool SafeRelativePath(const std::string& p) {
+  return !p.empty() && p.front() != '/' && p.find("..") == std::string::npos;
+}
+
+json ContactsToJson(const std::vector<GraspContactRecord>& contacts) {
+  json out = json::array();
+  for (const auto& c : contacts) {
+    out.push_back(
+        {c.pad, c.p_O.x(), c.p_O.y(), c.p_O.z(), c.n_O.x(), c.n_O.y(), c.n_O.z(), c.impulse});
+  }
+  return out;
+}
+
+std::vector<GraspContactRecord> ContactsFromJson(const std::string& path, const json& array,
+                                                 const std::string& where) {
+  if (!array.is_array()) throw InputError(path, where, "expected an array of contacts");
+  std::vector<GraspContactRecord> contacts;
+  for (size_t i = 0; i < array.size(); ++i) {
+    const json& c = array[i];
+    if (!c.is_array() || c.size() != 8 || !c[0].is_number_integer()) {
+      throw InputError(path, where + "[" + std::to_string(i) + "]",
+                       "expected [pad, px, py, pz, nx, ny, nz, impulse]");
+    }
+    GraspContactRecord r;
+    r.pad = c[0].get<int>();
+    for (int k = 1; k < 8; ++k) {
+      if (!c[k].is_number()) {
+        throw InputError(path, where + "[" + std::to_string(i) + "]", "non-numeric value");
+      }
+    }
+    r.p_O = Eigen::Vector3d(c[1].get<double>(), c[2].get<double>(), c[3].get<double>());
+    r.n_O = Eigen::Vector3d(c[4].get<double>(), c[5].get<double>(), c[6].get<double>());
+    r.impulse = c[7].get<double>();
+    contacts.push_back(r);
+  }
+  return contacts;
+}
+
+}  // namespace
+
+void WriteObjectGrasps(const std::string& path, const ObjectGrasps& grasps) {
+  json j;
+  j["format"] = kGraspsFormat;
+  j["version"] = kDatasetFormatVersion;
+  j["object"] = grasps.object_id;
+  j["category"] = grasps.category;
+  j["protocol"] = grasps.protocol;
+  j["pose_convention"] = "X_OG [qx,qy,qz,qw,tx,ty,tz], quaternion scalar-last, metres";
+  j["contact_convention"] = "[pad (0 = -x, 1 = +x of G), p_O xyz, n_O xyz (into object), impulse]";
+  json candidates = json::array();
+  for (const auto& c : grasps.candidates) {
+    candidates.push_back({{"pose", c.pose},
+                          {"outcome", c.outcome},
+                          {"contacts_after_close", ContactsToJson(c.contacts_after_close)},
+                          {"contacts_final", ContactsToJson(c.contacts_final)}});
+  }
+  j["candidates"] = std::move(candidates);
+  json affordances = json::object();
+  for (const auto& [text, indices] : grasps.affordance_poses) {
+    for (int i : indices) {
+      if (i < 0 || i >= static_cast<int>(grasps.candidates.size())) {
+        throw InputError(path, "affordances." + text, "pose index out of range");
+      }
+    }
+    affordances[text] = indices;
+  }
+  j["affordances"] = std::move(affordances);
+  WriteFileAtomic(path, j.dump(1) + "\n");
+}
+
+ObjectGrasps ReadObjectGrasps(const std::string& path) {
+  const json j = ParseJsonFile(path);
+  if (!j.is_object()) throw InputError(path, "", "expected a JSON object");
+  if (StringField(path, j, "format", "") != kGraspsFormat) {
+    throw InputError(path, "format", std::string("expected '") + kGraspsFormat + "'");
+  }
+  const int version = Field(path, j, "version", json::value_t::number_integer, "").get<int>();
+  if (version != kDatasetFormatVersion) {
+    throw InputError(path, "version", "unsupported version " + std::to_string(version));
+  }
+  ObjectGrasps g;
+  g.object_id = StringField(path, j, "object", "");
+  g.category = StringField(path, j, "category", "");
+  g.protocol = StringField(path, j, "protocol", "");
+  const json& candidates = Field(path, j, "candidates", json::value_t::array, "");
+  g.candidates.reserve(candidates.size());
+  for (size_t i = 0; i < candidates.size(); ++i) {
+    const std::string where = "candidates[" + std::to_string(i) + "]";
+    const json& c = candidates[i];
+    GraspCandidateRecord r;
+    const json& pose = Field(path, c, "pose", json::value_t::array, where);
+    if (pose.size() != 7) throw InputError(path, where + ".pose", "expected 7 numbers");
+    for (int k = 0; k < 7; ++k) {
+      if (!pose[k].is_number()) throw InputError(path, where + ".pose", "non-numeric value");
+      r.pose[k] = pose[k].get<double>();
+    }
+    r.outcome = StringField(path, c, "outcome", where);
+    r.contacts_after_close =
+        ContactsFromJson(path, Field(path, c, "contacts_after_close", json::value_t::array, where),
+                         where + ".contacts_after_close");
+    r.contacts_final =
+        ContactsFromJson(path, Field(path, c, "contacts_final", json::value_t::array, where),
+                         where + ".contacts_final");
+    g.candidates.push_back(std::move(r));
+  }
+  const json& affordances = Field(path, j, "affordances", json::value_t::object, "");
+  for (const auto& [text, indices] : affordances.items()) {
+    if (!indices.is_array()) throw InputError(path, "affordances." + text, "expected an array");
+    std::vector<int>& out = g.affordance_poses[text];
+    for (const json& index : indices) {
+      if (!index.is_number_integer() || index.get<long long>() < 0 ||
+          index.get<long long>() >= static_cast<long long>(g.candidates.size())) {
+        throw InputError(
+            path, "affordances." + text,
+            "expected candidate indices in [0, " + std::to_string(g.candidates.size()) + ")");
+      }
+      out.push_back(index.get<int>());
+    }
+  }
+  return g;
+}
+
+void WriteDatasetManifest(const DatasetManifest& manifest) {
+  const std::string path = manifest.dir + "/manifest.json";
+  json j;
+  j["format"] = kDatasetFormat;
+  j["version"] = manifest.version;
+  j["seed"] = manifest.seed;
+  j["source"] = manifest.source;
+  j["points_per_cloud"] = manifest.points_per_cloud;
+  j["affordances"] = manifest.affordances;
+  j["heldout_phrasings"] = manifest.heldout_phrasings;
+  j["heldout_categories"] = manifest.heldout_categories;
+  json objects = json::array();
+  for (const auto& o : manifest.objects) {
+    objects.push_back({{"id", o.id},
+                       {"category", o.category},
+                       {"split", o.split},
+                       {"cloud", o.cloud_file},
+                       {"grasps", o.grasps_file}});
+  }
+  j["objects"] = std::move(objects);
+  WriteFileAtomic(path, j.dump(1) + "\n");
+}
+
+DatasetManifest LoadDatasetManifest(const std::string& dir) {
+  const std::string path = dir + "/manifest.json";
+  const json j = ParseJsonFile(path);
+  if (!j.is_object()) throw InputError(path, "", "expected a JSON object");
+  if (StringField(path, j, "format", "") != kDatasetFormat) {
+    throw InputError(path, "format", std::string("expected '") + kDatasetFormat + "'");
+  }
+  DatasetManifest m;
+  m.dir = dir;
+  m.version = Field(path, j, "version", json::value_t::number_integer, "").get<int>();
+  if (m.version != kDatasetFormatVersion) {
+    throw InputError(path, "version",
+                     "unsupported version " + std::to_string(m.version) + "; this build reads " +
+                         std::to_string(kDatasetFormatVersion));
+  }
+  const json& seed = Field(path, j, "seed", json::value_t::number_integer, "");
+  m.seed = seed.get<uint64_t>();
+  m.source = StringField(path, j, "source", "");
+  m.points_per_cloud =
+      Field(path, j, "points_per_cloud", json::value_t::number_integer, "").get<int>();
+  for (const json& a : Field(path, j, "affordances", json::value_t::array, "")) {
+    if (!a.is_string()) throw InputError(path, "affordances", "expected strings");
+    m.affordances.push_back(a.get<std::string>());
+  }
+  for (const auto& [text, list] :
+       Field(path, j, "heldout_phrasings", json::value_t::object, "").items()) {
+    if (!list.is_array()) throw InputError(path, "heldout_phrasings." + text, "expected array");
+    for (const json& p : list) {
+      if (!p.is_string()) throw InputError(path, "heldout_phrasings." + text, "expected strings");
+      m.heldout_phrasings[text].push_back(p.get<std::string>());
+    }
+  }
+  for (const json& c : Field(path, j, "heldout_categories", json::value_t::array, "")) {
+    if (!c.is_string()) throw InputError(path, "heldout_categories", "expected strings");
+    m.heldout_categories.push_back(c.get<std::string>());
+  }
+  static const std::set<std::string> kSplits = {"train", "val", "test", "heldout_category"};
+  std::set<std::string> ids;
+  const json& objects = Field(path, j, "objects", json::value_t::array, "");
+  for (size_t i = 0; i < objects.size(); ++i) {
+    const std::string where = "objects[" + std::to_string(i) + "]";
+    DatasetObjectEntry e;
+    e.id = StringField(path, objects[i], "id", where);
+    e.category = StringField(path, objects[i], "category", where);
+    e.split = StringField(path, objects[i], "split", where);
+    e.cloud_file = StringField(path, objects[i], "cloud", where);
+    e.grasps_file = StringField(path, objects[i], "grasps", where);
+    if (!kSplits.count(e.split)) {
+      throw InputError(path, where + ".split",
+                       "'" + e.split + "'; expected train, val, test or heldout_category");
+    }
+    if (!SafeRelativePath(e.cloud_file) || !SafeRelativePath(e.grasps_file)) {
+      throw InputError(path, where, "file paths must be relative to the dataset folder");
+    }
+    if (!ids.insert(e.id).second) throw InputError(path, where + ".id", "duplicate " + e.id);
+    m.objects.push_back(e);
+  }
+  return m;
+}
+
+std::vector<DatasetSample> LoadDatasetSplit(const DatasetManifest& manifest,
+                                            const std::string& split) {
+  if (split != "all" && split != "train" && split != "val" && split != "test" &&
+      split != "heldout_category") {
+    throw InputError("split", "",
+                     "'" + split + "'; expected train, val, test, heldout_category or all");
+  }
+  std::vector<DatasetSample> samples;
+  for (const auto& entry : manifest.objects) {
+    if (split != "all" && entry.split != split) continue;
+    DatasetSample s;
+    s.entry = entry;
+    s.cloud = ReadCloudPly(manifest.dir + "/" + entry.cloud_file);
+    const ObjectGrasps grasps = ReadObjectGrasps(manifest.dir + "/" + entry.grasps_file);
+    for (const auto& [text, indices] : grasps.affordance_poses) {
+      std::vector<Pose7>& poses = s.poses[text];
+      for (int i : indices) poses.push_back(grasps.candidates[i].pose);
+    }
+    samples.push_back(std::move(s));
+  }
+  return samples;
+}
+
+}  // namespace affordbench

@@ -1,0 +1,201 @@
+// The 3DAPNet engine (read this first). From a point cloud in O and affordance texts it
+// predicts a per-point affordance map and samples 6-DoF gripper poses X_OG with a guided
+// diffusion model. Knows nothing of Bullet; LibTorch stays inside engine/src.
+//
+//   auto model = engine::Model::Load("assets/models/3dapnet-default.abck");
+//   engine::Detection d = model->Detect(points_O, {"grasp", "pour"}, engine::DetectOptions{});
+//   d.affordance[0].mask;   // (n_points) 0/1 in the cloud's point order
+//   d.poses[0];             // (num_poses) X_OG as [qx,qy,qz,qw,tx,ty,tz], qw >= 0, unit q
+//
+// Model (immutable, shared read-only across threads) vs. per-call state (Detection).
+// Training and evaluation work on std::vector<DatasetSample> (core/dataset.h).
+#pragma once
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <functional>
+#include <map>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "affordbench/core/dataset.h"
+#include "affordbench/core/pose.h"
+#include "affordbench/engine/text_encoder.h"
+
+namespace affordbench::engine {
+
+inline constexpr const char* kDefaultModelPath = "assets/models/3dapnet-default.abck";
+
+// LibTorch intra-op threads for this process (call once at start-up; results do not depend on it).
+void SetNumThreads(int threads);
+
+// ---------------------------------------------------------------------------------------------
+// Model configuration (stored as JSON inside checkpoints).
+
+struct SetAbstractionConfig {          // one multi-scale-grouping SA layer
+  int npoint = 512;                    // centroids (farthest-point sampled)
+  std::vector<float> radii;            // per scale, in normalised units (see length_scale)
+  std::vector<int> nsamples;           // per scale, neighbours kept (index-ordered)
+  std::vector<std::vector<int>> mlps;  // per scale, widths (Linear+BN+ReLU)
+};
+
+struct ModelConfig {
+  std::string name = "light";
+  // Geometry normalisation: the network sees p' = (p_O - centroid) / length_scale and poses
+  // g' = [q, (t - centroid) / length_scale], centroid = mean of the cloud's points. 0.1 m makes
+  // 5-30 cm objects and their grasp translations O(1), matching the N(0, I) prior.
+  double length_scale = 0.1;
+  SetAbstractionConfig sa1, sa2;
+  std::vector<int> sa3_mlp;  // group-all SA; last width = global feature c
+  std::vector<int> fp3_mlp, fp2_mlp, fp1_mlp;
+  int point_feature_dim = 512;  // width of F (the head's Linear+BN, no ReLU)
+  int text_dim = 256;           // the encoder's width (projected to F's if different)
+  // Denoiser (the 7->6->4->2 U-Net is fixed as in the paper; context nets are configurable).
+  std::vector<int> cloud_net0 = {512, 128, 32};
+  std::vector<int> text_net0 = {256, 128, 32};
+  int diffusion_steps = 1000;  // T
+  double beta_start = 1e-4, beta_end = 0.02;
+  double p_uncond = 0.1;      // both conditions dropped together
+  double guidance = 0.2;      // default w for sampling
+  double eta_init = 2.65926;  // ln(1/0.07), used raw (not exponentiated)
+};
+
+// The paper's network (PointNet++ MSG, 2048 points, F 512, c 1024).
+ModelConfig PaperConfig();
+// Narrower and sparser, trainable on 2 CPU cores in <= 2 h (see engine/README.md).
+ModelConfig LightConfig();
+// Tiny (for unit tests).
+ModelConfig TinyConfig();
+
+// ---------------------------------------------------------------------------------------------
+// Detection.
+
+enum class Sampler { kDdpm, kDdim };
+Sampler ParseSampler(const std::string& name);  // "ddpm" | "ddim"; InputError otherwise
+
+struct DetectOptions {
+  int num_poses = 2000;
+  Sampler sampler = Sampler::kDdpm;
+  int steps = 0;         // DDIM steps (0 = 50); DDPM always takes all T steps
+  double guidance = -1;  // w; < 0 = the checkpoint's default (0.2)
+  uint64_t seed = 0;
+};
+
+struct AffordanceMap {
+  std::string text;
+  std::vector<float> scores;  // (n_points) P(affordance) = softmax over {none, text}
+  std::vector<uint8_t> mask;  // (n_points) 1 iff cos(F, t_text) > cos(F, t_none)
+};
+
+struct DetectTiming {  // milliseconds, measured in-process
+  double text = 0, points = 0, affordance = 0, sampling = 0, total = 0;
+};
+
+struct Detection {
+  std::vector<std::string> texts;
+  std::vector<AffordanceMap> affordance;  // one per text
+  std::vector<std::vector<Pose7>> poses;  // one list per text; X_OG, qw >= 0, unit q
+  DetectTiming timing;
+};
+
+struct ModelImpl;  // LibTorch internals (engine/src/model_impl.h)
+
+class Model {
+ public:
+  // A freshly initialised network (seeded).
+  static std::shared_ptr<Model> Create(const ModelConfig& config,
+                                       std::shared_ptr<const TextEncoder> encoder,
+                                       uint64_t seed = 1);
+  // Reads a checkpoint. Throws InputError naming the file and what is wrong (magic, version,
+  // checksum, truncation, unknown encoder, tensor names or shapes).
+  static std::shared_ptr<Model> Load(const std::string& path);
+  // Writes the checkpoint atomically (weights only).
+  void Save(const std::string& path) const;
+
+  ~Model();
+  Model(const Model&) = delete;
+  Model& operator=(const Model&) = delete;
+
+  const ModelConfig& config() const;
+  const TextEncoder& encoder() const;
+  int64_t NumParameters() const;
+
+  // Affordance maps and poses. `points_O` in metres (any count >= 16; the paper uses 2048).
+  Detection Detect(const std::vector<Eigen::Vector3f>& points_O,
+                   const std::vector<std::string>& texts, const DetectOptions& options) const;
+
+  // Internals (engine/src and tests only).
+  ModelImpl& impl() const { return *impl_; }
+  static std::shared_ptr<Model> FromImpl(std::unique_ptr<ModelImpl> impl);
+
+ private:
+  Model();
+  std::unique_ptr<ModelImpl> impl_;
+};
+
+// ---------------------------------------------------------------------------------------------
+// Training.
+
+struct TrainOptions {
+  ModelConfig config = LightConfig();
+  std::string encoder_id = "wordnet-v1-d256";
+  std::string out_path;  // checkpoint (model + optimizer + progress), saved every epoch
+  bool resume = false;   // continue from out_path if it exists
+  int epochs = 60;
+  int batch = 16;           // (object, affordance) pairs per step
+  int poses_per_pair = 16;  // GT poses drawn per pair per step for the diffusion loss
+  double lr = 1e-3;
+  double weight_decay = 1e-5;  // coupled L2, as torch.optim.Adam
+  bool rotate_z = true;        // rotation augmentation about z through the centroid
+  uint64_t seed = 1;
+  int val_every = 5;        // epochs between validation passes (0 = never)
+  int val_poses = 50;       // poses per pair in validation (DDIM, 20 steps)
+  double time_limit_s = 0;  // stop (and save) after this much wall time; 0 = none
+  bool progress = true;
+  std::function<void(const std::string&)> log;  // lines for the user (default: stderr)
+};
+
+struct EpochStats {
+  int epoch = 0;
+  double loss_affordance = 0, loss_pose = 0, seconds = 0, samples_per_s = 0;
+};
+
+struct TrainResult {
+  std::vector<EpochStats> epochs;  // those run in this call
+  int epochs_done = 0;             // in total, including resumed ones
+  std::shared_ptr<Model> model;
+};
+
+// Trains on `train` (and validates on `val`, may be empty). Every (object, affordance label)
+// pair of a sample is a training pair; its poses come from sample.poses[text] (may be empty:
+// then only the affordance loss applies).
+TrainResult Train(const std::vector<DatasetSample>& train, const std::vector<DatasetSample>& val,
+                  const TrainOptions& options);
+
+// ---------------------------------------------------------------------------------------------
+// Evaluation (the paper's metrics; definitions in engine/README.md and DESIGN.md).
+
+struct EvaluateOptions {
+  int num_poses = 200;
+  Sampler sampler = Sampler::kDdpm;
+  int steps = 0;
+  double guidance = -1;
+  uint64_t seed = 0;
+  bool progress = true;
+};
+
+struct EvaluationMetrics {
+  int pairs = 0;                       // (object, affordance) pairs evaluated
+  int pose_pairs = 0;                  // of which with GT poses
+  double acc = 0, macc = 0, miou = 0;  // percentages
+  double mesm = 0;     // distance (7-D), pairs with ESM > 1 dropped; NaN if none left
+  double mcr = 0;      // percentage, threshold 0.2
+  int mesm_pairs = 0;  // pairs kept for mESM
+  std::map<std::string, double> iou_per_affordance;  // percentages
+};
+
+EvaluationMetrics Evaluate(const Model& model, const std::vector<DatasetSample>& samples,
+                           const EvaluateOptions& options);
+
+}  // namespace affordbench::engine

@@ -1,0 +1,426 @@
+// Training (joint affordance NLL + diffusion MSE, Adam) and evaluation.
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <set>
+#include <sstream>
+
+#include "affordbench/core/error.h"
+#include "affordbench/core/progress.h"
+#include "affordbench/core/random.h"
+#include "eval_metrics.h"
+#include "network.h"
+
+namespace affordbench::engine {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+// One (object, affordance text) training pair, pre-normalised (centred, / length_scale).
+struct Pair {
+  size_t sample = 0;
+  int text = 0;                 // index into the text table
+  std::vector<float> xyz;       // (N x 3)
+  std::vector<int64_t> labels;  // (N) 0/1
+  std::vector<float> poses;     // (P x 7), qw >= 0, normalised translation
+  int num_poses = 0;
+};
+
+// Adam with coupled L2 weight decay (torch.optim.Adam semantics), state kept here so that it
+// can be checkpointed by name.
+class Adam {
+ public:
+  Adam(std::vector<std::pair<std::string, torch::Tensor>> params, double lr, double wd)
+      : params_(std::move(params)), lr_(lr), wd_(wd) {
+    for (auto& [name, p] : params_) {
+      m_.push_back(torch::zeros_like(p));
+      v_.push_back(torch::zeros_like(p));
+    }
+  }
+  void ZeroGrad() {
+    for (auto& [name, p] : params_) {
+      if (p.grad().defined()) p.mutable_grad().zero_();
+    }
+  }
+  void Step() {
+    torch::NoGradGuard no_grad;
+    ++step_;
+    const double bc1 = 1.0 - std::pow(kBeta1, step_), bc2 = 1.0 - std::pow(kBeta2, step_);
+    for (size_t i = 0; i < params_.size(); ++i) {
+      torch::Tensor& p = params_[i].second;
+      if (!p.grad().defined()) continue;
+      torch::Tensor g = p.grad();
+      if (wd_ != 0) g = g + p * wd_;
+      m_[i].mul_(kBeta1).add_(g, 1.0 - kBeta1);
+      v_[i].mul_(kBeta2).addcmul_(g, g, 1.0 - kBeta2);
+      const torch::Tensor denom = (v_[i] / bc2).sqrt_().add_(kEps);
+      p.addcdiv_(m_[i], denom, -lr_ / bc1);
+    }
+  }
+  void AppendState(std::vector<std::pair<std::string, torch::Tensor>>* out) const {
+    for (size_t i = 0; i < params_.size(); ++i) {
+      out->emplace_back("optim/m/" + params_[i].first, m_[i]);
+      out->emplace_back("optim/v/" + params_[i].first, v_[i]);
+    }
+  }
+  void LoadState(const std::vector<std::pair<std::string, torch::Tensor>>& tensors, int64_t step,
+                 const std::string& path) {
+    std::map<std::string, torch::Tensor> by_name(tensors.begin(), tensors.end());
+    torch::NoGradGuard no_grad;
+    for (size_t i = 0; i < params_.size(); ++i) {
+      for (auto [prefix, state] : {std::pair{"optim/m/", &m_[i]}, std::pair{"optim/v/", &v_[i]}}) {
+        auto it = by_name.find(prefix + params_[i].first);
+        if (it == by_name.end() || it->second.sizes() != state->sizes()) {
+          throw InputError(path, std::string(prefix) + params_[i].first,
+                           "optimizer state missing or of the wrong shape; cannot --resume");
+        }
+        state->copy_(it->second);
+      }
+    }
+    step_ = step;
+  }
+  int64_t step() const { return step_; }
+
+ private:
+  static constexpr double kBeta1 = 0.9, kBeta2 = 0.999, kEps = 1e-8;
+  std::vector<std::pair<std::string, torch::Tensor>> params_;
+  std::vector<torch::Tensor> m_, v_;
+  double lr_, wd_;
+  int64_t step_ = 0;
+};
+
+void SetBatchNormMomentum(torch::nn::Module& module, double momentum) {
+  for (auto& m : module.modules()) {
+    if (auto* bn = m->as<torch::nn::BatchNorm1d>()) bn->options.momentum(momentum);
+  }
+}
+
+std::vector<Pair> MakePairs(const std::vector<DatasetSample>& samples, double length_scale,
+                            std::map<std::string, int>* text_index,
+                            std::vector<std::string>* texts) {
+  std::vector<Pair> pairs;
+  int64_t n_points = -1;
+  for (size_t s = 0; s < samples.size(); ++s) {
+    const DatasetSample& sample = samples[s];
+    const auto& pts = sample.cloud.points;
+    if (n_points < 0) n_points = static_cast<int64_t>(pts.size());
+    if (static_cast<int64_t>(pts.size()) != n_points || pts.size() < 16) {
+      throw InputError(sample.entry.cloud_file.empty() ? sample.entry.id : sample.entry.cloud_file,
+                       "points",
+                       "every training cloud must have the same number of points (>= 16); got " +
+                           std::to_string(pts.size()) + " vs " + std::to_string(n_points));
+    }
+    Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
+    for (const auto& p : pts) centroid += p.cast<double>();
+    centroid /= static_cast<double>(pts.size());
+    std::vector<float> xyz(pts.size() * 3);
+    for (size_t i = 0; i < pts.size(); ++i)
+      for (int k = 0; k < 3; ++k)
+        xyz[i * 3 + k] = static_cast<float>((pts[i][k] - centroid[k]) / length_scale);
+    for (const AffordanceLabels& label : sample.cloud.affordances) {
+      if (label.region.size() != pts.size()) {
+        throw InputError(sample.entry.cloud_file, "labels." + label.text,
+                         "label count differs from the point count");
+      }
+      Pair pair;
+      pair.sample = s;
+      auto [it, inserted] = text_index->emplace(label.text, static_cast<int>(texts->size()));
+      if (inserted) texts->push_back(label.text);
+      pair.text = it->second;
+      pair.xyz = xyz;
+      pair.labels.assign(label.region.begin(), label.region.end());
+      auto poses = sample.poses.find(label.text);
+      if (poses != sample.poses.end() && !poses->second.empty()) {
+        const torch::Tensor g = NormalisePoses(poses->second, centroid, length_scale);
+        pair.poses.assign(g.data_ptr<float>(), g.data_ptr<float>() + g.numel());
+        pair.num_poses = static_cast<int>(poses->second.size());
+      }
+      pairs.push_back(std::move(pair));
+    }
+  }
+  return pairs;
+}
+
+// Rotates normalised points and poses about z (through the centroid, i.e. the origin here).
+void RotateZ(double angle, float* xyz, int64_t n_points, float* pose) {
+  const float c = static_cast<float>(std::cos(angle)), s = static_cast<float>(std::sin(angle));
+  if (xyz) {
+    for (int64_t i = 0; i < n_points; ++i) {
+      const float x = xyz[i * 3], y = xyz[i * 3 + 1];
+      xyz[i * 3] = c * x - s * y;
+      xyz[i * 3 + 1] = s * x + c * y;
+    }
+  }
+  if (pose) {
+    const float sz = static_cast<float>(std::sin(angle / 2)),
+                cz = static_cast<float>(std::cos(angle / 2));
+    const float x = pose[0], y = pose[1], z = pose[2], w = pose[3];
+    float q[4] = {cz * x - sz * y, cz * y + sz * x, cz * z + sz * w, cz * w - sz * z};
+    if (q[3] < 0)
+      for (float& v : q) v = -v;
+    for (int k = 0; k < 4; ++k) pose[k] = q[k];
+    const float tx = pose[4], ty = pose[5];
+    pose[4] = c * tx - s * ty;
+    pose[5] = s * tx + c * ty;
+  }
+}
+
+void Log(const TrainOptions& o, const std::string& line) {
+  if (o.log) {
+    o.log(line);
+  } else {
+    std::fprintf(stderr, "%s\n", line.c_str());
+  }
+}
+
+std::string Fmt(const char* format, double a, double b = 0, double c = 0, double d = 0,
+                double e = 0, double f = 0) {
+  char buf[512];
+  std::snprintf(buf, sizeof(buf), format, a, b, c, d, e, f);
+  return buf;
+}
+
+}  // namespace
+
+TrainResult Train(const std::vector<DatasetSample>& train, const std::vector<DatasetSample>& val,
+                  const TrainOptions& options) {
+  if (train.empty()) throw InputError("", "--data", "no training samples");
+  if (options.batch < 1) throw InputError("", "--batch", "expected >= 1");
+  if (options.epochs < 0) throw InputError("", "--epochs", "expected >= 0");
+
+  // Model: fresh, or resumed with its optimizer state and progress.
+  ModelConfig config = options.config;
+  std::string encoder_id = options.encoder_id;
+  CheckpointContents resumed;
+  bool resuming = false;
+  if (options.resume && !options.out_path.empty() && std::filesystem::exists(options.out_path)) {
+    resumed = ReadCheckpoint(options.out_path);
+    if (resumed.training_state_json.empty()) {
+      throw InputError(options.out_path, "training_state",
+                       "has no training state (a weights-only checkpoint); cannot --resume");
+    }
+    config = resumed.config;
+    encoder_id = resumed.encoder_id;
+    resuming = true;
+  }
+  auto encoder = MakeTextEncoder(encoder_id, options.out_path);
+  std::shared_ptr<Model> model = Model::Create(config, encoder, DeriveSeed(options.seed, {1}));
+  ModelImpl& impl = model->impl();
+  config = impl.config;
+  std::vector<std::pair<std::string, torch::Tensor>> params;
+  for (const auto& item : impl.network->named_parameters()) {
+    params.emplace_back(item.key(), item.value());
+  }
+  Adam adam(params, options.lr, options.weight_decay);
+  int epochs_done = 0;
+  nlohmann::json history = nlohmann::json::array();
+  if (resuming) {
+    LoadModelTensors(*impl.network, resumed.tensors, options.out_path);
+    const nlohmann::json state = nlohmann::json::parse(resumed.training_state_json);
+    adam.LoadState(resumed.tensors, state.at("adam_step").get<int64_t>(), options.out_path);
+    epochs_done = state.at("epochs_done").get<int>();
+    history = state.value("history", nlohmann::json::array());
+    Log(options, "resuming " + options.out_path + " after epoch " + std::to_string(epochs_done));
+  }
+
+  std::map<std::string, int> text_index;
+  std::vector<std::string> texts;
+  const std::vector<Pair> pairs = MakePairs(train, config.length_scale, &text_index, &texts);
+  std::vector<std::string> table = texts;
+  table.push_back("none");
+  const torch::Tensor text_table = impl.EncodeTexts(table);  // [K+1, Dt], frozen
+  const int none_index = static_cast<int>(texts.size());
+  const int64_t N = static_cast<int64_t>(pairs.front().labels.size());
+  const int B = options.batch;
+  const int P = std::max(1, options.poses_per_pair);
+  const net::Schedule& sched = impl.schedule;
+  const int64_t steps_per_epoch = (static_cast<int64_t>(pairs.size()) + B - 1) / B;
+
+  TrainResult result;
+  result.model = model;
+  const auto start = Clock::now();
+  const int first_epoch = epochs_done + 1;
+  ProgressBar bar(
+      "train", static_cast<uint64_t>(std::max(0, options.epochs - epochs_done)) * steps_per_epoch,
+      "steps", options.progress);
+  for (int epoch = first_epoch; epoch <= options.epochs; ++epoch) {
+    const auto epoch_start = Clock::now();
+    impl.network->train();
+    SetBatchNormMomentum(*impl.network, std::max(0.1 * std::pow(0.5, (epoch - 1) / 20), 0.01));
+    Rng rng(DeriveSeed(options.seed, {2, static_cast<uint64_t>(epoch)}));
+    std::vector<size_t> order(pairs.size());
+    for (size_t i = 0; i < order.size(); ++i) order[i] = i;
+    for (size_t i = order.size(); i > 1; --i) std::swap(order[i - 1], order[rng.UniformInt(i)]);
+
+    double sum_aff = 0, sum_pose = 0;
+    int64_t n_aff = 0, n_pose = 0, seen = 0;
+    for (int64_t step = 0; step < steps_per_epoch; ++step) {
+      const int64_t begin = step * B;
+      const int64_t count = std::min<int64_t>(B, static_cast<int64_t>(pairs.size()) - begin);
+      torch::Tensor xyz = torch::empty({count, N, 3});
+      torch::Tensor labels = torch::empty({count, N}, torch::kLong);
+      std::vector<int64_t> fg(count), fps_start(count), row_pair;
+      std::vector<float> g0;
+      for (int64_t b = 0; b < count; ++b) {
+        const Pair& pair = pairs[order[begin + b]];
+        float* x = xyz.data_ptr<float>() + b * N * 3;
+        std::copy(pair.xyz.begin(), pair.xyz.end(), x);
+        std::copy(pair.labels.begin(), pair.labels.end(), labels.data_ptr<int64_t>() + b * N);
+        fg[b] = pair.text;
+        fps_start[b] = static_cast<int64_t>(rng.UniformInt(static_cast<uint64_t>(N)));
+        const double angle = options.rotate_z ? rng.Uniform(0.0, 2.0 * M_PI) : 0.0;
+        if (angle != 0.0) RotateZ(angle, x, N, nullptr);
+        for (int k = 0; k < (pair.num_poses > 0 ? P : 0); ++k) {
+          const size_t j = rng.UniformInt(static_cast<uint64_t>(pair.num_poses));
+          float pose[7];
+          std::copy(pair.poses.begin() + j * 7, pair.poses.begin() + j * 7 + 7, pose);
+          if (angle != 0.0) RotateZ(angle, nullptr, 0, pose);
+          g0.insert(g0.end(), pose, pose + 7);
+          row_pair.push_back(b);
+        }
+      }
+      const torch::Tensor fg_index = torch::tensor(fg, torch::kLong);
+      const torch::Tensor text_fg = text_table.index_select(0, fg_index);
+      const torch::Tensor text_bg = text_table[none_index].unsqueeze(0).expand({count, -1});
+
+      adam.ZeroGrad();
+      const net::PointNetOutput feats = impl.network->backbone->forward(xyz, fps_start);
+      const torch::Tensor logits =
+          impl.network->head->forward(feats.point_features, text_fg, text_bg);
+      const torch::Tensor loss_aff =
+          torch::nll_loss(torch::log_softmax(logits, -1).reshape({-1, 2}), labels.reshape({-1}));
+      torch::Tensor loss = loss_aff;
+      double loss_pose_value = 0;
+      const int64_t R = static_cast<int64_t>(row_pair.size());
+      if (R > 0) {
+        const torch::Tensor rows = torch::tensor(row_pair, torch::kLong);
+        const torch::Tensor g = torch::from_blob(g0.data(), {R, 7}, torch::kFloat).clone();
+        std::vector<float> a(R), s(R), tau(R), mask(R);
+        for (int64_t r = 0; r < R; ++r) {
+          const int t = 1 + static_cast<int>(rng.UniformInt(static_cast<uint64_t>(sched.T)));
+          a[r] = static_cast<float>(std::sqrt(sched.alpha_bar[t]));
+          s[r] = static_cast<float>(std::sqrt(1.0 - sched.alpha_bar[t]));
+          tau[r] = static_cast<float>(t / double(sched.T));
+          mask[r] = rng.Uniform() < config.p_uncond ? 0.0f : 1.0f;
+        }
+        auto col = [R](std::vector<float>& v) {
+          return torch::from_blob(v.data(), {R, 1}, torch::kFloat).clone();
+        };
+        at::Generator gen = at::detail::createCPUGenerator(DeriveSeed(
+            options.seed, {3, static_cast<uint64_t>(epoch), static_cast<uint64_t>(step)}));
+        const torch::Tensor eps = torch::randn({R, 7}, gen);
+        const torch::Tensor g_t = col(a) * g + col(s) * eps;
+        const torch::Tensor eps_hat =
+            impl.network->denoiser->forward(g_t, feats.global_feature.index_select(0, rows),
+                                            text_fg.index_select(0, rows), col(mask), col(tau));
+        const torch::Tensor loss_pose = torch::mse_loss(eps_hat, eps);
+        loss = loss + loss_pose;
+        loss_pose_value = loss_pose.item<double>();
+        sum_pose += loss_pose_value * R;
+        n_pose += R;
+      }
+      loss.backward();
+      adam.Step();
+      sum_aff += loss_aff.item<double>() * count;
+      n_aff += count;
+      seen += count;
+      bar.SetStatus(Fmt("epoch %.0f  aff %.4f  pose %.4f", epoch, sum_aff / n_aff,
+                        n_pose ? sum_pose / n_pose : 0.0));
+      bar.Advance();
+    }
+    EpochStats stats;
+    stats.epoch = epoch;
+    stats.loss_affordance = n_aff ? sum_aff / n_aff : 0;
+    stats.loss_pose = n_pose ? sum_pose / n_pose : 0;
+    stats.seconds = std::chrono::duration<double>(Clock::now() - epoch_start).count();
+    stats.samples_per_s = stats.seconds > 0 ? seen / stats.seconds : 0;
+    result.epochs.push_back(stats);
+    epochs_done = epoch;
+    impl.network->eval();
+    nlohmann::json entry = {{"epoch", epoch},
+                            {"loss_affordance", stats.loss_affordance},
+                            {"loss_pose", stats.loss_pose},
+                            {"seconds", stats.seconds}};
+
+    const bool last = epoch == options.epochs;
+    const double elapsed = std::chrono::duration<double>(Clock::now() - start).count();
+    const bool out_of_time = options.time_limit_s > 0 && elapsed >= options.time_limit_s;
+    if (!val.empty() && options.val_every > 0 &&
+        (epoch % options.val_every == 0 || last || out_of_time)) {
+      EvaluateOptions eo;
+      eo.num_poses = options.val_poses;
+      eo.sampler = Sampler::kDdim;
+      eo.steps = 20;
+      eo.seed = options.seed;
+      eo.progress = false;
+      const EvaluationMetrics m = Evaluate(*model, val, eo);
+      entry["val"] = {
+          {"acc", m.acc}, {"macc", m.macc}, {"miou", m.miou}, {"mesm", m.mesm}, {"mcr", m.mcr}};
+      Log(options,
+          Fmt("epoch %.0f  loss aff %.4f pose %.4f  val acc %.1f miou %.1f", epoch,
+              stats.loss_affordance, stats.loss_pose, m.acc, m.miou) +
+              Fmt(" mesm %.3f mcr %.1f (DDIM-20, %.0f poses)", m.mesm, m.mcr, options.val_poses));
+    }
+    history.push_back(entry);
+    if (!options.out_path.empty()) {
+      CheckpointContents contents;
+      contents.config = config;
+      contents.encoder_id = impl.encoder->id();
+      contents.tensors = NamedModelTensors(*impl.network);
+      adam.AppendState(&contents.tensors);
+      nlohmann::json state = {{"epochs_done", epochs_done}, {"adam_step", adam.step()},
+                              {"seed", options.seed},       {"batch", B},
+                              {"poses_per_pair", P},        {"history", history}};
+      contents.training_state_json = state.dump();
+      WriteCheckpoint(options.out_path, contents);
+    }
+    if (out_of_time && !last) {
+      Log(options,
+          "time limit reached after epoch " + std::to_string(epoch) + "; resume with --resume");
+      break;
+    }
+  }
+  bar.Finish();
+  impl.network->eval();
+  result.epochs_done = epochs_done;
+  return result;
+}
+
+EvaluationMetrics Evaluate(const Model& model, const std::vector<DatasetSample>& samples,
+                           const EvaluateOptions& options) {
+  AffordanceMetricAccumulator aff;
+  PoseMetricAccumulator pose;
+  ProgressBar bar("evaluate", samples.size(), "objects", options.progress);
+  for (size_t s = 0; s < samples.size(); ++s) {
+    const DatasetSample& sample = samples[s];
+    std::vector<std::string> texts;
+    for (const auto& label : sample.cloud.affordances) texts.push_back(label.text);
+    if (texts.empty()) {
+      bar.Advance();
+      continue;
+    }
+    DetectOptions d;
+    d.num_poses = options.num_poses;
+    d.sampler = options.sampler;
+    d.steps = options.steps;
+    d.guidance = options.guidance;
+    d.seed = DeriveSeed(options.seed, {HashString(sample.entry.id)});
+    const Detection det = model.Detect(sample.cloud.points, texts, d);
+    for (size_t j = 0; j < texts.size(); ++j) {
+      aff.Add(texts[j], det.affordance[j].mask, sample.cloud.affordances[j].region);
+      auto gt = sample.poses.find(texts[j]);
+      if (gt != sample.poses.end()) pose.Add(gt->second, det.poses[j]);
+    }
+    bar.Advance();
+  }
+  bar.Finish();
+  EvaluationMetrics m;
+  aff.Finish(&m);
+  pose.Finish(&m);
+  return m;
+}
+
+}  // namespace affordbench::engine

@@ -1,0 +1,90 @@
+// Simulation statistics: success rates with Wilson 95% intervals, outcome counts, and the
+// affordance-contact check (DESIGN.md; definitions in metrics/README.md).
+#pragma once
+
+#include <Eigen/Core>
+#include <map>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "affordbench/metrics/records.h"
+
+namespace affordbench::metrics {
+
+// A proportion k / n with its Wilson score interval (95%, z = 1.959964).
+struct Proportion {
+  int64_t k = 0;
+  int64_t n = 0;
+  std::optional<double> rate;  // k / n; nullopt when n == 0
+  double lo = 0.0;             // Wilson interval; [0, 1] when n == 0
+  double hi = 1.0;
+};
+Proportion WilsonInterval(int64_t k, int64_t n, double z = 1.959963984540054);
+
+inline constexpr double kContactMatchRadius = 0.005;  // m: pad contact -> nearest cloud point
+
+// Nearest-neighbour lookup in an object's cloud (a PCL k-d tree), built once per object.
+class CloudIndex {
+ public:
+  explicit CloudIndex(const std::vector<Eigen::Vector3f>& points_O);
+  ~CloudIndex();
+  CloudIndex(const CloudIndex&) = delete;
+  CloudIndex& operator=(const CloudIndex&) = delete;
+  // Index of the nearest cloud point within `radius` (m) of p_O, or -1.
+  int Nearest(const Eigen::Vector3d& p_O, double radius = kContactMatchRadius) const;
+  size_t size() const { return size_; }
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+  size_t size_ = 0;
+};
+
+// The contact check of one trial (contacts after the close).
+struct ContactCheck {
+  int contacts = 0;
+  int matched = 0;                      // contacts with a cloud point within 5 mm
+  std::optional<double> share_in_pred;  // impulse-weighted share inside the predicted region
+  std::optional<double> share_in_gt;    // ... inside the ground-truth grasp region
+  std::optional<double> agreement;      // ... of matched contacts where predicted == GT region
+  bool both_pads_in_pred = false;
+  bool both_pads_in_gt = false;
+};
+
+// `predicted`, `gt_grasp_region`, `gt_region` are 0/1 masks over the cloud (empty = unknown:
+// the corresponding share is nullopt and both-pads is false).
+ContactCheck CheckContacts(const std::vector<ContactRecord>& contacts, const CloudIndex& cloud,
+                           const std::vector<uint8_t>& predicted,
+                           const std::vector<uint8_t>& gt_grasp_region,
+                           const std::vector<uint8_t>& gt_region);
+
+// A trial with its contact check, as the aggregation takes it.
+struct CheckedTrial {
+  const TrialRecord* trial = nullptr;
+  ContactCheck check;
+};
+
+// Aggregate over a group of trials (one affordance, one category, one object, or all).
+struct GroupStats {
+  std::string name;
+  std::string kind;  // affordance kind, for affordance groups
+  int64_t trials = 0;
+  std::map<std::string, int64_t> outcomes;  // outcome -> count (every known outcome present)
+  Proportion success;
+  Proportion consistent_success;  // success and both pads in the GT grasp region
+  Proportion both_pads_in_gt;
+  Proportion both_pads_in_pred;
+  std::optional<double> contact_in_pred;  // mean share over trials with contacts
+  std::optional<double> contact_in_gt;
+  std::optional<double> contact_agreement;
+  int64_t trials_with_contacts = 0;
+};
+GroupStats Aggregate(const std::string& name, const std::vector<CheckedTrial>& trials);
+
+// Groups by a key of the trial and aggregates each group (sorted by name).
+enum class GroupBy { kAffordance, kCategory, kObject };
+std::vector<GroupStats> AggregateBy(GroupBy by, const std::vector<CheckedTrial>& trials);
+
+}  // namespace affordbench::metrics

@@ -1,0 +1,115 @@
+// Plain records that the metrics module computes on and the results store keeps. They mirror
+// sim's TrialResult (sim/include/affordbench/sim/trial.h) without depending on it: the runner
+// converts. Metrics never sees Bullet or LibTorch (DESIGN.md).
+//
+// Frames: O is the object (point-cloud) frame, G the 2F-85 base. Poses are X_OG as
+// [qx, qy, qz, qw, tx, ty, tz] (quaternion scalar LAST, translation in metres).
+#pragma once
+
+#include <Eigen/Core>
+#include <array>
+#include <cstdint>
+#include <string>
+#include <tuple>
+#include <vector>
+
+#include "affordbench/core/pose.h"
+
+namespace affordbench::metrics {
+
+// The outcome strings, as sim's OutcomeName() writes them.
+inline constexpr const char* kOutcomeSuccess = "success";
+inline constexpr const char* kOutcomeSlipped = "slipped";
+inline constexpr const char* kOutcomeEmpty = "empty";
+inline constexpr const char* kOutcomeCollisionAtSpawn = "collision_at_spawn";
+inline constexpr const char* kOutcomeUnstable = "unstable";
+// All outcomes in report order.
+const std::vector<std::string>& KnownOutcomes();
+
+// "grasp": the text *is* a grasp (grasp, wrap grasp, open, lift); "function": it names what a
+// part does (cut, pour, contain), and the pads should hold another part (DESIGN.md).
+enum class AffordanceKind { kGrasp, kFunction };
+const char* AffordanceKindName(AffordanceKind kind);  // "grasp" / "function"
+// Parses "grasp" / "function"; throws InputError(source, "kind", ...) otherwise.
+AffordanceKind ParseAffordanceKind(const std::string& text, const std::string& source);
+
+// One pad contact (sim's Contact).
+struct ContactRecord {
+  int pad = 0;                                    // 0 = left (-x of G), 1 = right (+x of G)
+  Eigen::Vector3d p_O = Eigen::Vector3d::Zero();  // contact point on the object, O frame (m)
+  Eigen::Vector3d n_O = Eigen::Vector3d::Zero();  // unit normal, O frame, into the object
+  double impulse = 0.0;                           // normal impulse over the last step (N s)
+};
+
+// What makes a trial unique inside a store: a resumed run skips keys that are done.
+struct TrialKey {
+  int64_t run_id = 0;
+  std::string object_id;
+  std::string affordance;  // the queried text
+  int pose_index = 0;      // index of the pose among those sampled for (object, affordance)
+
+  bool operator<(const TrialKey& o) const {
+    return std::tie(run_id, object_id, affordance, pose_index) <
+           std::tie(o.run_id, o.object_id, o.affordance, o.pose_index);
+  }
+  bool operator==(const TrialKey& o) const {
+    return std::tie(run_id, object_id, affordance, pose_index) ==
+           std::tie(o.run_id, o.object_id, o.affordance, o.pose_index);
+  }
+};
+
+// One executed grasp (sim's TrialResult plus what identifies it).
+struct TrialRecord {
+  TrialKey key;
+  std::string category;  // object category, e.g. "mug"
+  AffordanceKind kind = AffordanceKind::kGrasp;
+  Pose7 X_OG{0, 0, 0, 1, 0, 0, 0};      // [qx,qy,qz,qw,tx,ty,tz], scalar last
+  std::string outcome = kOutcomeEmpty;  // one of KnownOutcomes()
+  double spawn_penetration_m = 0.0;
+  double opening_after_close_m = 0.0;
+  double object_translation_m = 0.0;  // object motion relative to G during disturbance
+  double object_rotation_rad = 0.0;
+  std::vector<ContactRecord> contacts_after_close;  // the grasp contacts (used by the check)
+  std::vector<ContactRecord> contacts_final;        // after lift + shake
+  double sim_time_s = 0.0;
+  double wall_time_s = 0.0;
+  int64_t steps = 0;
+
+  bool success() const { return outcome == kOutcomeSuccess; }
+};
+
+// An object's point cloud as the model saw it (what the pictures and the contact check need).
+struct ObjectCloudRecord {
+  std::string object_id;
+  std::string category;
+  std::vector<Eigen::Vector3f> points;  // (n_points) O frame, metres
+};
+
+// Per (object, queried text): the predicted map, its ground truth and the poses.
+struct AffordanceMapRecord {
+  std::string object_id;
+  std::string text;
+  AffordanceKind kind = AffordanceKind::kGrasp;
+  std::vector<uint8_t> predicted;        // (n_points) 0/1: the model's map (argmax)
+  std::vector<float> scores;             // (n_points) model score in [0,1], or empty
+  std::vector<uint8_t> gt_region;        // (n_points) 0/1: what the text refers to, or empty
+  std::vector<uint8_t> gt_grasp_region;  // (n_points) 0/1: where the pads should touch, or empty
+  std::vector<Pose7> gt_poses;           // ground-truth X_OG poses (may be empty)
+  std::vector<Pose7> predicted_poses;    // every sampled X_OG (trialled or not)
+};
+
+// What a run is: enough to tell whether two runs are comparable and to resume one.
+struct RunInfo {
+  std::string name;               // unique in a store; reopening a run by name resumes it
+  std::string scenario;           // scenario file path or id
+  std::string scenario_hash;      // hash of the scenario file's content
+  std::string checkpoint_hash;    // model checkpoint hash
+  std::string protocol;           // protocol name + parameters (JSON text)
+  uint64_t seed = 0;              // scenario seed (every trial seed derives from it)
+  std::string seeds_json = "{}";  // any further seeds, JSON
+  std::string bullet_version;
+  std::string binary_version;
+  std::string created_utc;  // ISO 8601; filled by the store if empty
+};
+
+}  // namespace affordbench::metrics

@@ -1,0 +1,61 @@
+// Report writers: report.json, trials.csv, summary.md and a self-contained report.html
+// (inline CSS, inline SVG charts, embedded PNG pictures; no network). Pictures are inputs:
+// the renderer lives in sim/ and the `affordbench report` command composes the two.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "affordbench/metrics/affordance_metrics.h"
+#include "affordbench/metrics/grasp_stats.h"
+#include "affordbench/metrics/pose_metrics.h"
+#include "affordbench/metrics/records.h"
+#include "affordbench/metrics/store.h"
+
+namespace affordbench::metrics {
+
+// Everything a report is computed from (one run of a store).
+struct ReportInputs {
+  std::string store_path;
+  StoredRun run;
+  std::vector<TrialRecord> trials;
+  std::vector<ObjectCloudRecord> clouds;
+  std::vector<AffordanceMapRecord> maps;
+};
+// Reads run `run_name` (empty: the latest run) from the store, read-only.
+ReportInputs LoadReportInputs(const std::string& store_path, const std::string& run_name = "");
+
+struct Report {
+  ReportInputs inputs;
+  std::vector<CheckedTrial> checked;  // one per trial, pointing into inputs.trials
+  GroupStats overall;
+  std::vector<GroupStats> by_affordance;
+  std::vector<GroupStats> by_category;
+  std::vector<GroupStats> by_object;
+  AffordanceMetrics affordance;  // predicted vs GT region, over the stored maps
+  PoseMetrics poses;             // GT vs sampled poses, over the stored maps
+};
+Report ComputeReport(ReportInputs inputs);
+
+// A picture to embed (PNG bytes), shown under its group's heading.
+struct Picture {
+  std::string group;    // e.g. "Predicted affordance maps", "Sample grasps"
+  std::string title;    // e.g. "mug_003 · grasp the handle"
+  std::string caption;  // legend text
+  std::string png;      // PNG file content
+  std::string legend;   // shown once under the group heading (first non-empty in the group)
+};
+
+std::string ReportJson(const Report& report);
+std::string TrialsCsv(const Report& report);
+std::string SummaryMarkdown(const Report& report);
+std::string ReportHtml(const Report& report, const std::vector<Picture>& pictures);
+
+// Writes the four files into `out_dir` (created if missing), each atomically.
+void WriteReport(const Report& report, const std::vector<Picture>& pictures,
+                 const std::string& out_dir);
+
+std::string Base64Encode(const std::string& bytes);
+std::string HtmlEscape(const std::string& text);
+
+}  // namespace affordbench::metrics

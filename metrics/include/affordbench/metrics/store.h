@@ -1,0 +1,83 @@
+// The results store: one SQLite file (WAL journal) holding runs, trials, their contacts, and
+// what the report's pictures and metrics need (clouds, predicted and ground-truth masks,
+// poses). The schema is documented in metrics/README.md.
+//
+// Guarantees: each trial and its contacts are written in one transaction, so a killed process
+// leaves only whole trials; (run, object, affordance, pose index) is unique, so a resumed run
+// skips done trials and never counts one twice. Thread-safe (one connection, serialised).
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <mutex>
+#include <set>
+#include <string>
+#include <vector>
+
+#include "affordbench/metrics/records.h"
+
+struct sqlite3;
+
+namespace affordbench::metrics {
+
+// Version 1: the schema in metrics/README.md. A store written by a newer binary (higher
+// PRAGMA user_version) is refused with InputError rather than misread.
+inline constexpr int kStoreSchemaVersion = 1;
+
+struct StoredRun {
+  int64_t id = 0;
+  RunInfo info;
+  int schema_version = 0;
+  int64_t trials = 0;
+};
+
+class ResultsStore {
+ public:
+  enum class Mode { kReadWrite, kReadOnly };
+  // kReadWrite creates the file and schema if missing. Throws InputError(path, ...) for files
+  // that are not SQLite stores, newer schema versions, or I/O errors.
+  explicit ResultsStore(const std::string& path, Mode mode = Mode::kReadWrite);
+  ~ResultsStore();
+  ResultsStore(const ResultsStore&) = delete;
+  ResultsStore& operator=(const ResultsStore&) = delete;
+
+  const std::string& path() const { return path_; }
+
+  // Creates the run, or returns the id of the existing run with the same name (resume). A
+  // run with that name but a different checkpoint hash, protocol or seed is an InputError:
+  // resuming it would mix incomparable trials.
+  int64_t OpenRun(const RunInfo& info);
+  std::vector<StoredRun> Runs() const;
+  // The run named `name`, or the most recently created one if `name` is empty. Throws
+  // InputError if there is none.
+  StoredRun FindRun(const std::string& name) const;
+
+  // Insert or replace the cloud of an object / the maps and poses of an (object, text).
+  void PutObjectCloud(int64_t run_id, const ObjectCloudRecord& cloud);
+  void PutAffordanceMap(int64_t run_id, const AffordanceMapRecord& map);
+
+  // Writes the trial and its contacts in one transaction. Returns false (and writes nothing)
+  // if a trial with the same key is already stored.
+  bool InsertTrial(const TrialRecord& trial);
+  // The same for many trials in one transaction (faster); returns how many were new.
+  int InsertTrials(const std::vector<TrialRecord>& trials);
+
+  std::set<TrialKey> DoneTrialKeys(int64_t run_id) const;
+  bool HasTrial(const TrialKey& key) const;
+  int64_t TrialCount(int64_t run_id) const;
+
+  std::vector<TrialRecord> LoadTrials(int64_t run_id) const;
+  std::vector<ObjectCloudRecord> LoadObjectClouds(int64_t run_id) const;
+  std::vector<AffordanceMapRecord> LoadAffordanceMaps(int64_t run_id) const;
+
+ private:
+  bool InsertTrialLocked(const TrialRecord& trial);
+  void Exec(const char* sql) const;
+
+  std::string path_;
+  sqlite3* db_ = nullptr;
+  bool read_only_ = false;
+  mutable std::mutex mutex_;
+};
+
+}  // namespace affordbench::metrics

@@ -1,0 +1,636 @@
+#include "affordbench/metrics/report.h"
+
+#include <sys/stat.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <map>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "affordbench/core/error.h"
+#include "affordbench/core/files.h"
+
+namespace affordbench::metrics {
+namespace {
+
+using nlohmann::json;
+
+json Opt(const std::optional<double>& v) { return v ? json(*v) : json(nullptr); }
+
+std::string Fixed(double v, int digits) {
+  char buf[64];
+  std::snprintf(buf, sizeof(buf), "%.*f", digits, v);
+  return buf;
+}
+std::string Percent(const std::optional<double>& v) {
+  return v ? Fixed(100.0 * *v, 1) + "%" : "n/a";
+}
+std::string Number(const std::optional<double>& v, int digits = 3) {
+  return v ? Fixed(*v, digits) : "n/a";
+}
+std::string Interval(const Proportion& p) {
+  return "[" + Fixed(100.0 * p.lo, 1) + ", " + Fixed(100.0 * p.hi, 1) + "]";
+}
+
+json ProportionJson(const Proportion& p) {
+  return {{"k", p.k}, {"n", p.n}, {"rate", Opt(p.rate)}, {"wilson95", {p.lo, p.hi}}};
+}
+
+json GroupJson(const GroupStats& g, const char* name_key) {
+  json j;
+  j[name_key] = g.name;
+  if (std::string(name_key) == "text") j["kind"] = g.kind;
+  j["trials"] = g.trials;
+  j["success_rate"] = Opt(g.success.rate);
+  j["success_wilson95"] = {g.success.lo, g.success.hi};
+  j["consistent_success_rate"] = Opt(g.consistent_success.rate);
+  j["consistent_success_wilson95"] = {g.consistent_success.lo, g.consistent_success.hi};
+  j["contact_in_pred"] = Opt(g.contact_in_pred);
+  j["contact_in_gt"] = Opt(g.contact_in_gt);
+  j["contact_agreement"] = Opt(g.contact_agreement);
+  j["both_pads_in_gt"] = ProportionJson(g.both_pads_in_gt);
+  j["both_pads_in_pred"] = ProportionJson(g.both_pads_in_pred);
+  j["trials_with_contacts"] = g.trials_with_contacts;
+  j["outcomes"] = g.outcomes;
+  return j;
+}
+
+std::string CsvField(const std::string& s) {
+  if (s.find_first_of(",\"\n\r") == std::string::npos) return s;
+  std::string out = "\"";
+  for (char c : s) {
+    if (c == '"') out += '"';
+    out += c;
+  }
+  return out + "\"";
+}
+
+std::string CsvOpt(const std::optional<double>& v) { return v ? Fixed(*v, 6) : ""; }
+
+std::string MdEscape(const std::string& s) {
+  std::string out;
+  for (char c : s) {
+    if (c == '|') out += '\\';
+    out += c;
+  }
+  return out;
+}
+
+// Colours shared by charts, legends and (by convention) the rendered pictures.
+const std::map<std::string, std::string>& OutcomeColours() {
+  static const std::map<std::string, std::string> colours = {{kOutcomeSuccess, "#2e9e44"},
+                                                             {kOutcomeSlipped, "#f0a020"},
+                                                             {kOutcomeEmpty, "#8a94a6"},
+                                                             {kOutcomeCollisionAtSpawn, "#d6423a"},
+                                                             {kOutcomeUnstable, "#8e44ad"}};
+  return colours;
+}
+std::string OutcomeColour(const std::string& outcome) {
+  auto it = OutcomeColours().find(outcome);
+  return it == OutcomeColours().end() ? "#444444" : it->second;
+}
+
+// Horizontal bars: success rate with its Wilson interval, and affordance-consistent success.
+std::string RateChartSvg(const std::vector<GroupStats>& groups) {
+  const int label_w = 200, bar_w = 620, row_h = 34, top = 28, right = 80;
+  const int width = label_w + bar_w + right;
+  const int height = top + row_h * static_cast<int>(groups.size()) + 24;
+  std::ostringstream s;
+  s << "<svg xmlns='http://www.w3.org/2000/svg' class='chart' width='" << width << "' height='"
+    << height << "' viewBox='0 0 " << width << ' ' << height << "' role='img'>";
+  for (int t = 0; t <= 4; ++t) {  // grid at 0, 25, 50, 75, 100 %
+    const double x = label_w + bar_w * t / 4.0;
+    s << "<line x1='" << x << "' y1='" << top - 6 << "' x2='" << x << "' y2='" << height - 20
+      << "' class='grid'/><text x='" << x << "' y='" << height - 6
+      << "' class='tick' text-anchor='middle'>" << t * 25 << "%</text>";
+  }
+  s << "<rect x='" << label_w << "' y='6' width='12' height='10' fill='#3b6fb6'/><text x='"
+    << label_w + 16 << "' y='15' class='tick'>success (Wilson 95%)</text><rect x='" << label_w + 170
+    << "' y='6' width='12' height='10' fill='#9cc3e6'/><text x='" << label_w + 186
+    << "' y='15' class='tick'>affordance-consistent success</text>";
+  for (size_t i = 0; i < groups.size(); ++i) {
+    const GroupStats& g = groups[i];
+    const double y = top + row_h * static_cast<double>(i);
+    const double rate = g.success.rate.value_or(0), cons = g.consistent_success.rate.value_or(0);
+    s << "<text x='" << label_w - 8 << "' y='" << y + 17 << "' class='label' text-anchor='end'>"
+      << HtmlEscape(g.name) << "</text>";
+    s << "<rect x='" << label_w << "' y='" << y + 3 << "' width='" << bar_w * rate
+      << "' height='13' fill='#3b6fb6'><title>" << HtmlEscape(g.name) << ": success "
+      << Percent(g.success.rate) << ' ' << Interval(g.success) << ", n=" << g.trials
+      << "</title></rect>";
+    s << "<rect x='" << label_w << "' y='" << y + 18 << "' width='" << bar_w * cons
+      << "' height='9' fill='#9cc3e6'><title>consistent " << Percent(g.consistent_success.rate)
+      << "</title></rect>";
+    const double lo = label_w + bar_w * g.success.lo, hi = label_w + bar_w * g.success.hi;
+    s << "<line x1='" << lo << "' y1='" << y + 9.5 << "' x2='" << hi << "' y2='" << y + 9.5
+      << "' class='ci'/><line x1='" << lo << "' y1='" << y + 5 << "' x2='" << lo << "' y2='"
+      << y + 14 << "' class='ci'/><line x1='" << hi << "' y1='" << y + 5 << "' x2='" << hi
+      << "' y2='" << y + 14 << "' class='ci'/>";
+    s << "<text x='" << label_w + bar_w + 8 << "' y='" << y + 14 << "' class='value'>"
+      << Percent(g.success.rate) << "</text><text x='" << label_w + bar_w + 8 << "' y='" << y + 27
+      << "' class='tick'>n=" << g.trials << "</text>";
+  }
+  s << "</svg>";
+  return s.str();
+}
+
+// One stacked bar per group: the share of each outcome.
+std::string OutcomeChartSvg(const std::vector<GroupStats>& groups) {
+  const int label_w = 200, bar_w = 620, row_h = 24, top = 30;
+  const int width = label_w + bar_w + 70;
+  const int height = top + row_h * static_cast<int>(groups.size()) + 8;
+  std::ostringstream s;
+  s << "<svg xmlns='http://www.w3.org/2000/svg' class='chart' width='" << width << "' height='"
+    << height << "' viewBox='0 0 " << width << ' ' << height << "' role='img'>";
+  double lx = label_w;
+  for (const std::string& o : KnownOutcomes()) {
+    s << "<rect x='" << lx << "' y='6' width='12' height='10' fill='" << OutcomeColour(o)
+      << "'/><text x='" << lx + 16 << "' y='15' class='tick'>" << o << "</text>";
+    lx += 30 + 7.0 * static_cast<double>(o.size());
+  }
+  for (size_t i = 0; i < groups.size(); ++i) {
+    const GroupStats& g = groups[i];
+    const double y = top + row_h * static_cast<double>(i);
+    s << "<text x='" << label_w - 8 << "' y='" << y + 13 << "' class='label' text-anchor='end'>"
+      << HtmlEscape(g.name) << "</text>";
+    double x = label_w;
+    for (const std::string& outcome : KnownOutcomes()) {
+      auto found = g.outcomes.find(outcome);
+      const int64_t count = found == g.outcomes.end() ? 0 : found->second;
+      if (count == 0 || g.trials == 0) continue;
+      const double w = bar_w * static_cast<double>(count) / static_cast<double>(g.trials);
+      s << "<rect x='" << x << "' y='" << y + 2 << "' width='" << w << "' height='15' fill='"
+        << OutcomeColour(outcome) << "'><title>" << HtmlEscape(g.name) << ": " << outcome << ' '
+        << count << '/' << g.trials << "</title></rect>";
+      x += w;
+    }
+    s << "<text x='" << label_w + bar_w + 8 << "' y='" << y + 14 << "' class='tick'>n=" << g.trials
+      << "</text>";
+  }
+  s << "</svg>";
+  return s.str();
+}
+
+std::string GroupTableHtml(const std::vector<GroupStats>& groups, const std::string& first_col,
+                           bool with_kind) {
+  static const std::map<std::string, std::string> kShort = {{kOutcomeSuccess, "succ."},
+                                                            {kOutcomeSlipped, "slip."},
+                                                            {kOutcomeEmpty, "empty"},
+                                                            {kOutcomeCollisionAtSpawn, "coll."},
+                                                            {kOutcomeUnstable, "unst."}};
+  std::ostringstream h;
+  h << "<div class='scroll'><table><thead><tr><th>" << first_col << "</th>";
+  if (with_kind) h << "<th>kind</th>";
+  h << "<th>trials</th><th>success <span class='ci'>[95%]</span></th>"
+       "<th>consistent success <span class='ci'>[95%]</span></th>"
+       "<th title='impulse-weighted share of contacts inside the predicted region'>in pred.</th>"
+       "<th title='impulse-weighted share of contacts inside the ground-truth grasp region'>in GT "
+       "grasp</th>"
+       "<th title='share of matched contacts where predicted and GT region agree'>agree</th>";
+  for (const std::string& o : KnownOutcomes()) {
+    auto it = kShort.find(o);
+    h << "<th class='o' title='" << o << "'><i class='sw' style='background:" << OutcomeColour(o)
+      << "'></i>" << (it == kShort.end() ? o : it->second) << "</th>";
+  }
+  h << "</tr></thead><tbody>";
+  for (const GroupStats& g : groups) {
+    h << "<tr><td class='name'>" << HtmlEscape(g.name) << "</td><td>";
+    if (with_kind) h << g.kind << "</td><td>";
+    h << g.trials << "</td><td>" << Percent(g.success.rate) << " <span class='ci'>"
+      << Interval(g.success) << "</span></td><td>" << Percent(g.consistent_success.rate)
+      << " <span class='ci'>" << Interval(g.consistent_success) << "</span></td><td>"
+      << Percent(g.contact_in_pred) << "</td><td>" << Percent(g.contact_in_gt) << "</td><td>"
+      << Percent(g.contact_agreement) << "</td>";
+    for (const std::string& o : KnownOutcomes()) {
+      auto it = g.outcomes.find(o);
+      h << "<td class='o'>" << (it == g.outcomes.end() ? 0 : it->second) << "</td>";
+    }
+    h << "</tr>";
+  }
+  h << "</tbody></table></div>";
+  return h.str();
+}
+
+constexpr const char* kCss = R"CSS(
+*{box-sizing:border-box}
+body{font:14px/1.45 system-ui,-apple-system,"Segoe UI",Roboto,"DejaVu Sans",sans-serif;color:#1d2330;background:#f4f6f9;margin:0}
+header{background:#1f3552;color:#fff;padding:18px 32px}
+header h1{margin:0 0 4px;font-size:22px}
+header .meta{color:#c9d5e6;font-size:12.5px}
+main{padding:8px 32px 40px;max-width:1180px}
+section{background:#fff;border:1px solid #dde3ea;border-radius:8px;padding:14px 18px;margin:16px 0}
+h2{font-size:17px;margin:2px 0 10px;color:#1f3552}
+h3{font-size:14px;margin:14px 0 6px}
+p.note{color:#5a6475;font-size:12.5px;margin:6px 0}
+.cards{display:flex;gap:12px;flex-wrap:wrap}
+.card{flex:1 1 150px;background:#f7f9fc;border:1px solid #e1e6ee;border-radius:6px;padding:10px 12px}
+.card .v{font-size:22px;font-weight:600}
+.card .l{color:#5a6475;font-size:12px}
+table{border-collapse:collapse;width:100%;font-size:12.5px;margin:6px 0}
+th,td{border-bottom:1px solid #e6eaf0;padding:5px 7px;text-align:right;white-space:nowrap}
+th{background:#f0f3f8;font-weight:600;color:#384255}
+td.name,th:first-child,th.l{text-align:left}
+.ci{color:#6b7585;font-weight:400}
+.scroll{overflow-x:auto}
+i.sw{display:inline-block;width:9px;height:9px;border-radius:2px;margin-right:3px}
+th.o,td.o{color:#5a6475}
+tbody tr:hover{background:#f7faff}
+.chart text.label{font-size:12.5px;fill:#1d2330}
+.chart text.tick{font-size:11px;fill:#5a6475}
+.chart text.value{font-size:12px;font-weight:600;fill:#1d2330}
+.chart line.grid{stroke:#e6eaf0}
+.chart line.ci{stroke:#1d2330;stroke-width:1.3}
+.pics{display:grid;grid-template-columns:repeat(auto-fill,minmax(300px,1fr));gap:12px}
+figure{margin:0;background:#f7f9fc;border:1px solid #e1e6ee;border-radius:6px;padding:6px}
+figure img{display:block;width:100%;border-radius:4px}
+figcaption{font-size:12px;color:#384255;margin-top:4px}
+figcaption b{display:block;color:#1d2330}
+.tag{display:inline-block;font-size:11px;border-radius:3px;padding:0 5px;margin-left:4px;background:#e7edf6;color:#1f3552}
+details summary{cursor:pointer;color:#1f3552;font-weight:600}
+)CSS";
+
+}  // namespace
+
+std::string Base64Encode(const std::string& bytes) {
+  static const char* kAlphabet = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+  std::string out;
+  out.reserve((bytes.size() + 2) / 3 * 4);
+  size_t i = 0;
+  for (; i + 2 < bytes.size(); i += 3) {
+    const uint32_t v =
+        (uint8_t(bytes[i]) << 16) | (uint8_t(bytes[i + 1]) << 8) | uint8_t(bytes[i + 2]);
+    out += kAlphabet[(v >> 18) & 63];
+    out += kAlphabet[(v >> 12) & 63];
+    out += kAlphabet[(v >> 6) & 63];
+    out += kAlphabet[v & 63];
+  }
+  if (i < bytes.size()) {
+    uint32_t v = uint8_t(bytes[i]) << 16;
+    if (i + 1 < bytes.size()) v |= uint8_t(bytes[i + 1]) << 8;
+    out += kAlphabet[(v >> 18) & 63];
+    out += kAlphabet[(v >> 12) & 63];
+    out += i + 1 < bytes.size() ? kAlphabet[(v >> 6) & 63] : '=';
+    out += '=';
+  }
+  return out;
+}
+
+std::string HtmlEscape(const std::string& text) {
+  std::string out;
+  out.reserve(text.size());
+  for (char c : text) {
+    switch (c) {
+      case '&':
+        out += "&amp;";
+        break;
+      case '<':
+        out += "&lt;";
+        break;
+      case '>':
+        out += "&gt;";
+        break;
+      case '"':
+        out += "&quot;";
+        break;
+      case '\'':
+        out += "&#39;";
+        break;
+      default:
+        out += c;
+    }
+  }
+  return out;
+}
+
+ReportInputs LoadReportInputs(const std::string& store_path, const std::string& run_name) {
+  ResultsStore store(store_path, ResultsStore::Mode::kReadOnly);
+  ReportInputs in;
+  in.store_path = store_path;
+  in.run = store.FindRun(run_name);
+  in.trials = store.LoadTrials(in.run.id);
+  in.clouds = store.LoadObjectClouds(in.run.id);
+  in.maps = store.LoadAffordanceMaps(in.run.id);
+  return in;
+}
+
+Report ComputeReport(ReportInputs inputs) {
+  Report r;
+  r.inputs = std::move(inputs);
+  const ReportInputs& in = r.inputs;
+  std::map<std::string, std::unique_ptr<CloudIndex>> index;
+  for (const ObjectCloudRecord& c : in.clouds)
+    index[c.object_id] = std::make_unique<CloudIndex>(c.points);
+  std::map<std::pair<std::string, std::string>, const AffordanceMapRecord*> maps;
+  for (const AffordanceMapRecord& m : in.maps) maps[{m.object_id, m.text}] = &m;
+  const CloudIndex no_cloud({});
+  static const std::vector<uint8_t> kNone;
+  for (const TrialRecord& t : in.trials) {
+    CheckedTrial ct;
+    ct.trial = &t;
+    auto ci = index.find(t.key.object_id);
+    auto mi = maps.find({t.key.object_id, t.key.affordance});
+    if (ci != index.end() && mi != maps.end()) {
+      try {
+        ct.check = CheckContacts(t.contacts_after_close, *ci->second, mi->second->predicted,
+                                 mi->second->gt_grasp_region, mi->second->gt_region);
+      } catch (const InputError& e) {
+        throw InputError(in.store_path,
+                         "affordance_maps." + t.key.object_id + "." + t.key.affordance, e.what());
+      }
+    } else {
+      ct.check = CheckContacts(t.contacts_after_close, no_cloud, kNone, kNone, kNone);
+    }
+    r.checked.push_back(ct);
+  }
+  r.overall = Aggregate("all", r.checked);
+  r.by_affordance = AggregateBy(GroupBy::kAffordance, r.checked);
+  r.by_category = AggregateBy(GroupBy::kCategory, r.checked);
+  r.by_object = AggregateBy(GroupBy::kObject, r.checked);
+
+  std::vector<MaskPair> masks;
+  std::vector<PosePair> poses;
+  for (const AffordanceMapRecord& m : in.maps) {
+    if (!m.gt_region.empty() && m.gt_region.size() == m.predicted.size()) {
+      masks.push_back({m.text, m.predicted, m.gt_region});
+    }
+    poses.push_back({m.object_id, m.text, m.gt_poses, m.predicted_poses});
+  }
+  r.affordance = ComputeAffordanceMetrics(masks);
+  r.poses = ComputePoseMetrics(poses);
+  return r;
+}
+
+std::string ReportJson(const Report& r) {
+  const RunInfo& run = r.inputs.run.info;
+  json j;
+  j["format"] = "affordbench-report";
+  j["version"] = 1;
+  j["store"] = r.inputs.store_path;
+  j["run"] = {{"name", run.name},
+              {"scenario", run.scenario},
+              {"scenario_hash", run.scenario_hash},
+              {"checkpoint_hash", run.checkpoint_hash},
+              {"protocol", run.protocol},
+              {"seed", run.seed},
+              {"bullet_version", run.bullet_version},
+              {"binary_version", run.binary_version},
+              {"schema_version", r.inputs.run.schema_version},
+              {"created_utc", run.created_utc}};
+  j["overall"] = GroupJson(r.overall, "name");
+  j["affordances"] = json::array();
+  for (const GroupStats& g : r.by_affordance) j["affordances"].push_back(GroupJson(g, "text"));
+  j["categories"] = json::array();
+  for (const GroupStats& g : r.by_category) j["categories"].push_back(GroupJson(g, "category"));
+  j["objects"] = json::array();
+  for (const GroupStats& g : r.by_object) j["objects"].push_back(GroupJson(g, "object"));
+
+  json a = {{"pairs", r.affordance.pairs},
+            {"acc", Opt(r.affordance.acc)},
+            {"macc", Opt(r.affordance.macc)},
+            {"miou", Opt(r.affordance.miou)},
+            {"miou_weighting", "pair count per text"},
+            {"iou_undefined", r.affordance.iou_undefined},
+            {"per_text", json::array()}};
+  for (const auto& [text, t] : r.affordance.per_text) {
+    a["per_text"].push_back({{"text", text},
+                             {"pairs", t.pairs},
+                             {"accuracy", Opt(t.accuracy)},
+                             {"iou", Opt(t.iou)},
+                             {"tp", t.counts.tp},
+                             {"fp", t.counts.fp},
+                             {"tn", t.counts.tn},
+                             {"fn", t.counts.fn}});
+  }
+  j["affordance_metrics"] = a;
+  const PoseMetrics& p = r.poses;
+  j["pose_metrics"] = {
+      {"pairs", p.pairs},
+      {"pairs_with_truth", p.pairs_with_truth},
+      {"paper_compatible",
+       {{"definition", "3DAPNet utils/eval.py @1ec2917, with qw>=0 canonicalisation"},
+        {"mcr", Opt(p.mcr)},
+        {"mcr_threshold", kCoverageThreshold7d},
+        {"mesm", Opt(p.mesm)},
+        {"mesm_pairs", p.esm_pairs},
+        {"mesm_dropped_above_1", p.esm_dropped}}},
+      {"affordbench",
+       {{"control_point_coverage", Opt(p.cp_coverage)},
+        {"control_point_radius_m", kControlPointCoverageRadius},
+        {"control_point_min_distance_m", Opt(p.cp_min_distance_m)},
+        {"translation_coverage", Opt(p.translation_coverage)},
+        {"translation_radius_m", kTranslationCoverageRadius}}}};
+  return j.dump(2) + "\n";
+}
+
+std::string TrialsCsv(const Report& r) {
+  std::ostringstream s;
+  s << "run,object_id,category,affordance,kind,pose_index,qx,qy,qz,qw,tx,ty,tz,outcome,"
+       "contacts_after_close,contacts_matched,share_in_pred,share_in_gt,both_pads_in_pred,"
+       "both_pads_in_gt,consistent_success,object_translation_m,object_rotation_rad,sim_time_s,"
+       "wall_time_s,steps\n";
+  for (const CheckedTrial& ct : r.checked) {
+    const TrialRecord& t = *ct.trial;
+    s << CsvField(r.inputs.run.info.name) << ',' << CsvField(t.key.object_id) << ','
+      << CsvField(t.category) << ',' << CsvField(t.key.affordance) << ','
+      << AffordanceKindName(t.kind) << ',' << t.key.pose_index;
+    for (double v : t.X_OG) s << ',' << Fixed(v, 6);
+    s << ',' << t.outcome << ',' << ct.check.contacts << ',' << ct.check.matched << ','
+      << CsvOpt(ct.check.share_in_pred) << ',' << CsvOpt(ct.check.share_in_gt) << ','
+      << int(ct.check.both_pads_in_pred) << ',' << int(ct.check.both_pads_in_gt) << ','
+      << int(t.success() && ct.check.both_pads_in_gt) << ',' << Fixed(t.object_translation_m, 6)
+      << ',' << Fixed(t.object_rotation_rad, 6) << ',' << Fixed(t.sim_time_s, 4) << ','
+      << Fixed(t.wall_time_s, 4) << ',' << t.steps << '\n';
+  }
+  return s.str();
+}
+
+std::string SummaryMarkdown(const Report& r) {
+  const RunInfo& run = r.inputs.run.info;
+  std::ostringstream s;
+  s << "# AffordBench report: " << run.name << "\n\n";
+  s << "- scenario: `" << run.scenario << "` (hash " << run.scenario_hash << ")\n";
+  s << "- checkpoint: " << run.checkpoint_hash << "; protocol: `" << run.protocol << "`; seed "
+    << run.seed << "\n";
+  s << "- Bullet " << run.bullet_version << ", affordbench " << run.binary_version << ", created "
+    << run.created_utc << "\n\n";
+  const GroupStats& o = r.overall;
+  s << "**" << o.trials << " trials**: success " << Percent(o.success.rate) << " "
+    << Interval(o.success) << ", affordance-consistent success "
+    << Percent(o.consistent_success.rate) << " " << Interval(o.consistent_success)
+    << " (Wilson 95%).\n\n";
+  auto table = [&](const std::vector<GroupStats>& groups, const char* col) {
+    s << "| " << col << " | trials | success | 95% | consistent | 95% | in pred | in GT |\n";
+    s << "|---|---:|---:|---:|---:|---:|---:|---:|\n";
+    for (const GroupStats& g : groups) {
+      s << "| " << MdEscape(g.name) << " | " << g.trials << " | " << Percent(g.success.rate)
+        << " | " << Interval(g.success) << " | " << Percent(g.consistent_success.rate) << " | "
+        << Interval(g.consistent_success) << " | " << Percent(g.contact_in_pred) << " | "
+        << Percent(g.contact_in_gt) << " |\n";
+    }
+    s << "\n";
+  };
+  s << "## Per affordance\n\n";
+  table(r.by_affordance, "affordance");
+  s << "## Per category\n\n";
+  table(r.by_category, "category");
+  s << "## Outcomes\n\n| outcome | count |\n|---|---:|\n";
+  for (const auto& [outcome, count] : o.outcomes) s << "| " << outcome << " | " << count << " |\n";
+  s << "\n## Affordance maps (binary per queried text)\n\n";
+  s << "Acc " << Percent(r.affordance.acc) << ", mAcc " << Percent(r.affordance.macc) << ", mIoU "
+    << Percent(r.affordance.miou) << " (pair-count weighted) over " << r.affordance.pairs
+    << " pairs.\n\n";
+  s << "## Poses\n\n";
+  s << "- paper-compatible (3DAPNet): mCR@0.2 " << Percent(r.poses.mcr) << ", mESM "
+    << Number(r.poses.mesm) << " (" << r.poses.esm_pairs << " pairs, " << r.poses.esm_dropped
+    << " dropped with ESM > 1.0)\n";
+  s << "- AffordBench: 2F-85 control-point coverage@2cm " << Percent(r.poses.cp_coverage)
+    << ", mean min control-point distance "
+    << (r.poses.cp_min_distance_m ? Fixed(1000 * *r.poses.cp_min_distance_m, 1) + " mm" : "n/a")
+    << ", translation coverage@2cm (6-DOF GraspNet) " << Percent(r.poses.translation_coverage)
+    << "\n";
+  return s.str();
+}
+
+std::string ReportHtml(const Report& r, const std::vector<Picture>& pictures) {
+  const RunInfo& run = r.inputs.run.info;
+  const GroupStats& o = r.overall;
+  std::ostringstream h;
+  h << "<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>AffordBench report: "
+    << HtmlEscape(run.name) << "</title><style>" << kCss << "</style></head><body>";
+  h << "<header><h1>AffordBench report: " << HtmlEscape(run.name) << "</h1><div class='meta'>"
+    << "scenario " << HtmlEscape(run.scenario) << " · checkpoint "
+    << HtmlEscape(run.checkpoint_hash) << " · protocol " << HtmlEscape(run.protocol) << " · seed "
+    << run.seed << " · Bullet " << HtmlEscape(run.bullet_version) << " · affordbench "
+    << HtmlEscape(run.binary_version) << " · " << HtmlEscape(run.created_utc)
+    << "</div></header><main>";
+
+  h << "<section><h2>Summary</h2><div class='cards'>";
+  auto card = [&](const std::string& value, const std::string& label) {
+    h << "<div class='card'><div class='v'>" << value << "</div><div class='l'>" << label
+      << "</div></div>";
+  };
+  card(std::to_string(o.trials), "trials");
+  card(Percent(o.success.rate), "success " + Interval(o.success));
+  card(Percent(o.consistent_success.rate),
+       "affordance-consistent success " + Interval(o.consistent_success));
+  card(Percent(o.contact_in_gt), "contact impulse in GT grasp region");
+  card(Percent(r.affordance.miou), "mIoU of predicted maps");
+  h << "</div><p class='note'>Intervals are Wilson 95% score intervals (in %). "
+       "Affordance-consistent success = success and both pads in the ground-truth grasp region "
+       "(contacts after the close, each matched to the nearest cloud point within 5 "
+       "mm).</p></section>";
+
+  h << "<section id='affordances'><h2>Per affordance</h2>" << RateChartSvg(r.by_affordance)
+    << GroupTableHtml(r.by_affordance, "affordance", true)
+    << "<p class='note'>kind: <i>grasp</i> words are a grasp (the text's region is where to "
+       "hold); <i>function</i> words name what a part does, so contacts are expected in the GT "
+       "grasp region and <i>not</i> in the predicted function region.</p></section>";
+  h << "<section id='categories'><h2>Per category</h2>" << RateChartSvg(r.by_category)
+    << GroupTableHtml(r.by_category, "category", false) << "</section>";
+
+  std::vector<GroupStats> outcome_rows = {o};
+  outcome_rows.insert(outcome_rows.end(), r.by_affordance.begin(), r.by_affordance.end());
+  h << "<section id='outcomes'><h2>Outcome breakdown</h2>" << OutcomeChartSvg(outcome_rows)
+    << "</section>";
+
+  // Pictures, grouped in order of first appearance.
+  std::vector<std::string> groups;
+  for (const Picture& p : pictures) {
+    if (std::find(groups.begin(), groups.end(), p.group) == groups.end()) groups.push_back(p.group);
+  }
+  for (const std::string& g : groups) {
+    h << "<section id='pictures-" << (&g - groups.data()) << "'><h2>" << HtmlEscape(g) << "</h2>";
+    for (const Picture& p : pictures) {
+      if (p.group == g && !p.legend.empty()) {
+        h << "<p class='note'>" << HtmlEscape(p.legend) << "</p>";
+        break;
+      }
+    }
+    h << "<div class='pics'>";
+    for (const Picture& p : pictures) {
+      if (p.group != g) continue;
+      h << "<figure><img alt='" << HtmlEscape(p.title) << "' src='data:image/png;base64,"
+        << Base64Encode(p.png) << "'><figcaption><b>" << HtmlEscape(p.title) << "</b>"
+        << HtmlEscape(p.caption) << "</figcaption></figure>";
+    }
+    h << "</div></section>";
+  }
+
+  const AffordanceMetrics& a = r.affordance;
+  h << "<section id='maps'><h2>Affordance maps</h2><p class='note'>Binary per queried text, as "
+       "OpenAD/3DAPNet; mIoU weighted by the number of (object, text) pairs (the official code's "
+       "weights are never incremented; see metrics/README.md).</p><div class='cards'>";
+  card(Percent(a.acc), "Acc (pooled point accuracy)");
+  card(Percent(a.macc), "mAcc (mean per-text accuracy)");
+  card(Percent(a.miou), "mIoU (foreground, pair-weighted)");
+  card(std::to_string(a.pairs), "(object, text) pairs");
+  h << "</div><table><thead><tr><th>text</th><th>pairs</th><th>accuracy</th><th>IoU</th><th>TP</th>"
+       "<th>FP</th><th>FN</th><th>TN</th></tr></thead><tbody>";
+  for (const auto& [text, t] : a.per_text) {
+    h << "<tr><td class='name'>" << HtmlEscape(text) << "</td><td>" << t.pairs << "</td><td>"
+      << Percent(t.accuracy) << "</td><td>" << Percent(t.iou) << "</td><td>" << t.counts.tp
+      << "</td><td>" << t.counts.fp << "</td><td>" << t.counts.fn << "</td><td>" << t.counts.tn
+      << "</td></tr>";
+  }
+  h << "</tbody></table></section>";
+
+  const PoseMetrics& p = r.poses;
+  h << "<section "
+       "id='poses'><h2>Poses</h2><table><thead><tr><th>metric</th><th class='l'>family</th>"
+       "<th>value</th><th class='l'>definition</th></tr></thead><tbody>";
+  auto row = [&](const std::string& m, const std::string& fam, const std::string& v,
+                 const std::string& d) {
+    h << "<tr><td class='name'>" << m << "</td><td class='name'>" << fam << "</td><td>" << v
+      << "</td><td class='name'>" << d << "</td></tr>";
+  };
+  row("mCR", "paper-compatible", Percent(p.mcr),
+      "share of GT poses with a prediction within 0.2 (7-D, qw&ge;0), mean over pairs");
+  row("mESM", "paper-compatible", Number(p.mesm),
+      "per pair the closest (GT, prediction) 7-D distance; " + std::to_string(p.esm_dropped) +
+          " of " + std::to_string(p.esm_pairs + p.esm_dropped) +
+          " pairs dropped with ESM &gt; 1.0");
+  row("control-point coverage", "AffordBench", Percent(p.cp_coverage),
+      "share of GT poses with a prediction at a mean 2F-85 control-point distance &le; 2 cm");
+  row("control-point distance", "AffordBench",
+      p.cp_min_distance_m ? Fixed(1000 * *p.cp_min_distance_m, 1) + " mm" : "n/a",
+      "mean over GT poses of the closest prediction's control-point distance");
+  row("translation coverage", "AffordBench (6-DOF GraspNet style)", Percent(p.translation_coverage),
+      "share of GT poses with a predicted translation within 2 cm");
+  h << "</tbody></table><p class='note'>" << p.pairs_with_truth << " of " << p.pairs
+    << " (object, text) pairs have ground-truth poses.</p></section>";
+
+  h << "<section><details><summary>Per object (" << r.by_object.size() << ")</summary>"
+    << GroupTableHtml(r.by_object, "object", false) << "</details></section>";
+  h << "<p class='note'>Store " << HtmlEscape(r.inputs.store_path) << ", run id " << r.inputs.run.id
+    << ", schema version " << r.inputs.run.schema_version
+    << ". Generated by affordbench report; self-contained (no network).</p>";
+  h << "</main></body></html>\n";
+  return h.str();
+}
+
+void WriteReport(const Report& report, const std::vector<Picture>& pictures,
+                 const std::string& out_dir) {
+  struct stat st {};
+  if (stat(out_dir.c_str(), &st) != 0) {
+    if (::mkdir(out_dir.c_str(), 0755) != 0 && errno != EEXIST) {
+      throw InputError(out_dir, "--out",
+                       std::string("cannot create folder: ") + std::strerror(errno));
+    }
+  } else if (!S_ISDIR(st.st_mode)) {
+    throw InputError(out_dir, "--out", "exists and is not a folder");
+  }
+  // Render everything before writing anything, so an error leaves no partial report.
+  const std::string j = ReportJson(report), csv = TrialsCsv(report), md = SummaryMarkdown(report),
+                    html = ReportHtml(report, pictures);
+  WriteFileAtomic(out_dir + "/report.json", j);
+  WriteFileAtomic(out_dir + "/trials.csv", csv);
+  WriteFileAtomic(out_dir + "/summary.md", md);
+  WriteFileAtomic(out_dir + "/report.html", html);
+}
+
+}  // namespace affordbench::metrics

@@ -1,0 +1,549 @@
+#include "affordbench/metrics/store.h"
+
+#include <sqlite3.h>
+
+#include <cstring>
+#include <map>
+
+#include "affordbench/core/error.h"
+
+namespace affordbench::metrics {
+namespace {
+
+// Schema version 1 (metrics/README.md documents every column).
+constexpr const char* kSchema = R"SQL(
+CREATE TABLE IF NOT EXISTS runs(
+  run_id INTEGER PRIMARY KEY,
+  name TEXT NOT NULL UNIQUE,
+  scenario TEXT NOT NULL,
+  scenario_hash TEXT NOT NULL,
+  checkpoint_hash TEXT NOT NULL,
+  protocol TEXT NOT NULL,
+  seed INTEGER NOT NULL,
+  seeds_json TEXT NOT NULL,
+  bullet_version TEXT NOT NULL,
+  binary_version TEXT NOT NULL,
+  schema_version INTEGER NOT NULL,
+  created_utc TEXT NOT NULL);
+CREATE TABLE IF NOT EXISTS objects(
+  run_id INTEGER NOT NULL REFERENCES runs(run_id),
+  object_id TEXT NOT NULL,
+  category TEXT NOT NULL,
+  n_points INTEGER NOT NULL,
+  points BLOB NOT NULL,
+  PRIMARY KEY(run_id, object_id));
+CREATE TABLE IF NOT EXISTS affordance_maps(
+  run_id INTEGER NOT NULL REFERENCES runs(run_id),
+  object_id TEXT NOT NULL,
+  text TEXT NOT NULL,
+  kind TEXT NOT NULL CHECK(kind IN ('grasp', 'function')),
+  predicted BLOB NOT NULL,
+  scores BLOB NOT NULL,
+  gt_region BLOB NOT NULL,
+  gt_grasp_region BLOB NOT NULL,
+  gt_poses BLOB NOT NULL,
+  predicted_poses BLOB NOT NULL,
+  PRIMARY KEY(run_id, object_id, text));
+CREATE TABLE IF NOT EXISTS trials(
+  trial_id INTEGER PRIMARY KEY,
+  run_id INTEGER NOT NULL REFERENCES runs(run_id),
+  object_id TEXT NOT NULL,
+  category TEXT NOT NULL,
+  affordance TEXT NOT NULL,
+  kind TEXT NOT NULL CHECK(kind IN ('grasp', 'function')),
+  pose_index INTEGER NOT NULL,
+  qx REAL NOT NULL, qy REAL NOT NULL, qz REAL NOT NULL, qw REAL NOT NULL,
+  tx REAL NOT NULL, ty REAL NOT NULL, tz REAL NOT NULL,
+  outcome TEXT NOT NULL,
+  spawn_penetration_m REAL NOT NULL,
+  opening_after_close_m REAL NOT NULL,
+  object_translation_m REAL NOT NULL,
+  object_rotation_rad REAL NOT NULL,
+  sim_time_s REAL NOT NULL,
+  wall_time_s REAL NOT NULL,
+  steps INTEGER NOT NULL,
+  UNIQUE(run_id, object_id, affordance, pose_index));
+CREATE TABLE IF NOT EXISTS contacts(
+  trial_id INTEGER NOT NULL REFERENCES trials(trial_id),
+  phase TEXT NOT NULL CHECK(phase IN ('after_close', 'final')),
+  seq INTEGER NOT NULL,
+  pad INTEGER NOT NULL,
+  px REAL NOT NULL, py REAL NOT NULL, pz REAL NOT NULL,
+  nx REAL NOT NULL, ny REAL NOT NULL, nz REAL NOT NULL,
+  impulse REAL NOT NULL,
+  PRIMARY KEY(trial_id, phase, seq));
+)SQL";
+
+// A prepared statement with 1-based binds and 0-based column reads.
+class Stmt {
+ public:
+  Stmt(sqlite3* db, const std::string& path, const char* sql) : db_(db), path_(path) {
+    if (sqlite3_prepare_v2(db, sql, -1, &stmt_, nullptr) != SQLITE_OK) {
+      throw InputError(path_, "sql",
+                       std::string("cannot prepare statement: ") + sqlite3_errmsg(db));
+    }
+  }
+  ~Stmt() { sqlite3_finalize(stmt_); }
+  Stmt(const Stmt&) = delete;
+  Stmt& operator=(const Stmt&) = delete;
+
+  Stmt& Bind(int i, const std::string& v) {
+    Check(sqlite3_bind_text(stmt_, i, v.data(), static_cast<int>(v.size()), SQLITE_TRANSIENT));
+    return *this;
+  }
+  Stmt& Bind(int i, int64_t v) {
+    Check(sqlite3_bind_int64(stmt_, i, v));
+    return *this;
+  }
+  Stmt& Bind(int i, double v) {
+    Check(sqlite3_bind_double(stmt_, i, v));
+    return *this;
+  }
+  Stmt& BindBlob(int i, const void* data, size_t bytes) {
+    // A zero-length blob must still be a blob, not NULL (the columns are NOT NULL).
+    static const char kEmpty = 0;
+    Check(sqlite3_bind_blob64(stmt_, i, bytes ? data : &kEmpty, bytes, SQLITE_TRANSIENT));
+    return *this;
+  }
+  // True while rows come; false when done.
+  bool Step() {
+    const int rc = sqlite3_step(stmt_);
+    if (rc == SQLITE_ROW) return true;
+    if (rc == SQLITE_DONE) return false;
+    throw InputError(path_, "sql", sqlite3_errmsg(db_));
+  }
+  int StepRaw() { return sqlite3_step(stmt_); }
+  void Reset() {
+    sqlite3_reset(stmt_);
+    sqlite3_clear_bindings(stmt_);
+  }
+  int64_t Int(int c) const { return sqlite3_column_int64(stmt_, c); }
+  double Real(int c) const { return sqlite3_column_double(stmt_, c); }
+  std::string Text(int c) const {
+    const auto* p = sqlite3_column_text(stmt_, c);
+    return p ? std::string(reinterpret_cast<const char*>(p), sqlite3_column_bytes(stmt_, c)) : "";
+  }
+  template <typename T>
+  std::vector<T> Blob(int c) const {
+    const void* p = sqlite3_column_blob(stmt_, c);
+    const size_t bytes = static_cast<size_t>(sqlite3_column_bytes(stmt_, c));
+    std::vector<T> out(bytes / sizeof(T));
+    if (p && !out.empty()) std::memcpy(out.data(), p, out.size() * sizeof(T));
+    return out;
+  }
+
+ private:
+  void Check(int rc) {
+    if (rc != SQLITE_OK) throw InputError(path_, "sql", sqlite3_errmsg(db_));
+  }
+  sqlite3* db_;
+  const std::string& path_;
+  sqlite3_stmt* stmt_ = nullptr;
+};
+
+// BLOB encodings (native little-endian; README): points float32 x,y,z; masks uint8; scores
+// float32; poses float64 [qx,qy,qz,qw,tx,ty,tz].
+std::vector<float> FlattenPoints(const std::vector<Eigen::Vector3f>& points) {
+  std::vector<float> flat;
+  flat.reserve(points.size() * 3);
+  for (const auto& p : points) flat.insert(flat.end(), {p.x(), p.y(), p.z()});
+  return flat;
+}
+std::vector<double> FlattenPoses(const std::vector<Pose7>& poses) {
+  std::vector<double> flat;
+  flat.reserve(poses.size() * 7);
+  for (const Pose7& p : poses) flat.insert(flat.end(), p.begin(), p.end());
+  return flat;
+}
+std::vector<Pose7> UnflattenPoses(const std::vector<double>& flat) {
+  std::vector<Pose7> poses(flat.size() / 7);
+  for (size_t i = 0; i < poses.size(); ++i) {
+    for (int j = 0; j < 7; ++j) poses[i][j] = flat[i * 7 + j];
+  }
+  return poses;
+}
+
+// RAII transaction: rolls back unless committed.
+class Transaction {
+ public:
+  Transaction(sqlite3* db, const std::string& path) : db_(db), path_(path) {
+    Exec("BEGIN IMMEDIATE");
+  }
+  ~Transaction() {
+    if (!done_) sqlite3_exec(db_, "ROLLBACK", nullptr, nullptr, nullptr);
+  }
+  void Commit() {
+    Exec("COMMIT");
+    done_ = true;
+  }
+
+ private:
+  void Exec(const char* sql) {
+    char* err = nullptr;
+    if (sqlite3_exec(db_, sql, nullptr, nullptr, &err) != SQLITE_OK) {
+      const std::string message = err ? err : "unknown error";
+      sqlite3_free(err);
+      throw InputError(path_, "transaction", message);
+    }
+  }
+  sqlite3* db_;
+  const std::string& path_;
+  bool done_ = false;
+};
+
+}  // namespace
+
+ResultsStore::ResultsStore(const std::string& path, Mode mode)
+    : path_(path), read_only_(mode == Mode::kReadOnly) {
+  const int flags =
+      read_only_ ? SQLITE_OPEN_READONLY : (SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE);
+  if (sqlite3_open_v2(path.c_str(), &db_, flags | SQLITE_OPEN_NOMUTEX, nullptr) != SQLITE_OK) {
+    const std::string message = db_ ? sqlite3_errmsg(db_) : "out of memory";
+    sqlite3_close(db_);
+    db_ = nullptr;
+    throw InputError(path, "", "cannot open results store: " + message);
+  }
+  try {
+    sqlite3_busy_timeout(db_, 10000);
+    int version = 0;
+    int tables = 0;
+    {
+      Stmt s(db_, path_, "PRAGMA user_version");
+      if (s.Step()) version = static_cast<int>(s.Int(0));
+      Stmt t(db_, path_, "SELECT count(*) FROM sqlite_master WHERE type = 'table'");
+      if (t.Step()) tables = static_cast<int>(t.Int(0));
+    }
+    if (version > kStoreSchemaVersion) {
+      throw InputError(path, "schema_version",
+                       "results store has schema version " + std::to_string(version) +
+                           ", newer than this binary reads (" +
+                           std::to_string(kStoreSchemaVersion) + "); use a newer affordbench");
+    }
+    if (version == 0 && tables > 0) {
+      throw InputError(
+          path, "", "is an SQLite file but not an AffordBench results store (no schema version)");
+    }
+    if (version == 0 && read_only_) {
+      throw InputError(path, "", "is empty; expected an AffordBench results store");
+    }
+    if (!read_only_) {
+      Exec("PRAGMA journal_mode = WAL");
+      // WAL + NORMAL: a committed trial survives a killed process; only a power loss may drop
+      // the last commits (never leave a partial one).
+      Exec("PRAGMA synchronous = NORMAL");
+      Exec("PRAGMA foreign_keys = ON");
+      if (version == 0) {
+        Transaction tx(db_, path_);
+        Exec(kSchema);
+        Exec(("PRAGMA user_version = " + std::to_string(kStoreSchemaVersion)).c_str());
+        tx.Commit();
+      }
+    }
+  } catch (...) {
+    sqlite3_close(db_);
+    db_ = nullptr;
+    throw;
+  }
+}
+
+ResultsStore::~ResultsStore() {
+  if (db_) sqlite3_close(db_);
+}
+
+void ResultsStore::Exec(const char* sql) const {
+  char* err = nullptr;
+  if (sqlite3_exec(db_, sql, nullptr, nullptr, &err) != SQLITE_OK) {
+    const std::string message = err ? err : sqlite3_errmsg(db_);
+    sqlite3_free(err);
+    throw InputError(path_, "sql", message);
+  }
+}
+
+int64_t ResultsStore::OpenRun(const RunInfo& info) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (info.name.empty()) throw InputError(path_, "runs.name", "a run needs a non-empty name");
+  {
+    Stmt s(db_, path_, "SELECT run_id, checkpoint_hash, protocol, seed FROM runs WHERE name = ?");
+    s.Bind(1, info.name);
+    if (s.Step()) {
+      const int64_t id = s.Int(0);
+      if (s.Text(1) != info.checkpoint_hash || s.Text(2) != info.protocol ||
+          static_cast<uint64_t>(s.Int(3)) != info.seed) {
+        throw InputError(
+            path_, "runs." + info.name,
+            "a run with this name exists with a different checkpoint, protocol or "
+            "seed; resuming it would mix incomparable trials (choose another run name)");
+      }
+      return id;
+    }
+  }
+  Stmt s(db_, path_,
+         "INSERT INTO runs(name, scenario, scenario_hash, checkpoint_hash, protocol, seed, "
+         "seeds_json, bullet_version, binary_version, schema_version, created_utc) VALUES "
+         "(?,?,?,?,?,?,?,?,?,?, CASE WHEN ? = '' THEN strftime('%Y-%m-%dT%H:%M:%SZ', 'now') "
+         "ELSE ? END)");
+  s.Bind(1, info.name).Bind(2, info.scenario).Bind(3, info.scenario_hash);
+  s.Bind(4, info.checkpoint_hash).Bind(5, info.protocol).Bind(6, static_cast<int64_t>(info.seed));
+  s.Bind(7, info.seeds_json).Bind(8, info.bullet_version).Bind(9, info.binary_version);
+  s.Bind(10, static_cast<int64_t>(kStoreSchemaVersion))
+      .Bind(11, info.created_utc)
+      .Bind(12, info.created_utc);
+  s.Step();
+  return sqlite3_last_insert_rowid(db_);
+}
+
+std::vector<StoredRun> ResultsStore::Runs() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  Stmt s(db_, path_,
+         "SELECT run_id, name, scenario, scenario_hash, checkpoint_hash, protocol, seed, "
+         "seeds_json, bullet_version, binary_version, schema_version, created_utc, "
+         "(SELECT count(*) FROM trials t WHERE t.run_id = runs.run_id) FROM runs ORDER BY run_id");
+  std::vector<StoredRun> runs;
+  while (s.Step()) {
+    StoredRun r;
+    r.id = s.Int(0);
+    r.info.name = s.Text(1);
+    r.info.scenario = s.Text(2);
+    r.info.scenario_hash = s.Text(3);
+    r.info.checkpoint_hash = s.Text(4);
+    r.info.protocol = s.Text(5);
+    r.info.seed = static_cast<uint64_t>(s.Int(6));
+    r.info.seeds_json = s.Text(7);
+    r.info.bullet_version = s.Text(8);
+    r.info.binary_version = s.Text(9);
+    r.schema_version = static_cast<int>(s.Int(10));
+    r.info.created_utc = s.Text(11);
+    r.trials = s.Int(12);
+    runs.push_back(r);
+  }
+  return runs;
+}
+
+StoredRun ResultsStore::FindRun(const std::string& name) const {
+  const std::vector<StoredRun> runs = Runs();
+  if (runs.empty()) throw InputError(path_, "runs", "the store holds no runs");
+  if (name.empty()) return runs.back();
+  std::string names;
+  for (const StoredRun& r : runs) {
+    if (r.info.name == name) return r;
+    names += (names.empty() ? "" : ", ") + r.info.name;
+  }
+  throw InputError(path_, "runs", "no run named '" + name + "'; the store has: " + names);
+}
+
+void ResultsStore::PutObjectCloud(int64_t run_id, const ObjectCloudRecord& cloud) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  const std::vector<float> flat = FlattenPoints(cloud.points);
+  Stmt s(db_, path_,
+         "INSERT OR REPLACE INTO objects(run_id, object_id, category, n_points, points) "
+         "VALUES (?,?,?,?,?)");
+  s.Bind(1, run_id).Bind(2, cloud.object_id).Bind(3, cloud.category);
+  s.Bind(4, static_cast<int64_t>(cloud.points.size()));
+  s.BindBlob(5, flat.data(), flat.size() * sizeof(float));
+  s.Step();
+}
+
+void ResultsStore::PutAffordanceMap(int64_t run_id, const AffordanceMapRecord& m) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  const std::vector<double> gt = FlattenPoses(m.gt_poses), pred = FlattenPoses(m.predicted_poses);
+  Stmt s(db_, path_,
+         "INSERT OR REPLACE INTO affordance_maps(run_id, object_id, text, kind, predicted, scores, "
+         "gt_region, gt_grasp_region, gt_poses, predicted_poses) VALUES (?,?,?,?,?,?,?,?,?,?)");
+  s.Bind(1, run_id)
+      .Bind(2, m.object_id)
+      .Bind(3, m.text)
+      .Bind(4, std::string(AffordanceKindName(m.kind)));
+  s.BindBlob(5, m.predicted.data(), m.predicted.size());
+  s.BindBlob(6, m.scores.data(), m.scores.size() * sizeof(float));
+  s.BindBlob(7, m.gt_region.data(), m.gt_region.size());
+  s.BindBlob(8, m.gt_grasp_region.data(), m.gt_grasp_region.size());
+  s.BindBlob(9, gt.data(), gt.size() * sizeof(double));
+  s.BindBlob(10, pred.data(), pred.size() * sizeof(double));
+  s.Step();
+}
+
+bool ResultsStore::InsertTrialLocked(const TrialRecord& t) {
+  if (read_only_) throw InputError(path_, "", "store was opened read-only");
+  {
+    Stmt exists(db_, path_,
+                "SELECT 1 FROM trials WHERE run_id = ? AND object_id = ? AND affordance = ? AND "
+                "pose_index = ?");
+    exists.Bind(1, t.key.run_id).Bind(2, t.key.object_id).Bind(3, t.key.affordance);
+    exists.Bind(4, static_cast<int64_t>(t.key.pose_index));
+    if (exists.Step()) return false;
+  }
+  Stmt s(
+      db_, path_,
+      "INSERT INTO trials(run_id, object_id, category, affordance, kind, pose_index, qx, qy, qz, "
+      "qw, tx, ty, tz, outcome, spawn_penetration_m, opening_after_close_m, "
+      "object_translation_m, object_rotation_rad, sim_time_s, wall_time_s, steps) VALUES "
+      "(?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?)");
+  s.Bind(1, t.key.run_id).Bind(2, t.key.object_id).Bind(3, t.category).Bind(4, t.key.affordance);
+  s.Bind(5, std::string(AffordanceKindName(t.kind)))
+      .Bind(6, static_cast<int64_t>(t.key.pose_index));
+  for (int i = 0; i < 7; ++i) s.Bind(7 + i, t.X_OG[i]);
+  s.Bind(14, t.outcome).Bind(15, t.spawn_penetration_m).Bind(16, t.opening_after_close_m);
+  s.Bind(17, t.object_translation_m).Bind(18, t.object_rotation_rad).Bind(19, t.sim_time_s);
+  s.Bind(20, t.wall_time_s).Bind(21, t.steps);
+  s.Step();
+  const int64_t trial_id = sqlite3_last_insert_rowid(db_);
+  Stmt c(db_, path_,
+         "INSERT INTO contacts(trial_id, phase, seq, pad, px, py, pz, nx, ny, nz, impulse) VALUES "
+         "(?,?,?,?,?,?,?,?,?,?,?)");
+  auto put = [&](const std::vector<ContactRecord>& contacts, const std::string& phase) {
+    for (size_t i = 0; i < contacts.size(); ++i) {
+      const ContactRecord& k = contacts[i];
+      c.Reset();
+      c.Bind(1, trial_id)
+          .Bind(2, phase)
+          .Bind(3, static_cast<int64_t>(i))
+          .Bind(4, static_cast<int64_t>(k.pad));
+      c.Bind(5, k.p_O.x()).Bind(6, k.p_O.y()).Bind(7, k.p_O.z());
+      c.Bind(8, k.n_O.x()).Bind(9, k.n_O.y()).Bind(10, k.n_O.z()).Bind(11, k.impulse);
+      c.Step();
+    }
+  };
+  put(t.contacts_after_close, "after_close");
+  put(t.contacts_final, "final");
+  return true;
+}
+
+bool ResultsStore::InsertTrial(const TrialRecord& trial) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  Transaction tx(db_, path_);
+  const bool inserted = InsertTrialLocked(trial);
+  tx.Commit();
+  return inserted;
+}
+
+int ResultsStore::InsertTrials(const std::vector<TrialRecord>& trials) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  Transaction tx(db_, path_);
+  int inserted = 0;
+  for (const TrialRecord& t : trials) inserted += InsertTrialLocked(t);
+  tx.Commit();
+  return inserted;
+}
+
+std::set<TrialKey> ResultsStore::DoneTrialKeys(int64_t run_id) const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  Stmt s(db_, path_, "SELECT object_id, affordance, pose_index FROM trials WHERE run_id = ?");
+  s.Bind(1, run_id);
+  std::set<TrialKey> keys;
+  while (s.Step()) keys.insert(TrialKey{run_id, s.Text(0), s.Text(1), static_cast<int>(s.Int(2))});
+  return keys;
+}
+
+bool ResultsStore::HasTrial(const TrialKey& key) const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  Stmt s(db_, path_,
+         "SELECT 1 FROM trials WHERE run_id = ? AND object_id = ? AND affordance = ? AND "
+         "pose_index = ?");
+  s.Bind(1, key.run_id).Bind(2, key.object_id).Bind(3, key.affordance);
+  s.Bind(4, static_cast<int64_t>(key.pose_index));
+  return s.Step();
+}
+
+int64_t ResultsStore::TrialCount(int64_t run_id) const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  Stmt s(db_, path_, "SELECT count(*) FROM trials WHERE run_id = ?");
+  s.Bind(1, run_id);
+  return s.Step() ? s.Int(0) : 0;
+}
+
+std::vector<TrialRecord> ResultsStore::LoadTrials(int64_t run_id) const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  Stmt s(db_, path_,
+         "SELECT trial_id, object_id, category, affordance, kind, pose_index, qx, qy, qz, qw, tx, "
+         "ty, tz, outcome, spawn_penetration_m, opening_after_close_m, object_translation_m, "
+         "object_rotation_rad, sim_time_s, wall_time_s, steps FROM trials WHERE run_id = ? "
+         "ORDER BY object_id, affordance, pose_index");
+  s.Bind(1, run_id);
+  std::vector<TrialRecord> trials;
+  std::map<int64_t, size_t> by_id;
+  while (s.Step()) {
+    TrialRecord t;
+    t.key = TrialKey{run_id, s.Text(1), s.Text(3), static_cast<int>(s.Int(5))};
+    t.category = s.Text(2);
+    t.kind = ParseAffordanceKind(s.Text(4), path_);
+    for (int i = 0; i < 7; ++i) t.X_OG[i] = s.Real(6 + i);
+    t.outcome = s.Text(13);
+    t.spawn_penetration_m = s.Real(14);
+    t.opening_after_close_m = s.Real(15);
+    t.object_translation_m = s.Real(16);
+    t.object_rotation_rad = s.Real(17);
+    t.sim_time_s = s.Real(18);
+    t.wall_time_s = s.Real(19);
+    t.steps = s.Int(20);
+    by_id[s.Int(0)] = trials.size();
+    trials.push_back(std::move(t));
+  }
+  Stmt c(db_, path_,
+         "SELECT c.trial_id, c.phase, c.pad, c.px, c.py, c.pz, c.nx, c.ny, c.nz, c.impulse FROM "
+         "contacts c JOIN trials t ON t.trial_id = c.trial_id WHERE t.run_id = ? "
+         "ORDER BY c.trial_id, c.phase, c.seq");
+  c.Bind(1, run_id);
+  while (c.Step()) {
+    auto it = by_id.find(c.Int(0));
+    if (it == by_id.end()) continue;
+    ContactRecord k;
+    k.pad = static_cast<int>(c.Int(2));
+    k.p_O = Eigen::Vector3d(c.Real(3), c.Real(4), c.Real(5));
+    k.n_O = Eigen::Vector3d(c.Real(6), c.Real(7), c.Real(8));
+    k.impulse = c.Real(9);
+    TrialRecord& t = trials[it->second];
+    (c.Text(1) == "final" ? t.contacts_final : t.contacts_after_close).push_back(k);
+  }
+  return trials;
+}
+
+std::vector<ObjectCloudRecord> ResultsStore::LoadObjectClouds(int64_t run_id) const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  Stmt s(db_, path_,
+         "SELECT object_id, category, n_points, points FROM objects WHERE run_id = ? ORDER BY "
+         "object_id");
+  s.Bind(1, run_id);
+  std::vector<ObjectCloudRecord> clouds;
+  while (s.Step()) {
+    ObjectCloudRecord r;
+    r.object_id = s.Text(0);
+    r.category = s.Text(1);
+    const std::vector<float> flat = s.Blob<float>(3);
+    if (static_cast<int64_t>(flat.size()) != 3 * s.Int(2)) {
+      throw InputError(
+          path_, "objects." + r.object_id + ".points",
+          "blob holds " + std::to_string(flat.size()) + " floats; expected 3 x n_points");
+    }
+    r.points.resize(flat.size() / 3);
+    for (size_t i = 0; i < r.points.size(); ++i) {
+      r.points[i] = Eigen::Vector3f(flat[3 * i], flat[3 * i + 1], flat[3 * i + 2]);
+    }
+    clouds.push_back(std::move(r));
+  }
+  return clouds;
+}
+
+std::vector<AffordanceMapRecord> ResultsStore::LoadAffordanceMaps(int64_t run_id) const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  Stmt s(db_, path_,
+         "SELECT object_id, text, kind, predicted, scores, gt_region, gt_grasp_region, gt_poses, "
+         "predicted_poses FROM affordance_maps WHERE run_id = ? ORDER BY object_id, text");
+  s.Bind(1, run_id);
+  std::vector<AffordanceMapRecord> maps;
+  while (s.Step()) {
+    AffordanceMapRecord m;
+    m.object_id = s.Text(0);
+    m.text = s.Text(1);
+    m.kind = ParseAffordanceKind(s.Text(2), path_);
+    m.predicted = s.Blob<uint8_t>(3);
+    m.scores = s.Blob<float>(4);
+    m.gt_region = s.Blob<uint8_t>(5);
+    m.gt_grasp_region = s.Blob<uint8_t>(6);
+    m.gt_poses = UnflattenPoses(s.Blob<double>(7));
+    m.predicted_poses = UnflattenPoses(s.Blob<double>(8));
+    maps.push_back(std::move(m));
+  }
+  return maps;
+}
+
+}  // namespace affordbench::metrics

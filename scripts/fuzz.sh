@@ -1,0 +1,59 @@
+#!/usr/bin/env bash
+# Builds and runs the libFuzzer targets (clang, -fsanitize=fuzzer,address,undefined). Separate
+# from the CMake build on purpose: each target compiles just the parser sources it exercises.
+#
+#   scripts/fuzz.sh [SECONDS] [TARGET...]     default: 600 s, every target below
+#
+# Seeds come from tests/fuzz/corpus/<name>/ (committed, small); the growing working corpus and
+# any crash/leak/timeout artifacts go to $AFFORDBENCH_FUZZ_DIR (default build-fuzz/). A crash
+# makes the script fail; copy the artifact into the seed corpus as a regression case once fixed.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+SECONDS_PER_TARGET="${1:-600}"
+shift || true
+OUT="${AFFORDBENCH_FUZZ_DIR:-build-fuzz}"
+CXX="${FUZZ_CXX:-clang++}"
+FLAGS=(-std=c++17 -g -O1 -fno-omit-frame-pointer -fsanitize=fuzzer,address,undefined
+       -fno-sanitize-recover=undefined -Icore/include)
+
+# target name -> sources (besides tests/fuzz/fuzz_<name>.cpp)
+declare -A SOURCES=(
+  [pickle]="core/src/pickle.cpp core/src/error.cpp"
+)
+TARGETS=("$@")
+if [ ${#TARGETS[@]} -eq 0 ]; then TARGETS=("${!SOURCES[@]}"); fi
+
+mkdir -p "$OUT"
+status=0
+for name in "${TARGETS[@]}"; do
+  if [ -z "${SOURCES[$name]+x}" ]; then echo "unknown fuzz target '$name'" >&2; exit 2; fi
+  binary="$OUT/fuzz_$name"
+  echo "== building $binary"
+  # shellcheck disable=SC2086
+  "$CXX" "${FLAGS[@]}" "tests/fuzz/fuzz_$name.cpp" ${SOURCES[$name]} -o "$binary"
+  work="$OUT/corpus_$name"
+  artifacts="$OUT/artifacts_$name/"
+  mkdir -p "$work" "$artifacts"
+  dict=()
+  if [ -f "tests/fuzz/$name.dict" ]; then dict=(-dict="tests/fuzz/$name.dict"); fi
+  echo "== fuzzing $name for $SECONDS_PER_TARGET s (log: $OUT/fuzz_$name.log)"
+  set +e
+  ASAN_OPTIONS=detect_leaks=1:allocator_may_return_null=0 \
+  UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
+    "$binary" "$work" "tests/fuzz/corpus/$name" "${dict[@]}" \
+      -max_total_time="$SECONDS_PER_TARGET" -timeout=10 -rss_limit_mb=2048 -max_len=65536 \
+      -artifact_prefix="$artifacts" -print_final_stats=1 >"$OUT/fuzz_$name.log" 2>&1
+  rc=$?
+  set -e
+  grep -E "^stat::number_of_executed_units|^stat::average_exec_per_sec|^stat::peak_rss_mb" \
+    "$OUT/fuzz_$name.log" || true
+  tail -n 3 "$OUT/fuzz_$name.log"
+  if [ $rc -ne 0 ]; then
+    echo "== $name: FAILED (exit $rc); artifacts in $artifacts" >&2
+    status=1
+  else
+    echo "== $name: no crash, leak or timeout in $SECONDS_PER_TARGET s"
+  fi
+done
+exit $status

@@ -1,0 +1,291 @@
+// `affordbench train | detect | evaluate`: the 3DAPNet engine on the command line.
+#include <CLI/CLI.hpp>
+#include <cstdio>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "affordbench/core/error.h"
+#include "commands.h"
+
+#if HAVE_AFFORDBENCH_ENGINE
+#include "affordbench/core/cloud.h"
+#include "affordbench/core/dataset.h"
+#include "affordbench/core/files.h"
+#include "affordbench/engine/engine.h"
+#endif
+
+namespace affordbench::cli {
+
+#if HAVE_AFFORDBENCH_ENGINE
+namespace {
+
+std::string ModelPathOrDefault(const std::string& path) {
+  return path.empty() ? DataPath(engine::kDefaultModelPath) : path;
+}
+
+engine::ModelConfig ConfigByName(const std::string& name) {
+  if (name == "light") return engine::LightConfig();
+  if (name == "paper") return engine::PaperConfig();
+  if (name == "tiny") return engine::TinyConfig();
+  throw InputError("", "--config", "expected light, paper or tiny; got '" + name + "'");
+}
+
+// Keeps only the labels whose text has held-out phrasings and renames each to its first
+// phrasing (same region and poses), so that evaluation asks in words the model never saw.
+std::vector<DatasetSample> WithHeldoutPhrasings(std::vector<DatasetSample> samples,
+                                                const DatasetManifest& manifest) {
+  if (manifest.heldout_phrasings.empty()) {
+    throw InputError(manifest.dir + "/manifest.json", "heldout_phrasings",
+                     "the dataset declares no held-out phrasings");
+  }
+  for (DatasetSample& s : samples) {
+    std::map<std::string, std::vector<Pose7>> poses;
+    std::vector<AffordanceLabels> labels;
+    for (AffordanceLabels& label : s.cloud.affordances) {
+      auto it = manifest.heldout_phrasings.find(label.text);
+      if (it == manifest.heldout_phrasings.end() || it->second.empty()) continue;
+      auto p = s.poses.find(label.text);
+      if (p != s.poses.end()) poses[it->second[0]] = p->second;
+      label.text = it->second[0];
+      labels.push_back(std::move(label));
+    }
+    s.cloud.affordances = std::move(labels);
+    s.poses = std::move(poses);
+  }
+  return samples;
+}
+
+void AddTrain(CLI::App& app, int& exit_code) {
+  struct Options {
+    std::string data, out, config = "light", export_path;
+    int epochs = 60, batch = 16, poses_per_pair = 16, threads = 2, val_every = 5;
+    bool resume = false, no_rotate = false;
+    uint64_t seed = 1;
+    double lr = 1e-3, time_limit_min = 0;
+  };
+  auto o = std::make_shared<Options>();
+  CLI::App* cmd = app.add_subcommand(
+      "train",
+      "Train 3DAPNet (affordance head + pose diffusion) on a dataset's train split, validating "
+      "on its val split; the checkpoint (with optimizer state) is written after every epoch.");
+  cmd->add_option("--data", o->data, "dataset folder (manifest.json)")->required();
+  cmd->add_option("--out", o->out, "checkpoint to write (.abck)")->required();
+  cmd->add_option("--epochs", o->epochs, "total epochs (passes over all object-affordance pairs)")
+      ->capture_default_str();
+  cmd->add_option("--batch", o->batch, "object-affordance pairs per step")->capture_default_str();
+  cmd->add_option("--poses-per-pair", o->poses_per_pair,
+                  "GT poses drawn per pair per step for the diffusion loss")
+      ->capture_default_str();
+  cmd->add_option("--config", o->config, "network size: light | paper | tiny")
+      ->capture_default_str();
+  cmd->add_option("--lr", o->lr, "Adam learning rate")->capture_default_str();
+  cmd->add_option("--export", o->export_path,
+                  "also write a weights-only checkpoint (no optimizer state; for shipping)");
+  cmd->add_flag("--resume", o->resume, "continue from --out if it exists (same config)");
+  cmd->add_flag("--no-rotate", o->no_rotate, "disable rotation augmentation about z");
+  cmd->add_option("--seed", o->seed, "training seed")->capture_default_str();
+  cmd->add_option("--threads", o->threads, "LibTorch intra-op threads")->capture_default_str();
+  cmd->add_option("--val-every", o->val_every, "epochs between validation passes (0 = never)")
+      ->capture_default_str();
+  cmd->add_option("--time-limit-min", o->time_limit_min,
+                  "stop after the epoch that crosses this wall time (0 = none)")
+      ->capture_default_str();
+  cmd->callback([o, &exit_code] {
+    engine::SetNumThreads(o->threads);
+    const DatasetManifest manifest = LoadDatasetManifest(o->data);
+    const auto train = LoadDatasetSplit(manifest, "train");
+    const auto val = LoadDatasetSplit(manifest, "val");
+    engine::TrainOptions t;
+    t.config = ConfigByName(o->config);
+    t.out_path = o->out;
+    t.resume = o->resume;
+    t.epochs = o->epochs;
+    t.batch = o->batch;
+    t.poses_per_pair = o->poses_per_pair;
+    t.lr = o->lr;
+    t.rotate_z = !o->no_rotate;
+    t.seed = o->seed;
+    t.val_every = o->val_every;
+    t.time_limit_s = o->time_limit_min * 60.0;
+    std::fprintf(stderr, "train: %zu train objects, %zu val objects, config %s\n", train.size(),
+                 val.size(), o->config.c_str());
+    const engine::TrainResult r = engine::Train(train, val, t);
+    if (!o->export_path.empty()) r.model->Save(o->export_path);
+    double seconds = 0, pairs_per_s = 0;
+    for (const auto& e : r.epochs) {
+      seconds += e.seconds;
+      pairs_per_s += e.samples_per_s / r.epochs.size();
+    }
+    std::printf("trained %zu epochs (%d in total) in %.1f s (%.2f pairs/s); wrote %s\n",
+                r.epochs.size(), r.epochs_done, seconds, pairs_per_s, o->out.c_str());
+    exit_code = kExitOk;
+  });
+}
+
+void AddDetect(CLI::App& app, int& exit_code) {
+  struct Options {
+    std::string model, cloud, out, sampler = "ddpm";
+    std::vector<std::string> texts;
+    int poses = 2000, steps = 50, threads = 2;
+    double guidance = -1;
+    uint64_t seed = 0;
+  };
+  auto o = std::make_shared<Options>();
+  CLI::App* cmd = app.add_subcommand(
+      "detect",
+      "Predict affordance maps and sample 6-DoF grasp poses X_OG for one point cloud and one or "
+      "more affordance texts; writes one JSON object (poses as [qx,qy,qz,qw,tx,ty,tz] in O).");
+  cmd->add_option("--model", o->model, "checkpoint (default: assets/models/3dapnet-default.abck)");
+  cmd->add_option("--cloud", o->cloud, "point cloud (.ply, O frame, metres)")->required();
+  cmd->add_option("--text", o->texts, "affordance text (repeatable)")->required();
+  cmd->add_option("--poses", o->poses, "poses per text")->capture_default_str();
+  cmd->add_option("--sampler", o->sampler, "ddpm (1000 steps, the paper's) | ddim")
+      ->capture_default_str();
+  cmd->add_option("--steps", o->steps, "DDIM steps")->capture_default_str();
+  cmd->add_option("--guidance", o->guidance, "classifier-free guidance w (default: model's, 0.2)");
+  cmd->add_option("--seed", o->seed, "sampling seed")->capture_default_str();
+  cmd->add_option("--threads", o->threads, "LibTorch intra-op threads")->capture_default_str();
+  cmd->add_option("--out", o->out, "output JSON")->required();
+  cmd->callback([o, &exit_code] {
+    engine::SetNumThreads(o->threads);
+    const std::string model_path = ModelPathOrDefault(o->model);
+    const auto model = engine::Model::Load(model_path);
+    const LabelledCloud cloud = ReadCloudPly(o->cloud);
+    engine::DetectOptions d;
+    d.num_poses = o->poses;
+    d.sampler = engine::ParseSampler(o->sampler);
+    d.steps = o->steps;
+    d.guidance = o->guidance;
+    d.seed = o->seed;
+    engine::Detection det;
+    try {
+      det = model->Detect(cloud.points, o->texts, d);
+    } catch (const InputError& e) {
+      throw InputError(o->cloud, e.field(), e.what());
+    }
+    nlohmann::json j;
+    j["model"] = model_path;
+    j["texts"] = det.texts;
+    j["affordance"] = nlohmann::json::array();
+    j["poses"] = nlohmann::json::array();
+    for (size_t i = 0; i < det.texts.size(); ++i) {
+      j["affordance"].push_back({{"text", det.texts[i]},
+                                 {"scores", det.affordance[i].scores},
+                                 {"mask", det.affordance[i].mask}});
+      j["poses"].push_back({{"text", det.texts[i]}, {"poses", det.poses[i]}});
+    }
+    j["pose_format"] = "X_OG as [qx,qy,qz,qw,tx,ty,tz], quaternion scalar-last, qw >= 0, metres";
+    j["sampler"] = {
+        {"name", o->sampler},
+        {"steps", d.sampler == engine::Sampler::kDdpm ? model->config().diffusion_steps : o->steps},
+        {"guidance", d.guidance < 0 ? model->config().guidance : d.guidance},
+        {"seed", o->seed}};
+    j["timing_ms"] = {{"text", det.timing.text},
+                      {"points", det.timing.points},
+                      {"affordance", det.timing.affordance},
+                      {"sampling", det.timing.sampling},
+                      {"total", det.timing.total}};
+    WriteFileAtomic(o->out, j.dump() + "\n");
+    std::printf(
+        "%zu texts, %zu points, %d poses each: %.1f ms (text %.1f, points %.1f, "
+        "affordance %.1f, sampling %.1f); wrote %s\n",
+        det.texts.size(), cloud.points.size(), o->poses, det.timing.total, det.timing.text,
+        det.timing.points, det.timing.affordance, det.timing.sampling, o->out.c_str());
+    exit_code = kExitOk;
+  });
+}
+
+void AddEvaluate(CLI::App& app, int& exit_code) {
+  struct Options {
+    std::string model, data, split = "test", sampler = "ddpm", phrasings = "trained";
+    int poses = 200, steps = 50, threads = 2;
+    double guidance = -1;
+    uint64_t seed = 0;
+    bool json = false;
+  };
+  auto o = std::make_shared<Options>();
+  CLI::App* cmd = app.add_subcommand(
+      "evaluate",
+      "The paper's metrics on a dataset split: Acc, mAcc, mIoU (%), mESM (7-D distance, pairs "
+      "above 1.0 dropped), mCR (% of GT poses with a prediction within 0.2).");
+  cmd->add_option("--model", o->model, "checkpoint (default: assets/models/3dapnet-default.abck)");
+  cmd->add_option("--data", o->data, "dataset folder (manifest.json)")->required();
+  cmd->add_option("--split", o->split, "train | val | test | heldout_category | all")
+      ->capture_default_str();
+  cmd->add_option("--phrasings", o->phrasings,
+                  "trained | heldout (only labels with held-out phrasings, asked in those words)")
+      ->capture_default_str();
+  cmd->add_option("--poses", o->poses, "poses sampled per (object, affordance)")
+      ->capture_default_str();
+  cmd->add_option("--sampler", o->sampler, "ddpm | ddim")->capture_default_str();
+  cmd->add_option("--steps", o->steps, "DDIM steps")->capture_default_str();
+  cmd->add_option("--guidance", o->guidance, "guidance w (default: model's, 0.2)");
+  cmd->add_option("--seed", o->seed, "sampling seed")->capture_default_str();
+  cmd->add_option("--threads", o->threads, "LibTorch intra-op threads")->capture_default_str();
+  cmd->add_flag("--json", o->json, "print one JSON object instead of a table");
+  cmd->callback([o, &exit_code] {
+    engine::SetNumThreads(o->threads);
+    const std::string model_path = ModelPathOrDefault(o->model);
+    const auto model = engine::Model::Load(model_path);
+    const DatasetManifest manifest = LoadDatasetManifest(o->data);
+    auto samples = LoadDatasetSplit(manifest, o->split);
+    if (o->phrasings == "heldout") {
+      samples = WithHeldoutPhrasings(std::move(samples), manifest);
+    } else if (o->phrasings != "trained") {
+      throw InputError("", "--phrasings", "expected trained or heldout");
+    }
+    engine::EvaluateOptions e;
+    e.num_poses = o->poses;
+    e.sampler = engine::ParseSampler(o->sampler);
+    e.steps = o->steps;
+    e.guidance = o->guidance;
+    e.seed = o->seed;
+    e.progress = !o->json;
+    const engine::EvaluationMetrics m = engine::Evaluate(*model, samples, e);
+    if (o->json) {
+      nlohmann::json j = {{"model", model_path},
+                          {"split", o->split},
+                          {"phrasings", o->phrasings},
+                          {"pairs", m.pairs},
+                          {"pose_pairs", m.pose_pairs},
+                          {"poses", o->poses},
+                          {"sampler", o->sampler},
+                          {"acc", m.acc},
+                          {"macc", m.macc},
+                          {"miou", m.miou},
+                          {"mesm", m.mesm},
+                          {"mesm_pairs", m.mesm_pairs},
+                          {"mcr", m.mcr},
+                          {"iou_per_affordance", m.iou_per_affordance}};
+      std::printf("%s\n", j.dump(2).c_str());
+    } else {
+      std::printf("split %s (%s phrasings), %d pairs, %d poses each (%s)\n", o->split.c_str(),
+                  o->phrasings.c_str(), m.pairs, o->poses, o->sampler.c_str());
+      std::printf(
+          "  Acc %6.2f %%   mAcc %6.2f %%   mIoU %6.2f %%   mESM %.3f (%d pairs <= 1)   "
+          "mCR %6.2f %%\n",
+          m.acc, m.macc, m.miou, m.mesm, m.mesm_pairs, m.mcr);
+      for (const auto& [text, iou] : m.iou_per_affordance) {
+        std::printf("    IoU %-24s %6.2f %%\n", text.c_str(), iou);
+      }
+    }
+    exit_code = kExitOk;
+  });
+}
+
+}  // namespace
+#endif
+
+void AddEngineCommands(CLI::App& app, int& exit_code) {
+#if HAVE_AFFORDBENCH_ENGINE
+  AddTrain(app, exit_code);
+  AddDetect(app, exit_code);
+  AddEvaluate(app, exit_code);
+#else
+  (void)app;
+  (void)exit_code;
+#endif
+}
+
+}  // namespace affordbench::cli

@@ -1,0 +1,109 @@
+// `affordbench dataset build`: procedural objects -> labelled clouds -> antipodal candidates ->
+// geometric pre-check -> shake-v1 trials -> per affordance the verified poses whose contacts on
+// both pads lie on the affordance's grasp region. Output layout: core/README.md (dataset.h).
+//
+// Determinism: object i gets category ProceduralCategories()[i % n] and seed
+// DeriveSeed(seed, {i}); everything about the object derives from that seed, and per-object
+// files are written atomically, so the output is byte-identical for any thread count.
+#pragma once
+
+#include <cstdint>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "affordbench/core/cloud.h"
+#include "affordbench/core/dataset.h"
+#include "affordbench/sim/grasp_sampler.h"
+#include "affordbench/sim/trial.h"
+
+namespace affordbench {
+
+class GripperModel;
+
+// Phrasings never used as training texts, for open-vocabulary tests (canonical -> synonyms).
+std::map<std::string, std::vector<std::string>> DefaultHeldoutPhrasings();
+
+struct DatasetBuildOptions {
+  std::string out_dir;
+  int objects = 330;
+  int candidates = 500;  // antipodal candidates per object (pre-check survivors are tried)
+  uint64_t seed = 1;
+  int threads = 0;  // 0: std::thread::hardware_concurrency()
+  int points_per_cloud = 2048;
+  int dense_samples = 16384;  // surface samples before farthest-point thinning
+  double contact_tolerance_m = 0.005;
+  std::vector<std::string> heldout_categories = {"kettle"};
+  std::map<std::string, std::vector<std::string>> heldout_phrasings = DefaultHeldoutPhrasings();
+  ProtocolParams protocol;  // shake-v1 defaults
+  AntipodalOptions antipodal;
+  bool progress = true;
+};
+
+// One object, planned.
+struct PlannedObject {
+  DatasetObjectEntry entry;  // id, category, split, relative file names
+  uint64_t seed = 0;
+};
+
+// Categories, seeds and splits (7:1:2 per category, held-out categories apart) for a build.
+std::vector<PlannedObject> PlanDataset(const DatasetBuildOptions& options);
+
+struct ObjectBuildResult {
+  DatasetObjectEntry entry;
+  LabelledCloud cloud;
+  ObjectGrasps grasps;
+  SamplerCounts sampler;
+  int trials = 0;
+  int successes = 0;
+};
+
+// Builds one object end to end in memory (no files). Thread-safe; deterministic.
+ObjectBuildResult BuildDatasetObject(const PlannedObject& planned, const GripperModel& gripper,
+                                     const DatasetBuildOptions& options);
+
+// The affordances (texts) whose grasp region a trial's contacts (after close and final) lie on
+// with both pads; empty unless the outcome is "success".
+std::vector<std::string> AffordancesServedBy(const GraspCandidateRecord& record,
+                                             const LabelledCloud& cloud, double tolerance_m);
+
+struct DatasetBuildSummary {
+  int objects = 0;
+  long candidates = 0;
+  long trials = 0;
+  long successes = 0;
+  long poses = 0;  // verified affordance-specific poses, summed over (object, affordance)
+  double seconds = 0.0;
+};
+
+// Builds the whole dataset into options.out_dir (created if missing). Throws InputError for
+// bad options or an unwritable folder.
+DatasetBuildSummary BuildDataset(const DatasetBuildOptions& options, const GripperModel& gripper);
+
+// `affordbench dataset stats`.
+struct CategoryStats {
+  int objects = 0;
+  long candidates = 0;
+  long trials = 0;  // candidates that passed the pre-check and were run
+  long successes = 0;
+  long poses = 0;
+  std::map<std::string, long> outcomes;             // outcome -> count (incl. precheck_collision)
+  std::map<std::string, long> poses_by_affordance;  // text -> poses summed over objects
+};
+
+struct DatasetStats {
+  int objects = 0;
+  int categories = 0;
+  int affordances = 0;
+  long poses = 0;
+  int points_per_cloud = 0;
+  std::map<std::string, int> split_objects;  // split -> objects
+  std::map<std::string, CategoryStats> by_category;
+  // (object id, affordance text) -> verified poses, for every affordance the object has.
+  std::map<std::pair<std::string, std::string>, long> poses_per_object_affordance;
+};
+
+// Reads every object's files (validating them) and counts.
+DatasetStats ComputeDatasetStats(const DatasetManifest& manifest);
+
+}  // namespace affordbench

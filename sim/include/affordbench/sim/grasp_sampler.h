@@ -1,0 +1,108 @@
+// From a procedural object to labelled clouds and grasp candidates:
+//   surface samples (area-weighted over the union's outer surface, with part and normal),
+//   the 2048-point labelled cloud (farthest-point thinning of a denser sample),
+//   antipodal candidates for the 2F-85 (X_OG: approach +z of G, closing +-x),
+//   a geometric pre-check (the open gripper's collision boxes against the surface samples),
+//   and the affordance rule (both pads' contacts on the affordance's grasp region).
+// All in O, metres. Deterministic for a seed.
+#pragma once
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include "affordbench/core/cloud.h"
+#include "affordbench/core/dataset.h"
+#include "affordbench/sim/procedural.h"
+
+namespace affordbench {
+
+class GripperModel;
+
+namespace dataset_internal {
+class PieceUnion;
+}
+
+// An object's solid as a union of its convex pieces, for inside tests and ray casts (keeps its
+// own copy of the object).
+class ObjectSolid {
+ public:
+  explicit ObjectSolid(const ProceduralObject& object);
+  ~ObjectSolid();
+  const ProceduralObject& object() const { return object_; }
+  const dataset_internal::PieceUnion& pieces() const { return *union_; }
+  const std::vector<int>& piece_part() const { return piece_part_; }  // piece -> part index
+
+ private:
+  ProceduralObject object_;
+  std::vector<int> piece_part_;
+  std::unique_ptr<dataset_internal::PieceUnion> union_;
+};
+
+struct SurfaceSamples {
+  std::vector<Eigen::Vector3d> p_O;  // (n) points on the outer surface, O frame
+  std::vector<Eigen::Vector3d> n_O;  // (n) outward unit normals
+  std::vector<int> part;             // (n) part index in ProceduralObject::parts
+};
+
+// `count` area-weighted samples on the outer surface (faces inside other pieces are skipped).
+SurfaceSamples SampleSurface(const ObjectSolid& solid, size_t count, uint64_t seed);
+
+// Farthest-point thinning of `dense` to `n_points` (first point: index 0), labelled from the
+// parts: region/grasp region per affordance spec.
+LabelledCloud MakeLabelledCloud(const ProceduralObject& object, const SurfaceSamples& dense,
+                                size_t n_points);
+
+struct AntipodalOptions {
+  double min_width_m = 0.003;          // thinner than this is not graspable reliably
+  double width_clearance_m = 0.008;    // keep the object this much narrower than the stroke
+  double max_normal_angle_rad = 0.35;  // |angle(n_exit, -n_entry)| (μ = 1 allows 0.78)
+  double depth_offset_min_m = -0.010;  // base shift back along approach (+ = contact nearer
+                                       // the fingertips, - = deeper into the hand)
+  double depth_offset_max_m = 0.010;
+  int approach_tries = 8;  // approach rolls tried per antipodal pair
+  // Share of attempts that start on a `preferred` surface sample (the union of the object's
+  // grasp regions: only contacts there can yield affordance-specific poses); the rest start
+  // anywhere, so every part still gets candidates.
+  double preferred_fraction = 0.8;
+  int max_attempts_per_candidate = 40;
+  double precheck_margin_m = 0.001;  // boxes inflated by this in the pre-check
+};
+
+struct GraspCandidate {
+  Eigen::Isometry3d X_OG = Eigen::Isometry3d::Identity();
+  Eigen::Vector3d p_O_entry = Eigen::Vector3d::Zero();  // sampled surface point
+  Eigen::Vector3d p_O_exit = Eigen::Vector3d::Zero();   // opposite surface point
+  double width_m = 0.0;
+  bool precheck_collision = false;  // the open gripper overlaps the object
+};
+
+struct SamplerCounts {
+  long attempts = 0;
+  long no_opposite_surface = 0;  // ray exit missing or outside the stroke
+  long not_antipodal = 0;        // normals not antiparallel enough
+  long precheck_collisions = 0;
+};
+
+// Samples `count` antipodal candidates (each passes the width and normal tests; the pre-check
+// result is recorded in `precheck_collision`, not filtered, so rates stay visible).
+std::vector<GraspCandidate> SampleAntipodalCandidates(
+    const ObjectSolid& solid, const SurfaceSamples& surface, const GripperModel& gripper, int count,
+    uint64_t seed, const AntipodalOptions& options = {}, SamplerCounts* counts = nullptr,
+    const std::vector<uint8_t>* preferred = nullptr);
+
+// (surface.p_O.size()) 1 where the sample's part is in some affordance's grasp region.
+std::vector<uint8_t> GraspRegionMask(const ProceduralObject& object, const SurfaceSamples& surface);
+
+// True if any surface sample lies inside an open-gripper collision box (inflated by margin).
+bool GripperOverlapsSurface(const GripperModel& gripper, const Eigen::Isometry3d& X_OG,
+                            const std::vector<Eigen::Vector3d>& surface_O, double margin_m);
+
+// The curation rule: both pads have contacts and every contact's nearest cloud point (within
+// `tolerance_m`) is in `mask` (a region or grasp region of `cloud`).
+bool BothPadsOnMask(const std::vector<GraspContactRecord>& contacts, const LabelledCloud& cloud,
+                    const std::vector<uint8_t>& mask, double tolerance_m = 0.005);
+
+}  // namespace affordbench

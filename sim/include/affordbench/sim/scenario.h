@@ -1,0 +1,76 @@
+// Scenario files: what `affordbench run` executes and `affordbench bench` regresses on.
+// Schema and examples: scenarios/README.md. Every key is checked: an unknown key, a wrong type,
+// an out-of-range value or a missing file is an InputError naming the file, the line and the
+// key path (e.g. "scenarios/x.yaml:7: objects[1].mesh.scale: expected a number > 0, got -1").
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "affordbench/sim/trial.h"
+
+namespace affordbench {
+
+// `n` procedural instances of a category (sim/src/dataset), seeded.
+struct GeneratedObjectsSpec {
+  std::string category;
+  int count = 1;
+  uint64_t seed = 0;
+};
+
+// A user mesh. O is the mesh's own frame after `scale`. `labels` optionally names a labelled
+// PLY cloud in O (core/README.md) that supplies ground-truth regions; without it, metrics that
+// need ground truth are reported as missing for this object.
+struct MeshObjectSpec {
+  std::string id;        // defaults to the file's stem
+  std::string file;      // resolved path
+  double scale = 1.0;
+  double density_kg_m3 = 150.0;
+  std::string labels;    // resolved path or empty
+  std::string category;  // free text for grouping; defaults to "mesh"
+};
+
+struct ObjectSpec {
+  enum class Kind { kGenerated, kMesh };
+  Kind kind = Kind::kGenerated;
+  GeneratedObjectsSpec generated;
+  MeshObjectSpec mesh;
+  std::string where;  // "file:line objects[i]", for errors found later (e.g. unknown category)
+};
+
+// A free-text query. `ground_truth` names the object's labelled affordance that the text means
+// (default: the text itself), so that unseen phrasings ("grip") are scored against "grasp".
+struct QuerySpec {
+  std::string text;
+  std::string ground_truth;
+};
+
+struct SamplerSpec {
+  std::string name = "ddim";  // "ddim" (deterministic, `steps` steps) or "ddpm" (1000 steps)
+  int steps = 50;
+  double guidance = 0.2;      // classifier-free guidance w: (w+1) eps_cond - w eps_uncond
+};
+
+struct Scenario {
+  std::string name;           // defaults to the file's stem
+  std::string source;         // the file it was read from
+  uint64_t seed = 0;
+  int threads = 0;            // 0: all cores
+  std::string model;          // checkpoint path (default: the shipped model)
+  std::vector<ObjectSpec> objects;
+  std::vector<QuerySpec> queries;
+  int poses_per_query = 8;
+  SamplerSpec sampler;
+  ProtocolParams protocol;
+  std::string out_dir;        // default "runs/<name>"
+  bool report = true;         // write DIR/report/ at the end
+};
+
+// Relative paths in a scenario are resolved against the scenario file's folder, then against
+// the data root (DataRoot(), which holds assets/); the first that exists wins.
+Scenario LoadScenario(const std::string& path);
+Scenario ParseScenario(const std::string& yaml_text, const std::string& source,
+                       const std::string& base_dir);
+
+}  // namespace affordbench

@@ -1,0 +1,114 @@
+// The grasp trial: a floating Robotiq 2F-85 and one object in a Bullet world, run through a
+// protocol (default shake-v1, DESIGN.md). Inputs are immutable and shared; each call builds
+// its own world, so trials run in parallel threads and are deterministic.
+#pragma once
+
+#include <Eigen/Geometry>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "affordbench/sim/object.h"
+
+namespace YAML {
+class Node;
+}
+
+namespace affordbench {
+
+class GripperModel;  // gripper.h
+
+// Every parameter of the protocol, with the documented defaults (physics README). The YAML
+// keys are the member names. Timeline: spawn check, close (gravity off), settle, record
+// contacts, gravity on, lift, shake along the approach, shake about the closing axis, hold,
+// record contacts, decide.
+struct ProtocolParams {
+  std::string name = "shake-v1";
+  double time_step_s = 1.0 / 240.0;
+  int solver_iterations = 50;
+  double gravity_m_s2 = 9.81;  // world -z; applies to the object
+  double friction = 1.0;       // pad-object Coulomb friction (pads carry 1.0)
+  double spawn_penetration_tolerance_m = 0.001;
+  double close_speed_m_s = 0.1;  // per finger, along the closing axis
+  double close_force_n = 80.0;   // grip force cap per finger
+  double close_timeout_s = 1.0;
+  double stall_speed_m_s = 0.004;  // a finger slower than this is stalled ...
+  double stall_time_s = 0.04;      // ... for this long (both fingers) ends the close
+  double settle_s = 0.1;
+  double lift_height_m = 0.10;  // along world +z
+  double lift_duration_s = 0.4;
+  double shake_translation_m = 0.03;  // amplitude along the approach axis
+  double shake_rotation_rad = 0.2;    // amplitude about the closing axis through the pads
+  double shake_frequency_hz = 4.0;
+  int shake_cycles = 2;                     // per axis, Hann-windowed
+  double hold_s = 0.1;                      // still, before the final contacts are read
+  double success_max_translation_m = 0.02;  // object motion relative to G during disturbance
+  double success_max_rotation_rad = 0.35;
+  double unstable_speed_m_s = 20.0;  // object faster than this: `unstable`
+};
+
+// Parses a protocol block (YAML mapping); unknown keys, wrong types and out-of-range values
+// throw InputError naming `source` and the key path (`key_prefix`.key). Missing keys keep
+// their defaults.
+ProtocolParams ParseProtocol(const YAML::Node& node, const std::string& source,
+                             const std::string& key_prefix = "protocol");
+// A protocol file: either the mapping itself or a mapping with one `protocol:` block.
+// Malformed YAML throws InputError naming the file and line.
+ProtocolParams LoadProtocolFile(const std::string& path);
+// The parameters as a YAML mapping text (every key), for records and --help.
+std::string ProtocolToYaml(const ProtocolParams& protocol);
+
+enum class Outcome { kSuccess, kSlipped, kEmpty, kCollisionAtSpawn, kUnstable };
+const char* OutcomeName(Outcome outcome);  // "success", "slipped", "empty", ...
+
+struct Contact {
+  int pad = 0;                                    // 0 = left (-x of G), 1 = right (+x of G)
+  Eigen::Vector3d p_O = Eigen::Vector3d::Zero();  // contact point on the object, O frame
+  Eigen::Vector3d n_O = Eigen::Vector3d::Zero();  // unit normal, O frame, pointing into the object
+  double impulse = 0.0;                           // normal impulse over the last step (N s)
+};
+
+struct TrialResult {
+  Outcome outcome = Outcome::kEmpty;
+  double spawn_penetration_m = 0.0;    // deepest gripper-object penetration at spawn
+  double opening_after_close_m = 0.0;  // pad face gap after the close settles
+  std::vector<Contact> contacts_after_close;
+  std::vector<Contact> contacts_final;  // after lift + shake
+  double object_translation_m = 0.0;    // object motion relative to G during disturbance
+  double object_rotation_rad = 0.0;
+  double sim_time_s = 0.0;
+  double wall_time_s = 0.0;
+  long steps = 0;
+};
+
+// Runs one trial of `object` at pose X_OG (gripper base G in object frame O). Thread-safe:
+// builds its own Bullet world; same inputs give a bit-identical result.
+TrialResult RunTrial(const GripperModel& gripper, const ObjectAsset& object,
+                     const Eigen::Isometry3d& X_OG, const ProtocolParams& protocol);
+
+// A solid box centred on O with edges along O's axes (full sizes in m), one convex part and
+// analytic mass properties: the benchmark object and a test fixture.
+ObjectAsset BoxObject(const Eigen::Vector3d& size_m, double density_kg_m3 = 150.0);
+
+// --- Diagnostics and benchmark baselines (same Bullet realisation as RunTrial) ---
+
+// The simulated gripper alone (no object): the fingers are driven by their motors (at the
+// protocol's speed and force cap) to drive angle `theta`, then held; the pad-box centres are
+// read back from Bullet's link transforms, in G.
+struct SimulatedPads {
+  Eigen::Vector3d p_G_left = Eigen::Vector3d::Zero();
+  Eigen::Vector3d p_G_right = Eigen::Vector3d::Zero();
+  double opening_m = 0.0;  // gap between the pad inner faces along x
+  double depth_m = 0.0;    // mean pad-centre z
+};
+SimulatedPads DriveSimulatedGripper(const GripperModel& gripper, double theta,
+                                    const ProtocolParams& protocol);
+
+// The bare stepping cost of a trial's scene: builds the same world (same bodies, shapes and
+// solver settings), commands the fingers closed once, and calls stepSimulation `steps` times
+// with no protocol logic (no spawn check, trajectory, stall test or contact read-out).
+// Returns the wall time of the stepping loop alone (s).
+double RunBareStepping(const GripperModel& gripper, const ObjectAsset& object,
+                       const Eigen::Isometry3d& X_OG, const ProtocolParams& protocol, long steps);
+
+}  // namespace affordbench

@@ -1,0 +1,279 @@
+#include "affordbench/sim/dataset_builder.h"
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <mutex>
+#include <set>
+#include <thread>
+
+#include "affordbench/core/error.h"
+#include "affordbench/core/pose.h"
+#include "affordbench/core/progress.h"
+#include "affordbench/core/random.h"
+#include "affordbench/sim/gripper.h"
+#include "affordbench/sim/object.h"
+#include "affordbench/sim/procedural.h"
+
+namespace affordbench {
+
+std::map<std::string, std::vector<std::string>> DefaultHeldoutPhrasings() {
+  return {{"grasp", {"hold", "grip"}}, {"wrap grasp", {"wrap around"}}, {"cut", {"slice"}},
+          {"pound", {"strike"}},       {"pour", {"pour out"}},          {"contain", {"store"}},
+          {"open", {"unscrew"}}};
+}
+
+namespace {
+
+std::vector<GraspContactRecord> ToRecords(const std::vector<Contact>& contacts) {
+  std::vector<GraspContactRecord> out;
+  out.reserve(contacts.size());
+  for (const Contact& c : contacts) out.push_back({c.pad, c.p_O, c.n_O, c.impulse});
+  return out;
+}
+
+void CheckOptions(const DatasetBuildOptions& o) {
+  if (o.out_dir.empty()) throw InputError("--out", "", "an output folder is required");
+  if (o.objects < 1) throw InputError("--objects", "", "expected at least 1 object");
+  if (o.candidates < 0) throw InputError("--candidates", "", "expected a count >= 0");
+  if (o.threads < 0) throw InputError("--threads", "", "expected a count >= 0 (0 = all cores)");
+  if (o.points_per_cloud < 1 || o.dense_samples < o.points_per_cloud) {
+    throw InputError("points_per_cloud", "", "expected 1 <= points <= dense samples");
+  }
+  const auto& known = ProceduralCategories();
+  for (const auto& c : o.heldout_categories) {
+    if (std::find(known.begin(), known.end(), c) == known.end()) {
+      throw InputError("heldout_categories", "", "unknown category '" + c + "'");
+    }
+  }
+}
+
+}  // namespace
+
+std::vector<PlannedObject> PlanDataset(const DatasetBuildOptions& options) {
+  const auto& categories = ProceduralCategories();
+  const std::set<std::string> heldout(options.heldout_categories.begin(),
+                                      options.heldout_categories.end());
+  std::vector<PlannedObject> plan(options.objects);
+  std::map<std::string, std::vector<int>> by_category;
+  for (int i = 0; i < options.objects; ++i) {
+    PlannedObject& p = plan[i];
+    p.entry.category = categories[i % categories.size()];
+    char id[64];
+    std::snprintf(id, sizeof(id), "%s_%04d", p.entry.category.c_str(), i);
+    p.entry.id = id;
+    p.entry.cloud_file = "objects/" + p.entry.id + ".ply";
+    p.entry.grasps_file = "objects/" + p.entry.id + ".grasps.json";
+    p.seed = DeriveSeed(options.seed, {static_cast<uint64_t>(i)});
+    if (heldout.count(p.entry.category)) {
+      p.entry.split = "heldout_category";
+    } else {
+      by_category[p.entry.category].push_back(i);
+    }
+  }
+  // 7:1:2 by object within each category (so every split sees every seen category).
+  for (auto& [category, indices] : by_category) {
+    Rng rng(DeriveSeed(options.seed, {HashString("split"), HashString(category)}));
+    for (size_t k = indices.size(); k > 1; --k) {
+      std::swap(indices[k - 1], indices[rng.UniformInt(k)]);
+    }
+    const size_t m = indices.size();
+    const size_t n_train = static_cast<size_t>(std::lround(0.7 * m));
+    const size_t n_val = std::min(m - n_train, static_cast<size_t>(std::lround(0.1 * m)));
+    for (size_t k = 0; k < m; ++k) {
+      plan[indices[k]].entry.split = k < n_train ? "train" : (k < n_train + n_val ? "val" : "test");
+    }
+  }
+  return plan;
+}
+
+std::vector<std::string> AffordancesServedBy(const GraspCandidateRecord& record,
+                                             const LabelledCloud& cloud, double tolerance_m) {
+  std::vector<std::string> served;
+  if (record.outcome != "success") return served;
+  for (const auto& a : cloud.affordances) {
+    if (BothPadsOnMask(record.contacts_after_close, cloud, a.grasp_region, tolerance_m) &&
+        BothPadsOnMask(record.contacts_final, cloud, a.grasp_region, tolerance_m)) {
+      served.push_back(a.text);
+    }
+  }
+  return served;
+}
+
+ObjectBuildResult BuildDatasetObject(const PlannedObject& planned, const GripperModel& gripper,
+                                     const DatasetBuildOptions& options) {
+  ObjectBuildResult result;
+  result.entry = planned.entry;
+  const ProceduralObject object = GenerateProceduralObject(
+      planned.entry.category, DeriveSeed(planned.seed, {1}), planned.entry.id);
+  const ObjectSolid solid(object);
+  const SurfaceSamples dense = SampleSurface(solid, static_cast<size_t>(options.dense_samples),
+                                             DeriveSeed(planned.seed, {2}));
+  result.cloud = MakeLabelledCloud(object, dense, static_cast<size_t>(options.points_per_cloud));
+  const std::vector<uint8_t> preferred = GraspRegionMask(object, dense);
+  const std::vector<GraspCandidate> candidates = SampleAntipodalCandidates(
+      solid, dense, gripper, options.candidates, DeriveSeed(planned.seed, {3}), options.antipodal,
+      &result.sampler, &preferred);
+
+  const ObjectAsset asset = ObjectFromParts(object.id, object.AllPieces(), 150.0, false);
+  ObjectGrasps& grasps = result.grasps;
+  grasps.object_id = object.id;
+  grasps.category = object.category;
+  grasps.protocol = options.protocol.name;
+  for (const auto& a : result.cloud.affordances) grasps.affordance_poses[a.text];
+  for (const GraspCandidate& candidate : candidates) {
+    GraspCandidateRecord record;
+    record.pose = XyzwXyzFromPose(candidate.X_OG);
+    if (candidate.precheck_collision) {
+      record.outcome = "precheck_collision";
+    } else {
+      // Run from the stored 7-D pose so re-running a recorded pose reproduces this trial.
+      const TrialResult trial =
+          RunTrial(gripper, asset, PoseFromXyzwXyz(record.pose), options.protocol);
+      ++result.trials;
+      record.outcome = OutcomeName(trial.outcome);
+      if (trial.outcome == Outcome::kSuccess) ++result.successes;
+      record.contacts_after_close = ToRecords(trial.contacts_after_close);
+      record.contacts_final = ToRecords(trial.contacts_final);
+    }
+    const int index = static_cast<int>(grasps.candidates.size());
+    for (const std::string& text :
+         AffordancesServedBy(record, result.cloud, options.contact_tolerance_m)) {
+      grasps.affordance_poses[text].push_back(index);
+    }
+    grasps.candidates.push_back(std::move(record));
+  }
+  return result;
+}
+
+DatasetBuildSummary BuildDataset(const DatasetBuildOptions& options, const GripperModel& gripper) {
+  CheckOptions(options);
+  const auto start = std::chrono::steady_clock::now();
+  std::error_code ec;
+  std::filesystem::create_directories(options.out_dir + "/objects", ec);
+  if (ec) throw InputError(options.out_dir, "", "cannot create the output folder: " + ec.message());
+
+  const std::vector<PlannedObject> plan = PlanDataset(options);
+  int threads =
+      options.threads > 0 ? options.threads : static_cast<int>(std::thread::hardware_concurrency());
+  threads = std::max(1, std::min(threads, options.objects));
+
+  struct Done {
+    std::vector<std::string> affordances;
+    int trials = 0, successes = 0;
+    long poses = 0, candidates = 0;
+  };
+  std::vector<Done> done(plan.size());
+  std::atomic<size_t> next{0};
+  std::atomic<bool> failed{false};
+  std::mutex error_mutex;
+  std::string first_error;
+  bool first_error_is_input = false;
+  std::atomic<long> total_poses{0};
+  ProgressBar bar("dataset build", plan.size(), "objects", options.progress);
+  auto worker = [&] {
+    for (size_t i = next++; i < plan.size() && !failed; i = next++) {
+      try {
+        const ObjectBuildResult r = BuildDatasetObject(plan[i], gripper, options);
+        WriteCloudPly(options.out_dir + "/" + r.entry.cloud_file, r.cloud);
+        WriteObjectGrasps(options.out_dir + "/" + r.entry.grasps_file, r.grasps);
+        Done& d = done[i];
+        for (const auto& a : r.cloud.affordances) d.affordances.push_back(a.text);
+        d.trials = r.trials;
+        d.successes = r.successes;
+        d.candidates = static_cast<long>(r.grasps.candidates.size());
+        for (const auto& [text, indices] : r.grasps.affordance_poses) d.poses += indices.size();
+        total_poses += d.poses;
+        bar.SetStatus("poses " + std::to_string(total_poses.load()));
+        bar.Advance();
+      } catch (const InputError& e) {
+        std::lock_guard<std::mutex> lock(error_mutex);
+        if (!failed.exchange(true)) {
+          first_error = e.what();
+          first_error_is_input = true;
+        }
+      } catch (const std::exception& e) {
+        std::lock_guard<std::mutex> lock(error_mutex);
+        if (!failed.exchange(true)) first_error = plan[i].entry.id + ": " + e.what();
+      }
+    }
+  };
+  std::vector<std::thread> pool;
+  for (int t = 0; t < threads; ++t) pool.emplace_back(worker);
+  for (auto& t : pool) t.join();
+  bar.Finish();
+  if (failed) {
+    if (first_error_is_input) throw InputError(first_error);
+    throw std::runtime_error(first_error);
+  }
+
+  DatasetManifest manifest;
+  manifest.dir = options.out_dir;
+  manifest.seed = options.seed;
+  manifest.source = "procedural";
+  manifest.points_per_cloud = options.points_per_cloud;
+  std::set<std::string> vocabulary;
+  std::set<std::string> categories;
+  DatasetBuildSummary summary;
+  for (size_t i = 0; i < plan.size(); ++i) {
+    manifest.objects.push_back(plan[i].entry);
+    categories.insert(plan[i].entry.category);
+    vocabulary.insert(done[i].affordances.begin(), done[i].affordances.end());
+    summary.candidates += done[i].candidates;
+    summary.trials += done[i].trials;
+    summary.successes += done[i].successes;
+    summary.poses += done[i].poses;
+  }
+  manifest.affordances.assign(vocabulary.begin(), vocabulary.end());
+  for (const auto& [text, phrasings] : options.heldout_phrasings) {
+    if (vocabulary.count(text)) manifest.heldout_phrasings[text] = phrasings;
+  }
+  for (const auto& c : options.heldout_categories) {
+    if (categories.count(c)) manifest.heldout_categories.push_back(c);
+  }
+  WriteDatasetManifest(manifest);
+  summary.objects = static_cast<int>(plan.size());
+  summary.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return summary;
+}
+
+DatasetStats ComputeDatasetStats(const DatasetManifest& manifest) {
+  DatasetStats stats;
+  stats.objects = static_cast<int>(manifest.objects.size());
+  stats.affordances = static_cast<int>(manifest.affordances.size());
+  stats.points_per_cloud = manifest.points_per_cloud;
+  for (const auto& entry : manifest.objects) {
+    ++stats.split_objects[entry.split];
+    CategoryStats& c = stats.by_category[entry.category];
+    ++c.objects;
+    const LabelledCloud cloud = ReadCloudPly(manifest.dir + "/" + entry.cloud_file);
+    if (static_cast<int>(cloud.size()) != manifest.points_per_cloud) {
+      throw InputError(manifest.dir + "/" + entry.cloud_file, "element vertex",
+                       "has " + std::to_string(cloud.size()) + " points; the manifest says " +
+                           std::to_string(manifest.points_per_cloud));
+    }
+    const ObjectGrasps grasps = ReadObjectGrasps(manifest.dir + "/" + entry.grasps_file);
+    for (const auto& candidate : grasps.candidates) {
+      ++c.candidates;
+      ++c.outcomes[candidate.outcome];
+      if (candidate.outcome != "precheck_collision") ++c.trials;
+      if (candidate.outcome == "success") ++c.successes;
+    }
+    for (const auto& a : cloud.affordances)
+      stats.poses_per_object_affordance[{entry.id, a.text}] = 0;
+    for (const auto& [text, indices] : grasps.affordance_poses) {
+      const long n = static_cast<long>(indices.size());
+      stats.poses_per_object_affordance[{entry.id, text}] = n;
+      c.poses += n;
+      c.poses_by_affordance[text] += n;
+      stats.poses += n;
+    }
+  }
+  stats.categories = static_cast<int>(stats.by_category.size());
+  return stats;
+}
+
+}  // namespace affordbench

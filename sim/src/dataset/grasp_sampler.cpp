@@ -1,0 +1,283 @@
+#include "affordbench/sim/grasp_sampler.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "affordbench/core/random.h"
+#include "affordbench/sim/gripper.h"
+#include "convex_geometry.h"
+
+namespace affordbench {
+
+using dataset_internal::ConvexPiece;
+using dataset_internal::PieceFromMesh;
+using dataset_internal::PieceUnion;
+
+ObjectSolid::ObjectSolid(const ProceduralObject& object) : object_(object) {
+  piece_part_ = object_.PiecePartIndices();
+  std::vector<ConvexPiece> pieces;
+  for (const auto& mesh : object_.AllPieces()) pieces.push_back(PieceFromMesh(mesh));
+  union_ = std::make_unique<PieceUnion>(std::move(pieces));
+}
+
+ObjectSolid::~ObjectSolid() = default;
+
+SurfaceSamples SampleSurface(const ObjectSolid& solid, size_t count, uint64_t seed) {
+  struct Triangle {
+    Eigen::Vector3d a, b, c, n;
+    int piece;
+  };
+  std::vector<Triangle> triangles;
+  std::vector<double> cumulative;
+  double total = 0.0;
+  const std::vector<TriangleMesh> meshes = solid.object().AllPieces();
+  for (size_t k = 0; k < meshes.size(); ++k) {
+    for (const auto& t : meshes[k].triangles) {
+      Triangle tri{meshes[k].vertices[t[0]], meshes[k].vertices[t[1]], meshes[k].vertices[t[2]],
+                   Eigen::Vector3d::Zero(), static_cast<int>(k)};
+      const Eigen::Vector3d cross = (tri.b - tri.a).cross(tri.c - tri.a);
+      const double area = 0.5 * cross.norm();
+      if (area < 1e-14) continue;
+      tri.n = cross.normalized();
+      total += area;
+      triangles.push_back(tri);
+      cumulative.push_back(total);
+    }
+  }
+  SurfaceSamples out;
+  if (triangles.empty()) return out;
+  Rng rng(seed);
+  // Faces shared by touching pieces are inside the union: reject points within this distance
+  // of another piece (it also trims a sub-millimetre band along outer seams, harmlessly).
+  constexpr double kSeamTolerance = 2e-4;
+  const size_t max_draws = 50 * count + 1000;
+  for (size_t draw = 0; draw < max_draws && out.p_O.size() < count; ++draw) {
+    const double r = rng.Uniform() * total;
+    const size_t i = std::min<size_t>(
+        std::upper_bound(cumulative.begin(), cumulative.end(), r) - cumulative.begin(),
+        triangles.size() - 1);
+    const Triangle& tri = triangles[i];
+    double u = rng.Uniform(), v = rng.Uniform();
+    if (u + v > 1.0) {
+      u = 1.0 - u;
+      v = 1.0 - v;
+    }
+    const Eigen::Vector3d p = tri.a + u * (tri.b - tri.a) + v * (tri.c - tri.a);
+    if (solid.pieces().InsideOther(p, tri.piece, kSeamTolerance)) continue;
+    out.p_O.push_back(p);
+    out.n_O.push_back(tri.n);
+    out.part.push_back(solid.piece_part()[tri.piece]);
+  }
+  return out;
+}
+
+LabelledCloud MakeLabelledCloud(const ProceduralObject& object, const SurfaceSamples& dense,
+                                size_t n_points) {
+  const size_t n = dense.p_O.size();
+  std::vector<size_t> chosen;
+  if (n <= n_points) {
+    for (size_t i = 0; i < n; ++i) chosen.push_back(i);
+  } else {
+    std::vector<double> nearest(n, std::numeric_limits<double>::infinity());
+    size_t current = 0;
+    for (size_t k = 0; k < n_points; ++k) {
+      chosen.push_back(current);
+      const Eigen::Vector3d& c = dense.p_O[current];
+      size_t farthest = 0;
+      double farthest_d = -1.0;
+      for (size_t i = 0; i < n; ++i) {
+        const double d = (dense.p_O[i] - c).squaredNorm();
+        if (d < nearest[i]) nearest[i] = d;
+        if (nearest[i] > farthest_d) {
+          farthest_d = nearest[i];
+          farthest = i;
+        }
+      }
+      current = farthest;
+    }
+  }
+  LabelledCloud cloud;
+  for (size_t i : chosen) {
+    cloud.points.push_back(dense.p_O[i].cast<float>());
+    cloud.normals.push_back(dense.n_O[i].cast<float>());
+  }
+  for (const AffordanceSpec& spec : object.affordances) {
+    AffordanceLabels labels;
+    labels.text = spec.text;
+    labels.grasp_type = spec.grasp_type;
+    auto mask = [&](const std::vector<std::string>& parts) {
+      std::vector<bool> in_part(object.parts.size(), false);
+      for (const auto& name : parts) {
+        const int index = object.FindPart(name);
+        if (index >= 0) in_part[index] = true;
+      }
+      std::vector<uint8_t> out;
+      for (size_t i : chosen) out.push_back(in_part[dense.part[i]] ? 1 : 0);
+      return out;
+    };
+    labels.region = mask(spec.region_parts);
+    labels.grasp_region = mask(spec.grasp_parts);
+    cloud.affordances.push_back(std::move(labels));
+  }
+  return cloud;
+}
+
+namespace {
+
+struct OpenBox {
+  Eigen::Isometry3d X_BG;       // G -> box frame
+  Eigen::Vector3d half_extent;  // inflated
+};
+
+std::vector<OpenBox> OpenGripperBoxes(const GripperModel& gripper, double margin_m) {
+  std::vector<OpenBox> boxes;
+  for (const auto& [X_GB, size] : gripper.CollisionBoxesInG(gripper.min_angle())) {
+    boxes.push_back({X_GB.inverse(), 0.5 * size + Eigen::Vector3d::Constant(margin_m)});
+  }
+  return boxes;
+}
+
+bool Overlaps(const std::vector<OpenBox>& boxes, const Eigen::Isometry3d& X_OG,
+              const std::vector<Eigen::Vector3d>& surface_O) {
+  const Eigen::Isometry3d X_GO = X_OG.inverse();
+  for (const auto& p_O : surface_O) {
+    const Eigen::Vector3d p_G = X_GO * p_O;
+    for (const auto& box : boxes) {
+      const Eigen::Vector3d p_B = box.X_BG * p_G;
+      if ((p_B.cwiseAbs().array() <= box.half_extent.array()).all()) return true;
+    }
+  }
+  return false;
+}
+
+}  // namespace
+
+bool GripperOverlapsSurface(const GripperModel& gripper, const Eigen::Isometry3d& X_OG,
+                            const std::vector<Eigen::Vector3d>& surface_O, double margin_m) {
+  return Overlaps(OpenGripperBoxes(gripper, margin_m), X_OG, surface_O);
+}
+
+std::vector<GraspCandidate> SampleAntipodalCandidates(
+    const ObjectSolid& solid, const SurfaceSamples& surface, const GripperModel& gripper, int count,
+    uint64_t seed, const AntipodalOptions& options, SamplerCounts* counts,
+    const std::vector<uint8_t>* preferred) {
+  SamplerCounts local;
+  SamplerCounts& c = counts ? *counts : local;
+  std::vector<GraspCandidate> candidates;
+  if (surface.p_O.empty() || count <= 0) return candidates;
+  const std::vector<OpenBox> boxes = OpenGripperBoxes(gripper, options.precheck_margin_m);
+  const double max_width = gripper.Opening(gripper.min_angle()) - options.width_clearance_m;
+  const double pad_thickness = gripper.pad_size_m().x();
+  const double cos_max = std::cos(options.max_normal_angle_rad);
+  std::vector<size_t> preferred_indices;
+  if (preferred != nullptr) {
+    for (size_t i = 0; i < preferred->size() && i < surface.p_O.size(); ++i) {
+      if ((*preferred)[i]) preferred_indices.push_back(i);
+    }
+  }
+  Rng rng(seed);
+  const long max_attempts = static_cast<long>(count) * options.max_attempts_per_candidate;
+  for (long attempt = 0; attempt < max_attempts && static_cast<int>(candidates.size()) < count;
+       ++attempt) {
+    ++c.attempts;
+    const bool from_preferred = rng.Uniform() < options.preferred_fraction;
+    const size_t any = rng.UniformInt(surface.p_O.size());
+    const size_t i = from_preferred && !preferred_indices.empty()
+                         ? preferred_indices[any % preferred_indices.size()]
+                         : any;
+    const Eigen::Vector3d p = surface.p_O[i];
+    const Eigen::Vector3d d = -surface.n_O[i];
+    const bool flip = rng.Uniform() < 0.5;
+    // Any exit within the stroke with an antiparallel normal: for a hollow vessel that is the
+    // wall pinch (inner face) or the wrap across the whole vessel (far outer face).
+    std::vector<std::pair<double, Eigen::Vector3d>> exits;
+    solid.pieces().RayExits(p, d, &exits);
+    std::vector<std::pair<double, Eigen::Vector3d>> in_stroke, antipodal;
+    for (const auto& e : exits) {
+      if (e.first >= options.min_width_m && e.first <= max_width) in_stroke.push_back(e);
+    }
+    for (const auto& e : in_stroke) {
+      if (e.second.dot(d) >= cos_max) antipodal.push_back(e);
+    }
+    const size_t pick = rng.UniformInt(16);  // drawn every attempt: a fixed stream per attempt
+    if (in_stroke.empty()) {
+      ++c.no_opposite_surface;
+      continue;
+    }
+    if (antipodal.empty()) {
+      ++c.not_antipodal;
+      continue;
+    }
+    const double width = antipodal[pick % antipodal.size()].first;
+    GraspCandidate g;
+    g.p_O_entry = p;
+    g.p_O_exit = p + width * d;
+    g.width_m = width;
+    const Eigen::Vector3d x = flip ? Eigen::Vector3d(-d) : d;
+    Eigen::Vector3d helper =
+        std::abs(x.x()) < 0.9 ? Eigen::Vector3d::UnitX() : Eigen::Vector3d::UnitY();
+    const Eigen::Vector3d u = x.cross(helper).normalized();
+    const Eigen::Vector3d v = x.cross(u);
+    const Eigen::Vector3d centre = 0.5 * (g.p_O_entry + g.p_O_exit);
+    // Where the pad centres will be when they reach the surfaces (they move forward while
+    // closing).
+    const double contact_depth = gripper.DepthForHalfSpan(0.5 * width + 0.5 * pad_thickness);
+    // Roll the approach about the closing axis (and shift the depth) until the open gripper
+    // clears the object; keep the last try if none does (recorded as a pre-check collision).
+    g.precheck_collision = true;
+    for (int roll = 0; roll < options.approach_tries && g.precheck_collision; ++roll) {
+      const double phi = rng.Uniform(0.0, 2.0 * M_PI);
+      const double depth =
+          contact_depth + rng.Uniform(options.depth_offset_min_m, options.depth_offset_max_m);
+      const Eigen::Vector3d z = std::cos(phi) * u + std::sin(phi) * v;
+      const Eigen::Vector3d y = z.cross(x);
+      g.X_OG.linear().col(0) = x;
+      g.X_OG.linear().col(1) = y;
+      g.X_OG.linear().col(2) = z;
+      g.X_OG.translation() = centre - depth * z;
+      g.precheck_collision = Overlaps(boxes, g.X_OG, surface.p_O);
+    }
+    if (g.precheck_collision) ++c.precheck_collisions;
+    candidates.push_back(g);
+  }
+  return candidates;
+}
+
+std::vector<uint8_t> GraspRegionMask(const ProceduralObject& object,
+                                     const SurfaceSamples& surface) {
+  std::vector<bool> in_grasp_region(object.parts.size(), false);
+  for (const auto& spec : object.affordances) {
+    for (const auto& name : spec.grasp_parts) {
+      const int index = object.FindPart(name);
+      if (index >= 0) in_grasp_region[index] = true;
+    }
+  }
+  std::vector<uint8_t> mask;
+  for (int part : surface.part) mask.push_back(in_grasp_region[part] ? 1 : 0);
+  return mask;
+}
+
+bool BothPadsOnMask(const std::vector<GraspContactRecord>& contacts, const LabelledCloud& cloud,
+                    const std::vector<uint8_t>& mask, double tolerance_m) {
+  bool pad_seen[2] = {false, false};
+  const double tol2 = tolerance_m * tolerance_m;
+  for (const auto& contact : contacts) {
+    if (contact.pad < 0 || contact.pad > 1) return false;
+    const Eigen::Vector3f p = contact.p_O.cast<float>();
+    double best = std::numeric_limits<double>::infinity();
+    size_t best_i = 0;
+    for (size_t i = 0; i < cloud.points.size(); ++i) {
+      const double d = (cloud.points[i] - p).squaredNorm();
+      if (d < best) {
+        best = d;
+        best_i = i;
+      }
+    }
+    if (best > tol2 || !mask[best_i]) return false;
+    pad_seen[contact.pad] = true;
+  }
+  return pad_seen[0] && pad_seen[1];
+}
+
+}  // namespace affordbench

@@ -1,0 +1,190 @@
+// The shake-v1 protocol block: YAML parsing with strict keys, types and ranges.
+#include <yaml-cpp/yaml.h>
+
+#include <cmath>
+#include <limits>
+#include <sstream>
+
+#include "affordbench/core/error.h"
+#include "affordbench/core/files.h"
+#include "affordbench/sim/trial.h"
+
+namespace affordbench {
+namespace {
+
+enum class Range { kPositive, kNonNegative, kAny };
+
+struct DoubleField {
+  const char* key;
+  double ProtocolParams::*member;
+  Range range;
+};
+struct IntField {
+  const char* key;
+  int ProtocolParams::*member;
+  int min_value;
+};
+
+const DoubleField kDoubleFields[] = {
+    {"time_step_s", &ProtocolParams::time_step_s, Range::kPositive},
+    {"gravity_m_s2", &ProtocolParams::gravity_m_s2, Range::kNonNegative},
+    {"friction", &ProtocolParams::friction, Range::kNonNegative},
+    {"spawn_penetration_tolerance_m", &ProtocolParams::spawn_penetration_tolerance_m,
+     Range::kNonNegative},
+    {"close_speed_m_s", &ProtocolParams::close_speed_m_s, Range::kPositive},
+    {"close_force_n", &ProtocolParams::close_force_n, Range::kPositive},
+    {"close_timeout_s", &ProtocolParams::close_timeout_s, Range::kPositive},
+    {"stall_speed_m_s", &ProtocolParams::stall_speed_m_s, Range::kPositive},
+    {"stall_time_s", &ProtocolParams::stall_time_s, Range::kNonNegative},
+    {"settle_s", &ProtocolParams::settle_s, Range::kNonNegative},
+    {"lift_height_m", &ProtocolParams::lift_height_m, Range::kNonNegative},
+    {"lift_duration_s", &ProtocolParams::lift_duration_s, Range::kNonNegative},
+    {"shake_translation_m", &ProtocolParams::shake_translation_m, Range::kNonNegative},
+    {"shake_rotation_rad", &ProtocolParams::shake_rotation_rad, Range::kNonNegative},
+    {"shake_frequency_hz", &ProtocolParams::shake_frequency_hz, Range::kPositive},
+    {"hold_s", &ProtocolParams::hold_s, Range::kNonNegative},
+    {"success_max_translation_m", &ProtocolParams::success_max_translation_m, Range::kPositive},
+    {"success_max_rotation_rad", &ProtocolParams::success_max_rotation_rad, Range::kPositive},
+    {"unstable_speed_m_s", &ProtocolParams::unstable_speed_m_s, Range::kPositive},
+};
+const IntField kIntFields[] = {
+    {"solver_iterations", &ProtocolParams::solver_iterations, 1},
+    {"shake_cycles", &ProtocolParams::shake_cycles, 0},
+};
+
+std::string Describe(const YAML::Node& node) {
+  if (node.IsScalar()) return "'" + node.Scalar() + "'";
+  if (node.IsSequence()) return "a list";
+  if (node.IsMap()) return "a mapping";
+  return "nothing";
+}
+
+double ReadDouble(const YAML::Node& node, const std::string& source, const std::string& path,
+                  Range range) {
+  double value = std::numeric_limits<double>::quiet_NaN();
+  if (node.IsScalar()) {
+    try {
+      value = node.as<double>();
+    } catch (const YAML::Exception&) {
+    }
+  }
+  if (!std::isfinite(value)) {
+    throw InputError(source, path, "expected a finite number, got " + Describe(node));
+  }
+  if (range == Range::kPositive && !(value > 0.0)) {
+    throw InputError(source, path, "expected a number > 0, got " + node.Scalar());
+  }
+  if (range == Range::kNonNegative && !(value >= 0.0)) {
+    throw InputError(source, path, "expected a number >= 0, got " + node.Scalar());
+  }
+  return value;
+}
+
+int ReadInt(const YAML::Node& node, const std::string& source, const std::string& path,
+            int min_value) {
+  int value = 0;
+  bool ok = node.IsScalar();
+  if (ok) {
+    try {
+      value = node.as<int>();
+    } catch (const YAML::Exception&) {
+      ok = false;
+    }
+  }
+  if (!ok) throw InputError(source, path, "expected an integer, got " + Describe(node));
+  if (value < min_value) {
+    throw InputError(
+        source, path,
+        "expected an integer >= " + std::to_string(min_value) + ", got " + std::to_string(value));
+  }
+  return value;
+}
+
+}  // namespace
+
+const char* OutcomeName(Outcome outcome) {
+  switch (outcome) {
+    case Outcome::kSuccess:
+      return "success";
+    case Outcome::kSlipped:
+      return "slipped";
+    case Outcome::kEmpty:
+      return "empty";
+    case Outcome::kCollisionAtSpawn:
+      return "collision_at_spawn";
+    case Outcome::kUnstable:
+      return "unstable";
+  }
+  return "unknown";
+}
+
+ProtocolParams ParseProtocol(const YAML::Node& node, const std::string& source,
+                             const std::string& key_prefix) {
+  ProtocolParams params;
+  const std::string prefix = key_prefix.empty() ? "" : key_prefix + ".";
+  if (!node || node.IsNull()) return params;
+  if (!node.IsMap()) {
+    throw InputError(source, key_prefix, "expected a mapping of protocol parameters");
+  }
+  for (const auto& entry : node) {
+    const std::string key = entry.first.IsScalar() ? entry.first.Scalar() : "?";
+    const std::string path = prefix + key;
+    const YAML::Node& value = entry.second;
+    bool known = false;
+    if (key == "name") {
+      known = true;
+      if (!value.IsScalar() || value.Scalar() != "shake-v1") {
+        throw InputError(source, path,
+                         "unknown protocol " + Describe(value) + "; expected 'shake-v1'");
+      }
+      params.name = value.Scalar();
+    }
+    for (const DoubleField& f : kDoubleFields) {
+      if (key == f.key) {
+        params.*(f.member) = ReadDouble(value, source, path, f.range);
+        known = true;
+      }
+    }
+    for (const IntField& f : kIntFields) {
+      if (key == f.key) {
+        params.*(f.member) = ReadInt(value, source, path, f.min_value);
+        known = true;
+      }
+    }
+    if (!known) {
+      std::string keys = "name";
+      for (const DoubleField& f : kDoubleFields) keys += std::string(", ") + f.key;
+      for (const IntField& f : kIntFields) keys += std::string(", ") + f.key;
+      throw InputError(source, path, "unknown protocol key; known keys: " + keys);
+    }
+  }
+  if (params.time_step_s > 0.05) {
+    throw InputError(source, prefix + "time_step_s", "expected at most 0.05 s");
+  }
+  return params;
+}
+
+ProtocolParams LoadProtocolFile(const std::string& path) {
+  const std::string text = ReadFileOrThrow(path);
+  YAML::Node root;
+  try {
+    root = YAML::Load(text);
+  } catch (const YAML::ParserException& e) {
+    throw InputError(path, "line " + std::to_string(e.mark.line + 1), "malformed YAML: " + e.msg);
+  }
+  if (root.IsMap() && root.size() == 1 && root["protocol"]) {
+    return ParseProtocol(root["protocol"], path, "protocol");
+  }
+  return ParseProtocol(root, path, "");
+}
+
+std::string ProtocolToYaml(const ProtocolParams& protocol) {
+  std::ostringstream out;
+  out.precision(17);
+  out << "name: " << protocol.name << "\n";
+  for (const DoubleField& f : kDoubleFields) out << f.key << ": " << protocol.*(f.member) << "\n";
+  for (const IntField& f : kIntFields) out << f.key << ": " << protocol.*(f.member) << "\n";
+  return out.str();
+}
+
+}  // namespace affordbench

@@ -1,0 +1,219 @@
+// The shake-v1 trial: spawn check, close, settle, contacts, lift, shake, hold, decide.
+#include "affordbench/sim/trial.h"
+
+#include <chrono>
+#include <cmath>
+
+#include "affordbench/sim/gripper.h"
+#include "trial_world.h"
+
+namespace affordbench {
+namespace {
+
+using physics::TrialWorld;
+constexpr double kPi = 3.14159265358979323846;
+// An object further than this from G has been flung away; angular speeds above this are
+// numerical blow-ups, not physics.
+constexpr double kUnstableAngularSpeed = 500.0;
+
+double Elapsed(std::chrono::steady_clock::time_point start) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
+
+// 0 -> 1 with zero velocity at both ends.
+double SmoothStep(double u) {
+  u = std::min(1.0, std::max(0.0, u));
+  return 0.5 - 0.5 * std::cos(kPi * u);
+}
+
+// A Hann-windowed sine: `cycles` periods, zero displacement and velocity at both ends.
+double WindowedSine(double t, double frequency_hz, int cycles) {
+  const double duration = cycles / frequency_hz;
+  if (t <= 0.0 || t >= duration) return 0.0;
+  const double window = std::sin(kPi * t / duration);
+  return std::sin(2.0 * kPi * frequency_hz * t) * window * window;
+}
+
+double RotationAngle(const Eigen::Matrix3d& R) { return Eigen::AngleAxisd(R).angle(); }
+
+bool Unstable(const TrialWorld& world, const ProtocolParams& protocol) {
+  const Eigen::Vector3d p = world.X_WO().translation();
+  const Eigen::Vector3d v = world.ObjectLinearVelocity();
+  const Eigen::Vector3d w = world.ObjectAngularVelocity();
+  if (!p.allFinite() || !v.allFinite() || !w.allFinite()) return true;
+  if (v.norm() > protocol.unstable_speed_m_s || w.norm() > kUnstableAngularSpeed) return true;
+  for (int side = 0; side < 2; ++side) {
+    if (!std::isfinite(world.HalfSpan(side)) || !std::isfinite(world.Depth(side))) return true;
+  }
+  return false;
+}
+
+}  // namespace
+
+TrialResult RunTrial(const GripperModel& gripper, const ObjectAsset& object,
+                     const Eigen::Isometry3d& X_OG, const ProtocolParams& protocol) {
+  const auto start = std::chrono::steady_clock::now();
+  TrialResult result;
+  // The object sits at the world origin: W = O at spawn.
+  const Eigen::Isometry3d X_WG0 = X_OG;
+  TrialWorld world(gripper, &object, X_WG0, protocol);
+  const double dt = protocol.time_step_s;
+  auto finish = [&](Outcome outcome) {
+    result.outcome = outcome;
+    result.sim_time_s = result.steps * dt;
+    result.wall_time_s = Elapsed(start);
+    return result;
+  };
+  auto step = [&]() {
+    world.Step();
+    ++result.steps;
+    return !Unstable(world, protocol);
+  };
+
+  // 1. Spawn check, before any step: never let the solver push the bodies apart.
+  result.spawn_penetration_m = world.SpawnPenetration();
+  if (result.spawn_penetration_m > protocol.spawn_penetration_tolerance_m) {
+    return finish(Outcome::kCollisionAtSpawn);
+  }
+
+  // 2. Close, gravity off: both fingers share one command (the mimic), force-capped.
+  for (int side = 0; side < 2; ++side) {
+    world.CommandFingerVelocity(side, -protocol.close_speed_m_s, protocol.close_force_n);
+  }
+  const long close_steps = static_cast<long>(std::ceil(protocol.close_timeout_s / dt));
+  const long stall_steps = std::max(1L, static_cast<long>(std::ceil(protocol.stall_time_s / dt)));
+  long stalled_for = 0;
+  for (long i = 0; i < close_steps; ++i) {
+    if (!step()) return finish(Outcome::kUnstable);
+    bool both_stalled = true;
+    for (int side = 0; side < 2; ++side) {
+      const bool at_limit = world.HalfSpan(side) <= world.min_half_span() + 1e-4;
+      both_stalled &= at_limit || std::abs(world.HalfSpanVelocity(side)) < protocol.stall_speed_m_s;
+    }
+    stalled_for = both_stalled ? stalled_for + 1 : 0;
+    if (stalled_for >= stall_steps) break;
+  }
+  const long settle_steps = static_cast<long>(std::llround(protocol.settle_s / dt));
+  for (long i = 0; i < settle_steps; ++i) {
+    if (!step()) return finish(Outcome::kUnstable);
+  }
+  result.opening_after_close_m = world.HalfSpan(0) + world.HalfSpan(1) - gripper.pad_size_m().x();
+  result.contacts_after_close = world.PadContacts();
+  const std::array<bool, 2> touching = world.PadsTouching();
+  if (!touching[0] && !touching[1]) return finish(Outcome::kEmpty);
+
+  // The drive holds: it keeps pressing with its force cap but closes no further (a finger
+  // pushed harder than the cap yields outward).
+  for (int side = 0; side < 2; ++side) {
+    world.CommandFingerVelocity(side, 0.0, protocol.close_force_n);
+  }
+  // 3. Disturb, gravity on: lift along world +z, shake along the approach, then about the
+  //    closing axis through the pad centres.
+  world.SetObjectGravity(protocol.gravity_m_s2);
+  const Eigen::Isometry3d X_GO_start = world.X_WG().inverse() * world.X_WO();
+  const Eigen::Vector3d p_GT(0.0, 0.0, 0.5 * (world.Depth(0) + world.Depth(1)));
+  long t_index = 0;  // steps since the disturbance began
+  auto base_pose_at = [&](double t) {
+    Eigen::Isometry3d X_WG = X_WG0;
+    double s = t;
+    const double lift = protocol.lift_duration_s > 0.0 ? SmoothStep(s / protocol.lift_duration_s)
+                                                       : (s >= 0.0 ? 1.0 : 0.0);
+    X_WG.pretranslate(Eigen::Vector3d(0, 0, protocol.lift_height_m * lift));
+    s -= protocol.lift_duration_s;
+    const double shake_duration = protocol.shake_cycles / protocol.shake_frequency_hz;
+    const double d = protocol.shake_translation_m *
+                     WindowedSine(s, protocol.shake_frequency_hz, protocol.shake_cycles);
+    X_WG.translate(Eigen::Vector3d(0, 0, d));  // along G's approach axis
+    s -= shake_duration;
+    const double phi = protocol.shake_rotation_rad *
+                       WindowedSine(s, protocol.shake_frequency_hz, protocol.shake_cycles);
+    X_WG = X_WG * Eigen::Translation3d(p_GT) * Eigen::AngleAxisd(phi, Eigen::Vector3d::UnitX()) *
+           Eigen::Translation3d(-p_GT);
+    return X_WG;
+  };
+  const double disturb_duration = protocol.lift_duration_s +
+                                  2.0 * protocol.shake_cycles / protocol.shake_frequency_hz +
+                                  protocol.hold_s;
+  const long disturb_steps = static_cast<long>(std::llround(disturb_duration / dt));
+  for (long i = 0; i < disturb_steps; ++i) {
+    ++t_index;
+    world.SetBaseTarget(base_pose_at(t_index * dt));
+    if (!step()) return finish(Outcome::kUnstable);
+  }
+
+  // 4. Decide.
+  result.contacts_final = world.PadContacts();
+  const Eigen::Isometry3d X_GO_end = world.X_WG().inverse() * world.X_WO();
+  const Eigen::Vector3d p_G_start = X_GO_start * object.p_OCm;
+  const Eigen::Vector3d p_G_end = X_GO_end * object.p_OCm;
+  result.object_translation_m = (p_G_end - p_G_start).norm();
+  result.object_rotation_rad = RotationAngle(X_GO_start.linear().transpose() * X_GO_end.linear());
+  const std::array<bool, 2> holding = world.PadsTouching();
+  const bool success = holding[0] && holding[1] &&
+                       result.object_translation_m < protocol.success_max_translation_m &&
+                       result.object_rotation_rad < protocol.success_max_rotation_rad;
+  return finish(success ? Outcome::kSuccess : Outcome::kSlipped);
+}
+
+ObjectAsset BoxObject(const Eigen::Vector3d& size_m, double density_kg_m3) {
+  ObjectAsset a;
+  a.name = "box";
+  ConvexPart part;
+  const Eigen::Vector3d h = 0.5 * size_m;
+  for (int i = 0; i < 8; ++i) {
+    part.hull_vertices.emplace_back((i & 1) ? h.x() : -h.x(), (i & 2) ? h.y() : -h.y(),
+                                    (i & 4) ? h.z() : -h.z());
+  }
+  a.parts.push_back(part);
+  a.density_kg_m3 = density_kg_m3;
+  a.volume_m3 = size_m.prod();
+  a.mass_kg = density_kg_m3 * a.volume_m3;
+  const Eigen::Vector3d sq = size_m.cwiseProduct(size_m);
+  a.I_Cm_O = (a.mass_kg / 12.0 * Eigen::Vector3d(sq.y() + sq.z(), sq.x() + sq.z(), sq.x() + sq.y()))
+                 .asDiagonal();
+  a.bounds_O = Eigen::AlignedBox3d(-h, h);
+  return a;
+}
+
+SimulatedPads DriveSimulatedGripper(const GripperModel& gripper, double theta,
+                                    const ProtocolParams& protocol) {
+  const Eigen::Isometry3d X_WG = Eigen::Isometry3d::Identity();
+  TrialWorld world(gripper, nullptr, X_WG, protocol);
+  const double target = gripper.PadCentreHalfSpan(theta);
+  const double dt = protocol.time_step_s;
+  const long max_steps = static_cast<long>(std::ceil(2.0 / dt));
+  const long hold_steps = static_cast<long>(std::ceil(0.1 / dt));
+  long held = 0;
+  for (long i = 0; i < max_steps && held < hold_steps; ++i) {
+    bool arrived = true;
+    for (int side = 0; side < 2; ++side) {
+      const double error = target - world.HalfSpan(side);
+      const double v =
+          std::max(-protocol.close_speed_m_s, std::min(protocol.close_speed_m_s, error / dt));
+      world.CommandFingerVelocity(side, v, protocol.close_force_n);
+      arrived &= std::abs(error) < 1e-5;
+    }
+    world.Step();
+    held = arrived ? held + 1 : 0;
+  }
+  SimulatedPads pads;
+  const Eigen::Isometry3d X_GW = world.X_WG().inverse();
+  pads.p_G_left = X_GW * world.X_WPad(GripperModel::kLeft).translation();
+  pads.p_G_right = X_GW * world.X_WPad(GripperModel::kRight).translation();
+  pads.opening_m = pads.p_G_right.x() - pads.p_G_left.x() - gripper.pad_size_m().x();
+  pads.depth_m = 0.5 * (pads.p_G_left.z() + pads.p_G_right.z());
+  return pads;
+}
+
+double RunBareStepping(const GripperModel& gripper, const ObjectAsset& object,
+                       const Eigen::Isometry3d& X_OG, const ProtocolParams& protocol, long steps) {
+  TrialWorld world(gripper, &object, X_OG, protocol);
+  for (int side = 0; side < 2; ++side) {
+    world.CommandFingerVelocity(side, -protocol.close_speed_m_s, protocol.close_force_n);
+  }
+  const auto start = std::chrono::steady_clock::now();
+  for (long i = 0; i < steps; ++i) world.StepBare();
+  return Elapsed(start);
+}
+
+}  // namespace affordbench

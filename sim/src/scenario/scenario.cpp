@@ -1,0 +1,312 @@
+#include "affordbench/sim/scenario.h"
+
+#include <sys/stat.h>
+#include <yaml-cpp/yaml.h>
+
+#include <cmath>
+#include <functional>
+#include <limits>
+#include <map>
+#include <set>
+
+#include "affordbench/core/error.h"
+#include "affordbench/core/files.h"
+
+namespace affordbench {
+namespace {
+
+bool FileExists(const std::string& path) {
+  struct stat st {};
+  return stat(path.c_str(), &st) == 0 && S_ISREG(st.st_mode);
+}
+
+std::string Stem(const std::string& path) {
+  const size_t slash = path.find_last_of('/');
+  std::string name = slash == std::string::npos ? path : path.substr(slash + 1);
+  const size_t dot = name.find_last_of('.');
+  return dot == std::string::npos || dot == 0 ? name : name.substr(0, dot);
+}
+
+// Reads one YAML mapping strictly: every key must be consumed, or Finish() names the unknown
+// one. Errors carry "file:line" and the key path.
+class StrictMap {
+ public:
+  StrictMap(const YAML::Node& node, std::string path, const std::string& source)
+      : node_(node), path_(std::move(path)), source_(source) {
+    if (!node_.IsMap()) Fail(node_, path_, "expected a mapping (key: value pairs)");
+  }
+
+  bool Has(const std::string& key) const { return static_cast<bool>(node_[key]); }
+
+  YAML::Node Take(const std::string& key) {
+    taken_.insert(key);
+    return node_[key];
+  }
+
+  std::string KeyPath(const std::string& key) const {
+    return path_.empty() ? key : path_ + "." + key;
+  }
+
+  std::string String(const std::string& key, const std::string& fallback, bool required = false) {
+    const YAML::Node v = Take(key);
+    if (!v) {
+      if (required) Fail(node_, KeyPath(key), "is required (a string)");
+      return fallback;
+    }
+    if (!v.IsScalar()) Fail(v, KeyPath(key), "expected a string");
+    return v.Scalar();
+  }
+
+  double Number(const std::string& key, double fallback, double lo, double hi) {
+    const YAML::Node v = Take(key);
+    if (!v) return fallback;
+    double x = 0;
+    if (!v.IsScalar() || !YAML::convert<double>::decode(v, x) || !std::isfinite(x)) {
+      Fail(v, KeyPath(key), "expected a number, got " + Describe(v));
+    }
+    if (x < lo || x > hi) {
+      Fail(v, KeyPath(key), "expected a number in [" + Format(lo) + ", " + Format(hi) + "], got " +
+                                v.Scalar());
+    }
+    return x;
+  }
+
+  int64_t Integer(const std::string& key, int64_t fallback, int64_t lo, int64_t hi) {
+    const YAML::Node v = Take(key);
+    if (!v) return fallback;
+    int64_t x = 0;
+    if (!v.IsScalar() || !YAML::convert<int64_t>::decode(v, x)) {
+      Fail(v, KeyPath(key), "expected an integer, got " + Describe(v));
+    }
+    if (x < lo || x > hi) {
+      Fail(v, KeyPath(key),
+           "expected an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) +
+               "], got " + v.Scalar());
+    }
+    return x;
+  }
+
+  bool Bool(const std::string& key, bool fallback) {
+    const YAML::Node v = Take(key);
+    if (!v) return fallback;
+    bool x = false;
+    if (!v.IsScalar() || !YAML::convert<bool>::decode(v, x)) {
+      Fail(v, KeyPath(key), "expected true or false, got " + Describe(v));
+    }
+    return x;
+  }
+
+  void Finish() const {
+    for (const auto& item : node_) {
+      const std::string key = item.first.Scalar();
+      if (!taken_.count(key)) {
+        std::string known;
+        for (const auto& k : taken_) known += (known.empty() ? "" : ", ") + k;
+        Fail(item.first, KeyPath(key), "unknown key; expected one of: " + known);
+      }
+    }
+  }
+
+  [[noreturn]] void Fail(const YAML::Node& at, const std::string& key_path,
+                         const std::string& problem) const {
+    const YAML::Mark mark = at.Mark();
+    const std::string where =
+        mark.line >= 0 ? source_ + ":" + std::to_string(mark.line + 1) : source_;
+    throw InputError(where, key_path, problem);
+  }
+
+  static std::string Describe(const YAML::Node& v) {
+    if (v.IsScalar()) return "'" + v.Scalar() + "'";
+    if (v.IsSequence()) return "a list";
+    if (v.IsMap()) return "a mapping";
+    return "nothing";
+  }
+
+ private:
+  static std::string Format(double x) {
+    if (x == std::numeric_limits<double>::max()) return "inf";
+    char buffer[32];
+    std::snprintf(buffer, sizeof(buffer), "%g", x);
+    return buffer;
+  }
+
+  YAML::Node node_;
+  std::string path_;
+  const std::string& source_;
+  std::set<std::string> taken_;
+};
+
+constexpr double kInf = std::numeric_limits<double>::max();
+
+class Parser {
+ public:
+  Parser(std::string source, std::string base_dir)
+      : source_(std::move(source)), base_dir_(std::move(base_dir)) {}
+
+  Scenario Parse(const YAML::Node& root) {
+    Scenario s;
+    s.source = source_;
+    StrictMap top(root, "", source_);
+    s.name = top.String("name", Stem(source_));
+    if (s.name.empty() || s.name.find('/') != std::string::npos) {
+      top.Fail(top.Take("name"), "name", "expected a non-empty name without '/'");
+    }
+    s.seed = static_cast<uint64_t>(top.Integer("seed", 0, 0, std::numeric_limits<int64_t>::max()));
+    s.threads = static_cast<int>(top.Integer("threads", 0, 0, 256));
+    s.poses_per_query = static_cast<int>(top.Integer("poses_per_query", 8, 1, 100000));
+    s.report = top.Bool("report", true);
+    s.out_dir = top.String("out", "runs/" + s.name);
+
+    if (top.Has("model")) {
+      s.model = ResolveExisting(top, "model", top.String("model", ""));
+    } else {
+      s.model = DataPath("assets/models/3dapnet-default.abck");
+    }
+
+    if (top.Has("sampler")) {
+      StrictMap m(top.Take("sampler"), "sampler", source_);
+      s.sampler.name = m.String("name", s.sampler.name);
+      if (s.sampler.name != "ddim" && s.sampler.name != "ddpm") {
+        m.Fail(m.Take("name"), "sampler.name", "expected 'ddim' or 'ddpm', got '" + s.sampler.name + "'");
+      }
+      s.sampler.steps = static_cast<int>(m.Integer("steps", s.sampler.steps, 1, 1000));
+      s.sampler.guidance = m.Number("guidance", s.sampler.guidance, 0.0, 100.0);
+      m.Finish();
+    }
+
+    if (top.Has("protocol")) {
+      s.protocol = ParseProtocol(top.Take("protocol"), source_);
+    }
+
+    ParseObjects(top, &s);
+    ParseQueries(top, &s);
+    top.Finish();
+    return s;
+  }
+
+ private:
+  void ParseObjects(StrictMap& top, Scenario* s) {
+    const YAML::Node list = top.Take("objects");
+    if (!list) top.Fail(YAML::Node(), "objects", "is required: a list of generated or mesh objects");
+    if (!list.IsSequence() || list.size() == 0) {
+      top.Fail(list, "objects", "expected a non-empty list");
+    }
+    std::set<std::string> mesh_ids;
+    for (size_t i = 0; i < list.size(); ++i) {
+      const std::string path = "objects[" + std::to_string(i) + "]";
+      StrictMap item(list[i], path, source_);
+      ObjectSpec spec;
+      spec.where = source_ + ":" + std::to_string(list[i].Mark().line + 1) + " " + path;
+      const bool generated = item.Has("generated");
+      const bool mesh = item.Has("mesh");
+      if (generated == mesh) {
+        item.Fail(list[i], path, "expected exactly one of 'generated' or 'mesh'");
+      }
+      if (generated) {
+        spec.kind = ObjectSpec::Kind::kGenerated;
+        StrictMap g(item.Take("generated"), path + ".generated", source_);
+        spec.generated.category = g.String("category", "", true);
+        spec.generated.count = static_cast<int>(g.Integer("count", 1, 1, 100000));
+        spec.generated.seed =
+            static_cast<uint64_t>(g.Integer("seed", 0, 0, std::numeric_limits<int64_t>::max()));
+        g.Finish();
+      } else {
+        spec.kind = ObjectSpec::Kind::kMesh;
+        StrictMap m(item.Take("mesh"), path + ".mesh", source_);
+        spec.mesh.file = ResolveExisting(m, "file", m.String("file", "", true));
+        spec.mesh.id = m.String("id", Stem(spec.mesh.file));
+        spec.mesh.scale = m.Number("scale", 1.0, 1e-6, 1e6);
+        spec.mesh.density_kg_m3 = m.Number("density", 150.0, 1e-3, 1e5);
+        if (m.Has("labels")) spec.mesh.labels = ResolveExisting(m, "labels", m.String("labels", ""));
+        spec.mesh.category = m.String("category", "mesh");
+        if (!mesh_ids.insert(spec.mesh.id).second) {
+          m.Fail(list[i], path + ".mesh.id", "duplicate object id '" + spec.mesh.id + "'");
+        }
+        m.Finish();
+      }
+      item.Finish();
+      s->objects.push_back(std::move(spec));
+    }
+  }
+
+  void ParseQueries(StrictMap& top, Scenario* s) {
+    const YAML::Node list = top.Take("queries");
+    if (!list) top.Fail(YAML::Node(), "queries", "is required: a list of affordance texts");
+    if (!list.IsSequence() || list.size() == 0) {
+      top.Fail(list, "queries", "expected a non-empty list of texts or {text, ground_truth}");
+    }
+    std::set<std::string> seen;
+    for (size_t i = 0; i < list.size(); ++i) {
+      const std::string path = "queries[" + std::to_string(i) + "]";
+      QuerySpec q;
+      if (list[i].IsScalar()) {
+        q.text = list[i].Scalar();
+      } else {
+        StrictMap m(list[i], path, source_);
+        q.text = m.String("text", "", true);
+        q.ground_truth = m.String("ground_truth", "");
+        m.Finish();
+      }
+      if (!IsUsableText(q.text)) {
+        top.Fail(list[i], path, "expected a non-empty affordance text of printable characters (at most 200 bytes)");
+      }
+      if (q.ground_truth.empty()) q.ground_truth = q.text;
+      if (!seen.insert(q.text).second) top.Fail(list[i], path, "duplicate query '" + q.text + "'");
+      s->queries.push_back(std::move(q));
+    }
+  }
+
+  static bool IsUsableText(const std::string& text) {
+    if (text.empty() || text.size() > 200) return false;
+    bool any_visible = false;
+    for (unsigned char c : text) {
+      if (c < 0x20 || c == 0x7f) return false;
+      if (c != ' ') any_visible = true;
+    }
+    return any_visible;
+  }
+
+  std::string ResolveExisting(StrictMap& map, const std::string& key, const std::string& value) {
+    if (value.empty()) map.Fail(map.Take(key), map.KeyPath(key), "expected a file path");
+    std::vector<std::string> candidates;
+    if (value[0] == '/') {
+      candidates.push_back(value);
+    } else {
+      candidates.push_back(base_dir_.empty() ? value : base_dir_ + "/" + value);
+      candidates.push_back(DataPath(value));
+    }
+    for (const auto& c : candidates) {
+      if (FileExists(c)) return c;
+    }
+    map.Fail(map.Take(key), map.KeyPath(key),
+             "file '" + value + "' not found (looked in " + candidates.front() +
+                 (candidates.size() > 1 ? " and " + candidates.back() : "") + ")");
+  }
+
+  std::string source_;
+  std::string base_dir_;
+};
+
+}  // namespace
+
+Scenario ParseScenario(const std::string& yaml_text, const std::string& source,
+                       const std::string& base_dir) {
+  YAML::Node root;
+  try {
+    root = YAML::Load(yaml_text);
+  } catch (const YAML::Exception& e) {
+    throw InputError(source + ":" + std::to_string(e.mark.line + 1), "",
+                     "malformed YAML: " + e.msg);
+  }
+  if (!root || root.IsNull()) throw InputError(source, "", "empty scenario; expected a mapping");
+  return Parser(source, base_dir).Parse(root);
+}
+
+Scenario LoadScenario(const std::string& path) {
+  const std::string text = ReadFileOrThrow(path);
+  const size_t slash = path.find_last_of('/');
+  const std::string base_dir = slash == std::string::npos ? "." : path.substr(0, slash);
+  return ParseScenario(text, path, base_dir);
+}
+
+}  // namespace affordbench

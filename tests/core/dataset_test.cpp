@@ -1,0 +1,139 @@
+#include "affordbench/core/dataset.h"
+
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include "affordbench/core/error.h"
+
+namespace affordbench {
+namespace {
+
+class DatasetFormatTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = (std::filesystem::temp_directory_path() /
+            ("affordbench_dataset_test_" + std::to_string(getpid()) + "_" +
+             ::testing::UnitTest::GetInstance()->current_test_info()->name()))
+               .string();
+    std::filesystem::create_directories(dir_ + "/objects");
+  }
+  void TearDown() override { std::filesystem::remove_all(dir_); }
+
+  // A one-object dataset: a 3-point cloud and two candidates, one verified for "grasp".
+  DatasetManifest WriteTiny() {
+    LabelledCloud cloud;
+    cloud.points = {{0, 0, 0}, {0.01f, 0, 0}, {0, 0.01f, 0}};
+    cloud.affordances.push_back({"grasp", true, {1, 1, 0}, {1, 1, 0}});
+    WriteCloudPly(dir_ + "/objects/mug_0000.ply", cloud);
+    ObjectGrasps grasps;
+    grasps.object_id = "mug_0000";
+    grasps.category = "mug";
+    grasps.protocol = "shake-v1";
+    GraspCandidateRecord a;
+    a.pose = {0, 0, 0, 1, 0.1, 0.2, 0.3};
+    a.outcome = "success";
+    a.contacts_after_close = {{0, {0, 0, 0}, {1, 0, 0}, 0.5}, {1, {0.01, 0, 0}, {-1, 0, 0}, 0.25}};
+    a.contacts_final = a.contacts_after_close;
+    GraspCandidateRecord b;
+    b.pose = {0, 0, 0.7071067811865476, 0.7071067811865476, 0, 0, 0};
+    b.outcome = "slipped";
+    grasps.candidates = {a, b};
+    grasps.affordance_poses["grasp"] = {0};
+    WriteObjectGrasps(dir_ + "/objects/mug_0000.grasps.json", grasps);
+    DatasetManifest m;
+    m.dir = dir_;
+    m.seed = 42;
+    m.source = "procedural";
+    m.points_per_cloud = 3;
+    m.affordances = {"grasp"};
+    m.heldout_phrasings["grasp"] = {"hold", "grip"};
+    m.heldout_categories = {"kettle"};
+    m.objects.push_back(
+        {"mug_0000", "mug", "train", "objects/mug_0000.ply", "objects/mug_0000.grasps.json"});
+    WriteDatasetManifest(m);
+    return m;
+  }
+
+  void WriteText(const std::string& name, const std::string& text) {
+    std::ofstream(dir_ + "/" + name) << text;
+  }
+
+  std::string dir_;
+};
+
+TEST_F(DatasetFormatTest, ManifestRoundTrips) {
+  WriteTiny();
+  const DatasetManifest m = LoadDatasetManifest(dir_);
+  EXPECT_EQ(m.seed, 42u);
+  EXPECT_EQ(m.source, "procedural");
+  EXPECT_EQ(m.points_per_cloud, 3);
+  EXPECT_EQ(m.affordances, std::vector<std::string>{"grasp"});
+  EXPECT_EQ(m.heldout_phrasings.at("grasp"), (std::vector<std::string>{"hold", "grip"}));
+  EXPECT_EQ(m.heldout_categories, std::vector<std::string>{"kettle"});
+  ASSERT_EQ(m.objects.size(), 1u);
+  EXPECT_EQ(m.objects[0].split, "train");
+  EXPECT_EQ(m.objects[0].grasps_file, "objects/mug_0000.grasps.json");
+}
+
+TEST_F(DatasetFormatTest, GraspsRoundTripExactly) {
+  WriteTiny();
+  const ObjectGrasps g = ReadObjectGrasps(dir_ + "/objects/mug_0000.grasps.json");
+  ASSERT_EQ(g.candidates.size(), 2u);
+  EXPECT_EQ(g.candidates[1].pose[2], 0.7071067811865476);
+  EXPECT_EQ(g.candidates[1].outcome, "slipped");
+  ASSERT_EQ(g.candidates[0].contacts_after_close.size(), 2u);
+  EXPECT_EQ(g.candidates[0].contacts_after_close[1].pad, 1);
+  EXPECT_EQ(g.candidates[0].contacts_after_close[1].impulse, 0.25);
+  EXPECT_EQ(g.affordance_poses.at("grasp"), std::vector<int>{0});
+}
+
+TEST_F(DatasetFormatTest, SplitLoadsCloudAndVerifiedPosesOnly) {
+  const DatasetManifest m = WriteTiny();
+  const std::vector<DatasetSample> train = LoadDatasetSplit(m, "train");
+  ASSERT_EQ(train.size(), 1u);
+  EXPECT_EQ(train[0].cloud.size(), 3u);
+  ASSERT_EQ(train[0].poses.at("grasp").size(), 1u);
+  EXPECT_EQ(train[0].poses.at("grasp")[0][6], 0.3);
+  EXPECT_TRUE(LoadDatasetSplit(m, "test").empty());
+  EXPECT_THROW(LoadDatasetSplit(m, "training"), InputError);
+}
+
+TEST_F(DatasetFormatTest, BadManifestsNameFileAndField) {
+  auto expect = [&](const std::string& text, const std::string& fragment) {
+    WriteText("manifest.json", text);
+    try {
+      LoadDatasetManifest(dir_);
+      FAIL() << "expected InputError for " << text;
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find("manifest.json"), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find(fragment), std::string::npos) << e.what();
+    }
+  };
+  expect("{", "invalid JSON");
+  expect(R"({"format": "other"})", "format");
+  expect(R"({"format": "affordbench-dataset", "version": 99})", "unsupported version");
+  WriteTiny();
+  std::ifstream in(dir_ + "/manifest.json");
+  std::string good((std::istreambuf_iterator<char>(in)), {});
+  std::string bad_split = good;
+  bad_split.replace(bad_split.find("\"train\""), 7, "\"trian\"");
+  expect(bad_split, "objects[0].split");
+  std::string escape = good;
+  escape.replace(escape.find("objects/mug_0000.ply"), 20, "../../etc/passwd.ply");
+  expect(escape, "relative");
+  EXPECT_THROW(LoadDatasetManifest(dir_ + "/nope"), InputError);
+}
+
+TEST_F(DatasetFormatTest, GraspIndicesOutOfRangeAreRejected) {
+  WriteTiny();
+  WriteText("objects/bad.grasps.json",
+            R"({"format": "affordbench-grasps", "version": 1, "object": "x", "category": "mug",
+                "protocol": "shake-v1", "candidates": [], "affordances": {"grasp": [0]}})");
+  EXPECT_THROW(ReadObjectGrasps(dir_ + "/objects/bad.grasps.json"), InputError);
+}
+
+}  // namespace
+}  // namespace affordbench

@@ -1,0 +1,127 @@
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+#include <map>
+
+#include "affordbench/core/files.h"
+#include "affordbench/core/pose.h"
+#include "affordbench/core/random.h"
+#include "affordbench/sim/dataset_builder.h"
+#include "affordbench/sim/gripper.h"
+#include "affordbench/sim/object.h"
+#include "affordbench/sim/procedural.h"
+
+namespace affordbench {
+namespace {
+
+std::shared_ptr<const GripperModel> Gripper() {
+  static const auto model = GripperModel::Load(std::string(AFFORDBENCH_SOURCE_DIR) +
+                                               "/assets/grippers/robotiq_2f85/robotiq_2f85.urdf");
+  return model;
+}
+
+std::string TempDir(const std::string& name) {
+  const auto dir = std::filesystem::temp_directory_path() /
+                   ("affordbench_builder_" + std::to_string(getpid()) + "_" + name);
+  std::filesystem::remove_all(dir);
+  return dir.string();
+}
+
+std::map<std::string, std::string> ReadTree(const std::string& dir) {
+  std::map<std::string, std::string> files;
+  for (const auto& e : std::filesystem::recursive_directory_iterator(dir)) {
+    if (e.is_regular_file()) {
+      files[std::filesystem::relative(e.path(), dir).string()] = ReadFileOrThrow(e.path());
+    }
+  }
+  return files;
+}
+
+TEST(Plan, SplitsSevenOneTwoPerCategoryAndHoldsOutKettles) {
+  DatasetBuildOptions options;
+  options.objects = 110;  // 10 per category
+  const auto plan = PlanDataset(options);
+  std::map<std::string, std::map<std::string, int>> counts;
+  for (const auto& p : plan) ++counts[p.entry.category][p.entry.split];
+  EXPECT_EQ(counts.size(), ProceduralCategories().size());
+  EXPECT_EQ(counts["kettle"]["heldout_category"], 10);
+  for (const auto& [category, splits] : counts) {
+    if (category == "kettle") continue;
+    EXPECT_EQ(splits.at("train"), 7) << category;
+    EXPECT_EQ(splits.at("val"), 1) << category;
+    EXPECT_EQ(splits.at("test"), 2) << category;
+  }
+  // Deterministic, and a different seed gives a different assignment.
+  EXPECT_EQ(PlanDataset(options)[5].entry.split, plan[5].entry.split);
+  options.seed = 2;
+  const auto other = PlanDataset(options);
+  int differ = 0;
+  for (size_t i = 0; i < plan.size(); ++i) differ += other[i].entry.split != plan[i].entry.split;
+  EXPECT_GT(differ, 0);
+}
+
+TEST(Builder, VerifiedPosesReproduceTheirOutcomeWhenReRun) {
+  const auto gripper = Gripper();
+  DatasetBuildOptions options;
+  options.candidates = 12;
+  PlannedObject planned;
+  planned.entry = {"mug_0000", "mug", "train", "objects/mug_0000.ply",
+                   "objects/mug_0000.grasps.json"};
+  planned.seed = 5;
+  const ObjectBuildResult r = BuildDatasetObject(planned, *gripper, options);
+  ASSERT_EQ(r.cloud.size(), 2048u);
+  ASSERT_EQ(r.grasps.candidates.size(), 12u);
+  const ProceduralObject mug = GenerateProceduralObject("mug", DeriveSeed(5, {1}), "mug_0000");
+  const ObjectAsset asset = ObjectFromParts(mug.id, mug.AllPieces(), 150.0, false);
+  int rerun = 0;
+  for (const auto& c : r.grasps.candidates) {
+    if (c.outcome == "precheck_collision") continue;
+    const TrialResult again = RunTrial(*gripper, asset, PoseFromXyzwXyz(c.pose), options.protocol);
+    EXPECT_EQ(OutcomeName(again.outcome), c.outcome);
+    ++rerun;
+  }
+  EXPECT_GT(rerun, 0);
+  // Every selected pose is a success whose pads lie on the affordance's grasp region.
+  for (const auto& [text, indices] : r.grasps.affordance_poses) {
+    const int k = r.cloud.FindAffordance(text);
+    ASSERT_GE(k, 0);
+    for (int i : indices) {
+      EXPECT_EQ(r.grasps.candidates[i].outcome, "success");
+      EXPECT_TRUE(BothPadsOnMask(r.grasps.candidates[i].contacts_final, r.cloud,
+                                 r.cloud.affordances[k].grasp_region));
+    }
+  }
+}
+
+TEST(Builder, SameSeedGivesByteIdenticalDatasetsAtOneAndTwoThreads) {
+  const auto gripper = Gripper();
+  DatasetBuildOptions options;
+  options.objects = 3;
+  options.candidates = 3;
+  options.seed = 17;
+  options.progress = false;
+  options.out_dir = TempDir("t1");
+  options.threads = 1;
+  const DatasetBuildSummary one = BuildDataset(options, *gripper);
+  const std::string dir1 = options.out_dir;
+  options.out_dir = TempDir("t2");
+  options.threads = 2;
+  BuildDataset(options, *gripper);
+  const auto a = ReadTree(dir1);
+  const auto b = ReadTree(options.out_dir);
+  EXPECT_EQ(a.size(), 1u + 2u * 3u);  // manifest + cloud and grasps per object
+  EXPECT_TRUE(a == b) << "outputs differ between 1 and 2 threads";
+  EXPECT_EQ(one.objects, 3);
+  const DatasetManifest m = LoadDatasetManifest(dir1);
+  const DatasetStats stats = ComputeDatasetStats(m);
+  EXPECT_EQ(stats.objects, 3);
+  EXPECT_EQ(stats.points_per_cloud, 2048);
+  EXPECT_EQ(stats.poses, one.poses);
+  std::filesystem::remove_all(dir1);
+  std::filesystem::remove_all(options.out_dir);
+}
+
+}  // namespace
+}  // namespace affordbench

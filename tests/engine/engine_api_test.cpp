@@ -1,0 +1,191 @@
+// Specs of the public engine API: text encoder, checkpoints, training and evaluation.
+#include <gtest/gtest.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+
+#include "../../engine/src/network.h"
+#include "affordbench/core/error.h"
+#include "affordbench/core/files.h"
+#include "affordbench/engine/engine.h"
+#include "engine_fixtures.h"
+
+namespace affordbench::engine {
+namespace {
+
+std::shared_ptr<const TextEncoder> Encoder() {
+  static auto encoder = MakeWordNetTextEncoder(256);
+  return encoder;
+}
+
+double Cos(const std::string& a, const std::string& b) {
+  const auto e = Encoder()->Encode({a, b});
+  return CosineSimilarity(e[0], e[1]);
+}
+
+TEST(WordNetTextEncoder, PutsGripAndHoldCloserToGraspThanToPour) {
+  EXPECT_GT(Cos("grip", "grasp"), Cos("grip", "pour"));
+  EXPECT_GT(Cos("hold", "grasp"), Cos("hold", "pour"));
+  EXPECT_GT(Cos("grip", "grasp"), 0.3);
+  EXPECT_GT(Cos("gripping", "grasp"), Cos("gripping", "pour"));  // morphology
+}
+
+TEST(WordNetTextEncoder, CombinesPhrasesAroundTheirHead) {
+  EXPECT_GT(Cos("hold the handle", "grasp"), Cos("hold the handle", "pour"));
+  EXPECT_GT(Cos("grasp to pour", "pour"), Cos("grasp to pour", "cut"));
+  EXPECT_GT(Cos("wrap grasp", "grasp"), Cos("wrap grasp", "stab"));
+  EXPECT_NEAR(Cos("wrap_grasp", "wrap grasp"), 1.0, 1e-6);
+  EXPECT_NEAR(Cos("Grasp", "grasp"), 1.0, 1e-6);
+}
+
+TEST(WordNetTextEncoder, IsDeterministicUnitLengthAndHandlesUnknownWords) {
+  const auto a = Encoder()->Encode({"zorblatt", "grasp", ""});
+  const auto b = MakeWordNetTextEncoder(256)->Encode({"zorblatt", "grasp", ""});
+  EXPECT_EQ(a, b);
+  for (const auto& v : a) {
+    ASSERT_EQ(v.size(), 256u);
+    double n = 0;
+    for (float x : v) n += x * x;
+    EXPECT_NEAR(n, 1.0, 1e-5);
+  }
+  EXPECT_GT(Cos("zorblatt", "zorblatts"), 0.5);  // character n-grams
+  EXPECT_EQ(Encoder()->id(), "wordnet-v1-d256");
+  EXPECT_THROW(MakeTextEncoder("clip-vit-b32", "m.abck"), InputError);
+}
+
+class EngineCheckpoint : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    ModelConfig c = TinyConfig();
+    c.diffusion_steps = 50;
+    model_ = Model::Create(c, Encoder(), 3);
+    path_ = testing::TempPath("roundtrip.abck");
+    model_->Save(path_);
+  }
+  std::string Bytes() const { return ReadFileOrThrow(path_); }
+  void Write(const std::string& p, const std::string& bytes) const {
+    std::ofstream(p, std::ios::binary) << bytes;
+  }
+  std::string ErrorOf(const std::string& p) const {
+    try {
+      Model::Load(p);
+    } catch (const InputError& e) {
+      return e.what();
+    }
+    return "";
+  }
+  std::shared_ptr<Model> model_;
+  std::string path_;
+};
+
+TEST_F(EngineCheckpoint, SaveLoadGivesIdenticalOutputs) {
+  const auto loaded = Model::Load(path_);
+  const auto cloud = testing::MakeBoxSample(2, 128, 5).cloud.points;
+  DetectOptions o;
+  o.num_poses = 16;
+  o.seed = 4;
+  const Detection a = model_->Detect(cloud, {"grasp"}, o);
+  const Detection b = loaded->Detect(cloud, {"grasp"}, o);
+  EXPECT_EQ(a.affordance[0].scores, b.affordance[0].scores);
+  EXPECT_EQ(a.poses[0], b.poses[0]);
+  EXPECT_EQ(loaded->encoder().id(), "wordnet-v1-d256");
+  EXPECT_EQ(loaded->NumParameters(), model_->NumParameters());
+}
+
+TEST_F(EngineCheckpoint, TruncatedCorruptedAndForeignFilesAreRefused) {
+  const std::string bytes = Bytes();
+  const std::string p = testing::TempPath("bad.abck");
+  Write(p, bytes.substr(0, bytes.size() / 2));
+  EXPECT_NE(ErrorOf(p).find("truncated"), std::string::npos) << ErrorOf(p);
+  EXPECT_NE(ErrorOf(p).find(p), std::string::npos);
+
+  std::string flipped = bytes;
+  flipped[flipped.size() - 100] ^= 0x5A;
+  Write(p, flipped);
+  EXPECT_NE(ErrorOf(p).find("checksum"), std::string::npos) << ErrorOf(p);
+
+  Write(p, "PK\x03\x04 not a checkpoint at all");
+  EXPECT_NE(ErrorOf(p).find("magic"), std::string::npos) << ErrorOf(p);
+
+  std::string other_version = bytes;
+  other_version[8] = 9;
+  Write(p, other_version);
+  EXPECT_NE(ErrorOf(p).find("version 9"), std::string::npos) << ErrorOf(p);
+
+  EXPECT_NE(ErrorOf(testing::TempPath("missing.abck")).find("missing.abck"), std::string::npos);
+}
+
+TEST_F(EngineCheckpoint, OtherEncoderOrWrongShapesAreRefused) {
+  const std::string p = testing::TempPath("mismatch.abck");
+  CheckpointContents contents = ReadCheckpoint(path_);
+  contents.encoder_id = "clip-vit-b32";
+  WriteCheckpoint(p, contents);
+  EXPECT_NE(ErrorOf(p).find("unknown text encoder 'clip-vit-b32'"), std::string::npos)
+      << ErrorOf(p);
+
+  contents = ReadCheckpoint(path_);
+  contents.config.point_feature_dim = 40;
+  WriteCheckpoint(p, contents);
+  EXPECT_NE(ErrorOf(p).find("shape"), std::string::npos) << ErrorOf(p);
+}
+
+TEST(EngineTraining, TinyDatasetIsOverfittedAndTrainingResumes) {
+  const auto data = testing::MakeBoxDataset(4, 256, 21);
+  TrainOptions o;
+  o.config = TinyConfig();
+  o.config.diffusion_steps = 100;
+  o.encoder_id = "wordnet-v1-d256";
+  o.epochs = 200;
+  o.batch = 4;
+  o.poses_per_pair = 32;
+  o.lr = 3e-3;
+  o.rotate_z = false;
+  o.val_every = 0;
+  o.progress = false;
+  o.out_path = testing::TempPath("overfit.abck");
+  std::filesystem::remove(o.out_path);
+  o.log = [](const std::string&) {};
+  const TrainResult r = Train(data, {}, o);
+  ASSERT_EQ(r.epochs.size(), 200u);
+  if (std::getenv("ENGINE_TEST_VERBOSE"))
+    for (const auto& e : r.epochs)
+      std::printf("epoch %d aff %.4f pose %.4f\n", e.epoch, e.loss_affordance, e.loss_pose);
+  // Losses averaged over the first and the last 10 epochs (single epochs are noisy).
+  auto mean = [&](size_t from, size_t to, bool pose) {
+    double s = 0;
+    for (size_t i = from; i < to; ++i)
+      s += pose ? r.epochs[i].loss_pose : r.epochs[i].loss_affordance;
+    return s / (to - from);
+  };
+  EXPECT_LT(mean(190, 200, false), mean(0, 10, false) / 5);
+  EXPECT_LT(mean(190, 200, true), mean(0, 10, true) / 3);
+
+  EvaluateOptions eo;
+  eo.num_poses = 50;
+  eo.sampler = Sampler::kDdim;
+  eo.steps = 20;
+  eo.progress = false;
+  const EvaluationMetrics m = Evaluate(*r.model, data, eo);
+  if (std::getenv("ENGINE_TEST_VERBOSE"))
+    std::printf("acc %.2f miou %.2f mesm %.4f mcr %.2f\n", m.acc, m.miou, m.mesm, m.mcr);
+  EXPECT_GT(m.acc, 95.0);
+  EXPECT_GT(m.miou, 90.0);
+  EXPECT_EQ(m.pairs, 8);
+  // The sampler reproduces the memorised poses (measured: mCR 71.9 %, mESM 0.109).
+  EXPECT_GT(m.mcr, 50.0);
+  EXPECT_LT(m.mesm, 0.2);
+
+  // Resume: two more epochs continue from the saved state.
+  TrainOptions more = o;
+  more.epochs = 202;
+  more.resume = true;
+  const TrainResult r2 = Train(data, {}, more);
+  EXPECT_EQ(r2.epochs.size(), 2u);
+  EXPECT_EQ(r2.epochs_done, 202);
+  EXPECT_NO_THROW(Model::Load(o.out_path));
+}
+
+}  // namespace
+}  // namespace affordbench::engine

@@ -1,0 +1,174 @@
+#include "affordbench/metrics/report.h"
+
+#include <gtest/gtest.h>
+
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "affordbench/core/error.h"
+#include "metrics/test_fixtures.h"
+
+namespace affordbench::metrics {
+namespace {
+
+using testing::TempDir;
+using testing::TestRun;
+
+std::string Slurp(const std::string& path) {
+  std::ifstream in(path);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+// A store with two objects, two texts (one grasp-type, one function-type) and 6 trials.
+std::string MakeStore(const TempDir& dir) {
+  const std::string path = dir / "results.sqlite";
+  ResultsStore store(path);
+  const int64_t run = store.OpenRun(TestRun());
+  const std::vector<Eigen::Vector3f> points = {
+      {0, 0, 0}, {0.01f, 0, 0}, {0.02f, 0, 0}, {0.03f, 0, 0}};
+  store.PutObjectCloud(run, {"mug_1", "mug", points});
+  store.PutObjectCloud(run, {"knife_1", "knife", points});
+  AffordanceMapRecord grasp{"mug_1",
+                            "grasp the handle",
+                            AffordanceKind::kGrasp,
+                            {1, 1, 0, 0},
+                            {},
+                            {1, 1, 0, 0},
+                            {1, 1, 0, 0},
+                            {{0, 0, 0, 1, 0, 0, 0}},
+                            {{0, 0, 0, 1, 0.01, 0, 0}}};
+  AffordanceMapRecord cut{"knife_1",    "cut", AffordanceKind::kFunction,
+                          {0, 0, 1, 1}, {},    {0, 0, 1, 0},
+                          {1, 1, 0, 0}, {},    {}};
+  store.PutAffordanceMap(run, grasp);
+  store.PutAffordanceMap(run, cut);
+  auto trial = [&](const std::string& object, const std::string& text, AffordanceKind kind,
+                   const std::string& category, int i, const std::string& outcome, double x0,
+                   double x1) {
+    TrialRecord t;
+    t.key = {run, object, text, i};
+    t.kind = kind;
+    t.category = category;
+    t.outcome = outcome;
+    ContactRecord a, b;
+    a.pad = 0;
+    a.p_O = Eigen::Vector3d(x0, 0, 0);
+    a.impulse = 1;
+    b.pad = 1;
+    b.p_O = Eigen::Vector3d(x1, 0, 0);
+    b.impulse = 1;
+    t.contacts_after_close = {a, b};
+    store.InsertTrial(t);
+  };
+  // grasp the handle: 2 successes, one with both pads on points 0/1 (GT grasp region), one slip.
+  trial("mug_1", "grasp the handle", AffordanceKind::kGrasp, "mug", 0, "success", 0.0, 0.01);
+  trial("mug_1", "grasp the handle", AffordanceKind::kGrasp, "mug", 1, "success", 0.0, 0.03);
+  trial("mug_1", "grasp the handle", AffordanceKind::kGrasp, "mug", 2, "slipped", 0.0, 0.01);
+  // cut: 1 success holding the handle (points 0/1), 1 empty, 1 collision.
+  trial("knife_1", "cut", AffordanceKind::kFunction, "knife", 0, "success", 0.0, 0.01);
+  trial("knife_1", "cut", AffordanceKind::kFunction, "knife", 1, "empty", 0.0, 0.01);
+  trial("knife_1", "cut", AffordanceKind::kFunction, "knife", 2, "collision_at_spawn", 0.02, 0.03);
+  return path;
+}
+
+TEST(Report, PerAffordanceNumbersAreHandComputed) {
+  TempDir dir;
+  const Report r = ComputeReport(LoadReportInputs(MakeStore(dir)));
+  ASSERT_EQ(r.by_affordance.size(), 2u);
+  const GroupStats& cut = r.by_affordance[0];
+  const GroupStats& grasp = r.by_affordance[1];
+  EXPECT_EQ(grasp.name, "grasp the handle");
+  EXPECT_EQ(grasp.trials, 3);
+  EXPECT_DOUBLE_EQ(*grasp.success.rate, 2.0 / 3);
+  EXPECT_DOUBLE_EQ(*grasp.consistent_success.rate, 1.0 / 3);
+  EXPECT_DOUBLE_EQ(*grasp.contact_in_gt, (1.0 + 0.5 + 1.0) / 3);
+  EXPECT_EQ(cut.kind, "function");
+  EXPECT_DOUBLE_EQ(*cut.consistent_success.rate, 1.0 / 3);
+  EXPECT_DOUBLE_EQ(*cut.contact_in_pred, (0 + 0 + 1.0) / 3);  // the blade is not held
+  EXPECT_EQ(r.overall.outcomes.at("collision_at_spawn"), 1);
+  EXPECT_EQ(r.by_category.size(), 2u);
+  EXPECT_EQ(r.affordance.pairs, 2);
+  EXPECT_DOUBLE_EQ(*r.affordance.acc, (4.0 + 3.0) / 8);
+  EXPECT_DOUBLE_EQ(*r.poses.mcr, 1.0);  // one pair with truth, prediction 1 cm away
+}
+
+TEST(Report, WritesJsonCsvMarkdownAndHtmlWithARowPerAffordance) {
+  TempDir dir;
+  const Report r = ComputeReport(LoadReportInputs(MakeStore(dir)));
+  const std::string out = dir / "report";
+  WriteReport(r,
+              {{"Sample grasps", "mug_1 · grasp the handle", "green: success", "\x89PNG fake",
+                "legend text"}},
+              out);
+
+  const nlohmann::json j = nlohmann::json::parse(Slurp(out + "/report.json"));
+  ASSERT_EQ(j["affordances"].size(), 2u);
+  for (const auto& a : j["affordances"]) {
+    for (const char* key :
+         {"success_rate", "consistent_success_rate", "contact_in_pred", "contact_in_gt"}) {
+      ASSERT_TRUE(a[key].is_number()) << key;
+      EXPECT_GE(a[key].get<double>(), 0.0);
+      EXPECT_LE(a[key].get<double>(), 1.0);
+    }
+    EXPECT_GT(a["trials"].get<int>(), 0);
+  }
+  EXPECT_EQ(j["affordances"][1]["text"], "grasp the handle");
+
+  const std::string html = Slurp(out + "/report.html");
+  for (const char* text : {"grasp the handle", "cut"}) {
+    EXPECT_NE(html.find(std::string("<tr><td class='name'>") + text + "</td><td>"),
+              std::string::npos)
+        << text;
+  }
+  EXPECT_NE(html.find("<svg"), std::string::npos);
+  EXPECT_NE(html.find("data:image/png;base64," + Base64Encode("\x89PNG fake")), std::string::npos);
+  EXPECT_EQ(html.find("http://"), html.find("http://www.w3.org/2000/svg"));  // no network refs
+  EXPECT_EQ(html.find("https://"), std::string::npos);
+
+  const std::string csv = Slurp(out + "/trials.csv");
+  EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), 7);  // header + 6 trials
+  EXPECT_NE(Slurp(out + "/summary.md").find("| grasp the handle | 3 | 66.7%"), std::string::npos);
+}
+
+TEST(Report, ARunWithoutTrialsStillWritesEveryFile) {
+  TempDir dir;
+  const std::string path = dir / "empty.sqlite";
+  {
+    ResultsStore store(path);
+    store.OpenRun(TestRun());
+  }
+  const Report r = ComputeReport(LoadReportInputs(path));
+  WriteReport(r, {}, dir / "out");
+  const nlohmann::json j = nlohmann::json::parse(Slurp(dir / "out/report.json"));
+  EXPECT_TRUE(j["affordances"].empty());
+  EXPECT_TRUE(j["overall"]["success_rate"].is_null());
+  EXPECT_NE(Slurp(dir / "out/report.html").find("</html>"), std::string::npos);
+}
+
+TEST(Report, StoreWithoutRunsIsAnInputError) {
+  TempDir dir;
+  { ResultsStore store(dir / "r.sqlite"); }
+  EXPECT_THROW(LoadReportInputs(dir / "r.sqlite"), InputError);
+}
+
+TEST(Report, MissingStoreIsAnInputError) {
+  TempDir dir;
+  EXPECT_THROW(LoadReportInputs(dir / "nope.sqlite"), InputError);
+}
+
+TEST(Base64, EncodesWithPadding) {
+  EXPECT_EQ(Base64Encode("Man"), "TWFu");
+  EXPECT_EQ(Base64Encode("Ma"), "TWE=");
+  EXPECT_EQ(Base64Encode("M"), "TQ==");
+  EXPECT_EQ(Base64Encode(""), "");
+}
+
+TEST(HtmlEscape, EscapesMarkup) {
+  EXPECT_EQ(HtmlEscape("<a & 'b'>"), "&lt;a &amp; &#39;b&#39;&gt;");
+}
+
+}  // namespace
+}  // namespace affordbench::metrics

@@ -1,0 +1,207 @@
+#include "affordbench/metrics/store.h"
+
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <sqlite3.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <fstream>
+
+#include "affordbench/core/error.h"
+#include "metrics/test_fixtures.h"
+
+namespace affordbench::metrics {
+namespace {
+
+using testing::TempDir;
+using testing::TestRun;
+using testing::TestTrial;
+
+TEST(ResultsStore, TrialsAndContactsRoundTrip) {
+  TempDir dir;
+  ResultsStore store(dir / "r.sqlite");
+  const int64_t run = store.OpenRun(TestRun());
+  const TrialRecord t = TestTrial(run, "mug_1", "grasp the handle", 2);
+  ASSERT_TRUE(store.InsertTrial(t));
+  const std::vector<TrialRecord> back = store.LoadTrials(run);
+  ASSERT_EQ(back.size(), 1u);
+  EXPECT_EQ(back[0].key, t.key);
+  EXPECT_EQ(back[0].category, "mug");
+  EXPECT_EQ(back[0].outcome, "success");
+  EXPECT_EQ(back[0].X_OG, t.X_OG);
+  ASSERT_EQ(back[0].contacts_after_close.size(), 3u);
+  EXPECT_EQ(back[0].contacts_final.size(), 3u);
+  EXPECT_EQ(back[0].contacts_after_close[2].pad, 0);
+  EXPECT_DOUBLE_EQ(back[0].contacts_after_close[2].impulse, 2.5);
+  EXPECT_DOUBLE_EQ(back[0].contacts_after_close[2].p_O.x(), 0.002);
+  EXPECT_EQ(back[0].steps, 600);
+}
+
+TEST(ResultsStore, ADuplicateTrialIsNeverCountedTwice) {
+  TempDir dir;
+  ResultsStore store(dir / "r.sqlite");
+  const int64_t run = store.OpenRun(TestRun());
+  EXPECT_TRUE(store.InsertTrial(TestTrial(run, "o", "grasp", 0)));
+  EXPECT_FALSE(store.InsertTrial(TestTrial(run, "o", "grasp", 0)));
+  EXPECT_EQ(store.InsertTrials({TestTrial(run, "o", "grasp", 0), TestTrial(run, "o", "grasp", 1)}),
+            1);
+  EXPECT_EQ(store.TrialCount(run), 2);
+  const std::set<TrialKey> done = store.DoneTrialKeys(run);
+  EXPECT_EQ(done.size(), 2u);
+  EXPECT_TRUE(store.HasTrial({run, "o", "grasp", 1}));
+  EXPECT_FALSE(store.HasTrial({run, "o", "grasp", 2}));
+  EXPECT_EQ(store.LoadTrials(run)[0].contacts_after_close.size(), 1u);  // not doubled
+}
+
+TEST(ResultsStore, ReopeningARunByNameResumesIt) {
+  TempDir dir;
+  int64_t first = 0;
+  {
+    ResultsStore store(dir / "r.sqlite");
+    first = store.OpenRun(TestRun());
+    store.InsertTrial(TestTrial(first, "o", "grasp", 0));
+  }
+  ResultsStore store(dir / "r.sqlite");
+  EXPECT_EQ(store.OpenRun(TestRun()), first);
+  EXPECT_NE(store.OpenRun(TestRun("run-b")), first);
+  EXPECT_EQ(store.Runs().size(), 2u);
+  EXPECT_EQ(store.FindRun("").info.name, "run-b");  // latest
+  EXPECT_EQ(store.FindRun("run-a").trials, 1);
+  EXPECT_THROW(store.FindRun("nope"), InputError);
+}
+
+TEST(ResultsStore, ResumingWithADifferentCheckpointIsRefused) {
+  TempDir dir;
+  ResultsStore store(dir / "r.sqlite");
+  store.OpenRun(TestRun());
+  RunInfo other = TestRun();
+  other.checkpoint_hash = "ckpt-2";
+  EXPECT_THROW(store.OpenRun(other), InputError);
+}
+
+TEST(ResultsStore, CloudsAndMapsRoundTrip) {
+  TempDir dir;
+  ResultsStore store(dir / "r.sqlite");
+  const int64_t run = store.OpenRun(TestRun());
+  store.PutObjectCloud(run, {"mug_1", "mug", {{0, 0, 0}, {0.01f, 0.02f, 0.03f}}});
+  AffordanceMapRecord m;
+  m.object_id = "mug_1";
+  m.text = "pour";
+  m.kind = AffordanceKind::kFunction;
+  m.predicted = {1, 0};
+  m.scores = {0.9f, 0.1f};
+  m.gt_region = {1, 1};
+  m.gt_grasp_region = {0, 1};
+  m.gt_poses = {{0, 0, 0, 1, 0.1, 0.2, 0.3}};
+  store.PutAffordanceMap(run, m);
+  store.PutAffordanceMap(run, m);  // replace, not duplicate
+  const auto clouds = store.LoadObjectClouds(run);
+  ASSERT_EQ(clouds.size(), 1u);
+  EXPECT_EQ(clouds[0].points[1], Eigen::Vector3f(0.01f, 0.02f, 0.03f));
+  const auto maps = store.LoadAffordanceMaps(run);
+  ASSERT_EQ(maps.size(), 1u);
+  EXPECT_EQ(maps[0].kind, AffordanceKind::kFunction);
+  EXPECT_EQ(maps[0].predicted, m.predicted);
+  EXPECT_EQ(maps[0].scores, m.scores);
+  EXPECT_EQ(maps[0].gt_grasp_region, m.gt_grasp_region);
+  EXPECT_EQ(maps[0].gt_poses, m.gt_poses);
+  EXPECT_TRUE(maps[0].predicted_poses.empty());
+}
+
+TEST(ResultsStore, NewerSchemaVersionIsAClearInputError) {
+  TempDir dir;
+  const std::string path = dir / "r.sqlite";
+  { ResultsStore store(path); }
+  sqlite3* db = nullptr;
+  ASSERT_EQ(sqlite3_open(path.c_str(), &db), SQLITE_OK);
+  ASSERT_EQ(sqlite3_exec(db, "PRAGMA user_version = 99", nullptr, nullptr, nullptr), SQLITE_OK);
+  sqlite3_close(db);
+  try {
+    ResultsStore store(path);
+    FAIL() << "expected InputError";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("schema version 99"), std::string::npos) << e.what();
+  }
+}
+
+TEST(ResultsStore, AFileThatIsNotAStoreIsAnInputError) {
+  TempDir dir;
+  std::ofstream(dir / "junk.sqlite") << "this is not sqlite at all, just some text padding padding";
+  EXPECT_THROW(ResultsStore(dir / "junk.sqlite"), InputError);
+  EXPECT_THROW(ResultsStore(dir / "missing.sqlite", ResultsStore::Mode::kReadOnly), InputError);
+}
+
+// The runner's loop, as a resumed run would do it: skip what is done, write the rest.
+int WriteMissingTrials(ResultsStore& store, int64_t run, int total) {
+  const std::set<TrialKey> done = store.DoneTrialKeys(run);
+  int written = 0;
+  for (int i = 0; i < total; ++i) {
+    const TrialRecord t = TestTrial(run, "obj", "grasp", i);
+    if (done.count(t.key)) continue;
+    written += store.InsertTrial(t);
+  }
+  return written;
+}
+
+TEST(ResultsStore, AKilledWriterLeavesOnlyWholeTrialsAndResumeSkipsThem) {
+  TempDir dir;
+  const std::string path = dir / "r.sqlite";
+  int64_t run = 0;
+  {
+    ResultsStore store(path);
+    run = store.OpenRun(TestRun());
+  }
+  int ready[2];
+  ASSERT_EQ(pipe(ready), 0);
+  const pid_t child = fork();
+  ASSERT_GE(child, 0);
+  if (child == 0) {
+    close(ready[0]);
+    ResultsStore store(path);            // the child's own connection
+    for (int i = 0; i < 1000000; ++i) {  // writes until killed (bounded, in case nobody does)
+      store.InsertTrial(TestTrial(run, "obj", "grasp", i));
+      if (i == 20) (void)!write(ready[1], "x", 1);  // enough written: the parent may kill now
+    }
+    _exit(0);
+  }
+  // Whatever happens below, the child does not outlive the test.
+  struct KillOnExit {
+    pid_t pid;
+    ~KillOnExit() {
+      if (pid > 0) {
+        kill(pid, SIGKILL);
+        waitpid(pid, nullptr, 0);
+      }
+    }
+  } guard{child};
+  close(ready[1]);
+  char byte = 0;
+  ASSERT_EQ(read(ready[0], &byte, 1), 1);
+  close(ready[0]);
+  kill(child, SIGKILL);  // mid-run: between two trials or inside one's transaction
+  int status = 0;
+  waitpid(child, &status, 0);
+  guard.pid = -1;
+  ASSERT_TRUE(WIFSIGNALED(status));
+
+  ResultsStore store(path);
+  const std::vector<TrialRecord> survived = store.LoadTrials(run);
+  const int n = static_cast<int>(survived.size());
+  ASSERT_GE(n, 21);
+  for (int i = 0; i < n; ++i) {  // whole trials only, in the order written, none missing
+    const TrialRecord& t = survived[i];
+    const size_t expected = static_cast<size_t>(t.key.pose_index % 3 + 1);
+    EXPECT_EQ(t.contacts_after_close.size(), expected) << "trial " << t.key.pose_index;
+    EXPECT_EQ(t.contacts_final.size(), expected) << "trial " << t.key.pose_index;
+  }
+  EXPECT_EQ(store.DoneTrialKeys(run).size(), static_cast<size_t>(n));
+  EXPECT_TRUE(store.HasTrial({run, "obj", "grasp", n - 1}));
+  const int total = n + 30;
+  EXPECT_EQ(WriteMissingTrials(store, run, total), 30);  // resume writes only the missing ones
+  EXPECT_EQ(store.TrialCount(run), total);
+  EXPECT_EQ(WriteMissingTrials(store, run, total), 0);  // a second resume writes nothing
+}
+
+}  // namespace
+}  // namespace affordbench::metrics

@@ -1,0 +1,92 @@
+#include <gtest/gtest.h>
+#include <yaml-cpp/yaml.h>
+
+#include <filesystem>
+#include <fstream>
+#include <string>
+
+#include "affordbench/core/error.h"
+#include "affordbench/sim/trial.h"
+
+namespace affordbench {
+namespace {
+
+std::string WriteTemp(const std::string& name, const std::string& text) {
+  const auto dir = std::filesystem::temp_directory_path() / "affordbench_physics_tests";
+  std::filesystem::create_directories(dir);
+  const std::string path = (dir / name).string();
+  std::ofstream(path) << text;
+  return path;
+}
+
+// Expects an InputError whose message names every string in `parts`.
+template <typename F>
+void ExpectInputError(F f, std::initializer_list<std::string> parts) {
+  try {
+    f();
+    FAIL() << "expected InputError";
+  } catch (const InputError& e) {
+    for (const std::string& p : parts) {
+      EXPECT_NE(std::string(e.what()).find(p), std::string::npos) << e.what() << " lacks " << p;
+    }
+  }
+}
+
+TEST(Protocol, DefaultsAreShakeV1) {
+  const ProtocolParams p;
+  EXPECT_EQ(p.name, "shake-v1");
+  EXPECT_DOUBLE_EQ(p.time_step_s, 1.0 / 240.0);
+  EXPECT_DOUBLE_EQ(p.friction, 1.0);
+}
+
+TEST(Protocol, MissingKeysKeepDefaultsAndGivenKeysAreRead) {
+  const ProtocolParams p = ParseProtocol(YAML::Load("close_force_n: 50\nshake_cycles: 3"), "x");
+  EXPECT_DOUBLE_EQ(p.close_force_n, 50.0);
+  EXPECT_EQ(p.shake_cycles, 3);
+  EXPECT_DOUBLE_EQ(p.close_speed_m_s, ProtocolParams().close_speed_m_s);
+}
+
+TEST(Protocol, UnknownKeyNamesFileAndKeyPath) {
+  ExpectInputError([] { ParseProtocol(YAML::Load("close_forse_n: 5"), "scene.yaml"); },
+                   {"scene.yaml", "protocol.close_forse_n", "unknown"});
+}
+
+TEST(Protocol, WrongTypeNamesFileAndKeyPath) {
+  ExpectInputError([] { ParseProtocol(YAML::Load("friction: high"), "scene.yaml"); },
+                   {"scene.yaml", "protocol.friction", "number"});
+  ExpectInputError([] { ParseProtocol(YAML::Load("shake_cycles: 2.5"), "scene.yaml"); },
+                   {"protocol.shake_cycles", "integer"});
+  ExpectInputError([] { ParseProtocol(YAML::Load("time_step_s: -1"), "scene.yaml"); },
+                   {"protocol.time_step_s", "> 0"});
+  ExpectInputError([] { ParseProtocol(YAML::Load("name: shake-v9"), "scene.yaml"); },
+                   {"protocol.name", "shake-v1"});
+}
+
+TEST(Protocol, FileWithProtocolBlockIsRead) {
+  const std::string path = WriteTemp("block.yaml", "protocol:\n  close_speed_m_s: 0.05\n");
+  EXPECT_DOUBLE_EQ(LoadProtocolFile(path).close_speed_m_s, 0.05);
+  const std::string bad = WriteTemp("bad_key.yaml", "protocol:\n  speed: 0.05\n");
+  ExpectInputError([&] { LoadProtocolFile(bad); }, {bad, "protocol.speed"});
+}
+
+TEST(Protocol, MalformedYamlNamesFileAndLine) {
+  const std::string path = WriteTemp("malformed.yaml", "close_force_n: 5\nfriction: [1, 2\n");
+  ExpectInputError([&] { LoadProtocolFile(path); }, {path, "line", "malformed YAML"});
+}
+
+TEST(Protocol, MissingFileIsAnInputError) {
+  EXPECT_THROW(LoadProtocolFile("/nonexistent/protocol.yaml"), InputError);
+}
+
+TEST(Protocol, YamlRoundTrip) {
+  ProtocolParams p;
+  p.close_force_n = 33.0;
+  p.shake_cycles = 4;
+  const ProtocolParams q = ParseProtocol(YAML::Load(ProtocolToYaml(p)), "roundtrip");
+  EXPECT_DOUBLE_EQ(q.close_force_n, 33.0);
+  EXPECT_EQ(q.shake_cycles, 4);
+  EXPECT_DOUBLE_EQ(q.time_step_s, p.time_step_s);
+}
+
+}  // namespace
+}  // namespace affordbench

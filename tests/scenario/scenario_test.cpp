@@ -1,0 +1,115 @@
+#include "affordbench/sim/scenario.h"
+
+#include <gtest/gtest.h>
+
+#include <cstdio>
+#include <fstream>
+#include <string>
+
+#include "affordbench/core/error.h"
+
+namespace affordbench {
+namespace {
+
+// The message of the InputError thrown by parsing `yaml`, or "" if it parsed.
+std::string ErrorOf(const std::string& yaml) {
+  try {
+    ParseScenario(yaml, "s.yaml", AFFORDBENCH_SOURCE_DIR);
+  } catch (const InputError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST(Scenario, MinimalScenarioGetsDocumentedDefaults) {
+  const Scenario s = ParseScenario(
+      "objects:\n  - generated: {category: mug, count: 2}\nqueries: [grasp]\n", "dir/demo.yaml",
+      AFFORDBENCH_SOURCE_DIR);
+  EXPECT_EQ(s.name, "demo");
+  EXPECT_EQ(s.out_dir, "runs/demo");
+  EXPECT_EQ(s.poses_per_query, 8);
+  EXPECT_EQ(s.sampler.name, "ddim");
+  EXPECT_DOUBLE_EQ(s.sampler.guidance, 0.2);
+  ASSERT_EQ(s.objects.size(), 1u);
+  EXPECT_EQ(s.objects[0].generated.category, "mug");
+  EXPECT_EQ(s.objects[0].generated.count, 2);
+  ASSERT_EQ(s.queries.size(), 1u);
+  EXPECT_EQ(s.queries[0].ground_truth, "grasp");
+  EXPECT_EQ(s.protocol.name, "shake-v1");
+}
+
+TEST(Scenario, QueriesMayNameTheirGroundTruth) {
+  const Scenario s = ParseScenario(
+      "objects: [{generated: {category: mug}}]\n"
+      "queries: [pour, {text: hold the handle, ground_truth: grasp}]\n",
+      "s.yaml", AFFORDBENCH_SOURCE_DIR);
+  ASSERT_EQ(s.queries.size(), 2u);
+  EXPECT_EQ(s.queries[1].text, "hold the handle");
+  EXPECT_EQ(s.queries[1].ground_truth, "grasp");
+}
+
+TEST(Scenario, MeshPathsResolveAgainstTheDataRoot) {
+  const Scenario s = ParseScenario(
+      "objects: [{mesh: {file: assets/objects/box_40mm.obj, scale: 2}}]\n"
+      "queries: [grasp]\n",
+      "elsewhere/s.yaml", "/nonexistent");
+  EXPECT_EQ(s.objects[0].mesh.id, "box_40mm");
+  EXPECT_DOUBLE_EQ(s.objects[0].mesh.scale, 2.0);
+  EXPECT_NE(s.objects[0].mesh.file.find("assets/objects/box_40mm.obj"), std::string::npos);
+}
+
+TEST(Scenario, UnknownKeyIsNamedWithLineAndPath) {
+  const std::string e = ErrorOf("objects: [{generated: {category: mug, cuont: 3}}]\nqueries: [grasp]\n");
+  EXPECT_NE(e.find("s.yaml:1"), std::string::npos) << e;
+  EXPECT_NE(e.find("objects[0].generated.cuont"), std::string::npos) << e;
+  EXPECT_NE(e.find("unknown key"), std::string::npos) << e;
+}
+
+TEST(Scenario, WrongTypesAndRangesAreRejected) {
+  EXPECT_NE(ErrorOf("objects: [{generated: {category: mug, count: many}}]\nqueries: [grasp]\n")
+                .find("objects[0].generated.count: expected an integer"),
+            std::string::npos);
+  EXPECT_NE(ErrorOf("objects: [{generated: {category: mug}}]\nqueries: [grasp]\nposes_per_query: 0\n")
+                .find("poses_per_query: expected an integer in [1"),
+            std::string::npos);
+  EXPECT_NE(ErrorOf("objects: [{generated: {category: mug}}]\nqueries: grasp\n")
+                .find("queries: expected a non-empty list"),
+            std::string::npos);
+  EXPECT_NE(ErrorOf("objects: [{generated: {category: mug}}]\nqueries: [grasp]\nsampler: {name: euler}\n")
+                .find("sampler.name: expected 'ddim' or 'ddpm'"),
+            std::string::npos);
+  EXPECT_NE(ErrorOf("objects: [{generated: {category: mug}}]\nqueries: ['']\n").find("queries[0]"),
+            std::string::npos);
+}
+
+TEST(Scenario, MissingFilesAndSectionsAreRejected) {
+  EXPECT_NE(ErrorOf("objects: [{mesh: {file: no/such/mesh.obj}}]\nqueries: [grasp]\n")
+                .find("objects[0].mesh.file: file 'no/such/mesh.obj' not found"),
+            std::string::npos);
+  EXPECT_NE(ErrorOf("queries: [grasp]\n").find("objects: is required"), std::string::npos);
+  EXPECT_NE(ErrorOf("objects: [{generated: {category: mug}}]\nmodel: missing.abck\nqueries: [grasp]\n")
+                .find("model: file 'missing.abck' not found"),
+            std::string::npos);
+  EXPECT_NE(ErrorOf("objects: [{generated: {category: mug}, mesh: {file: x}}]\nqueries: [grasp]\n")
+                .find("exactly one of"),
+            std::string::npos);
+}
+
+TEST(Scenario, MalformedYamlNamesTheLine) {
+  const std::string e = ErrorOf("objects:\n  - generated: {category: mug\nqueries: [grasp]\n");
+  EXPECT_NE(e.find("malformed YAML"), std::string::npos) << e;
+  EXPECT_NE(e.find("s.yaml:"), std::string::npos) << e;
+}
+
+TEST(Scenario, ProtocolBlockIsValidatedToo) {
+  const Scenario s = ParseScenario(
+      "objects: [{generated: {category: mug}}]\nqueries: [grasp]\nprotocol: {friction: 0.5}\n",
+      "s.yaml", AFFORDBENCH_SOURCE_DIR);
+  EXPECT_DOUBLE_EQ(s.protocol.friction, 0.5);
+  EXPECT_FALSE(ErrorOf("objects: [{generated: {category: mug}}]\nqueries: [grasp]\n"
+                       "protocol: {frcition: 0.5}\n")
+                   .empty());
+}
+
+}  // namespace
+}  // namespace affordbench
