@@ -1,5 +1,6 @@
 // affordbench: language-conditioned grasp benchmarking (3DAPNet engine + Bullet trials).
 #include <CLI/CLI.hpp>
+#include <csignal>
 #include <cstdio>
 #include <exception>
 #include <string>
@@ -8,6 +9,9 @@
 #include "commands.h"
 
 int main(int argc, char** argv) {
+  // A full disk or `ulimit -f` must be an error message (write() fails with EFBIG and the writer
+  // removes its temp file), not death by SIGXFSZ that leaves a partial file behind.
+  std::signal(SIGXFSZ, SIG_IGN);
   CLI::App app{
       "AffordBench: does a language-conditioned grasp work, and does it touch the part the "
       "sentence means?\nPredicts affordance maps and 6-DoF poses with an embedded 3DAPNet "

@@ -1,0 +1,247 @@
+// `affordbench run` and `affordbench bench` as a user runs them, on a tiny model trained here.
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+#include <fcntl.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <string>
+#include <thread>
+
+namespace affordbench {
+namespace {
+
+namespace fs = std::filesystem;
+using ::testing::HasSubstr;
+
+struct Result {
+  int exit_code = -1;
+  std::string out;
+  std::string err;
+};
+
+std::string Slurp(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+// Shell-runs `command`, capturing stdout and stderr.
+Result Shell(const std::string& command, const std::string& scratch) {
+  const std::string full = command + " >" + scratch + ".out 2>" + scratch + ".err";
+  const int status = std::system(full.c_str());
+  Result r;
+  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  r.out = Slurp(scratch + ".out");
+  r.err = Slurp(scratch + ".err");
+  return r;
+}
+
+// The trials of a store without timings, one line each, in key order: what must not depend on
+// threads or interruptions.
+std::string DumpTrials(const std::string& store, const std::string& scratch) {
+  const Result r = Shell(
+      "sqlite3 -separator ' ' " + store +
+          " \"SELECT t.object_id, t.affordance, t.pose_index, t.outcome, t.qx, t.qy, t.qz, t.qw, "
+          "t.tx, t.ty, t.tz, t.object_translation_m, t.steps, (SELECT count(*) FROM contacts c "
+          "WHERE c.trial_id = t.trial_id), (SELECT total(c.impulse) FROM contacts c WHERE "
+          "c.trial_id = t.trial_id) FROM trials t ORDER BY t.object_id, t.affordance, "
+          "t.pose_index\"",
+      scratch);
+  EXPECT_EQ(r.exit_code, 0) << r.err;
+  return r.out;
+}
+
+long CountTrials(const std::string& store, const std::string& scratch) {
+  const Result r = Shell("sqlite3 " + store + " 'SELECT count(*) FROM trials'", scratch);
+  return r.exit_code == 0 ? std::atol(r.out.c_str()) : -1;
+}
+
+class RunCli : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    char pattern[] = "/tmp/affordbench-runcli-XXXXXX";
+    dir_ = mkdtemp(pattern);
+    const std::string exe = AFFORDBENCH_EXE;
+    Result r = Shell(exe + " dataset build --out " + dir_ + "/data --objects 3 --candidates 8 --seed 5 "
+                     "--threads 1 --quiet",
+                     dir_ + "/setup");
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    r = Shell(exe + " train --data " + dir_ + "/data --out " + dir_ + "/full.abck --export " +
+                  dir_ + "/tiny.abck --config tiny --epochs 1 --threads 1 --val-every 0",
+              dir_ + "/setup");
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    WriteScenario("tiny.yaml", "poses_per_query: 5\n");
+  }
+  static void TearDownTestSuite() { fs::remove_all(dir_); }
+
+  static constexpr const char* kObjects =
+      "objects:\n"
+      "  - generated: {category: mug, count: 1, seed: 1}\n"
+      "  - generated: {category: knife, count: 1, seed: 2}\n";
+  static constexpr const char* kQueries = "queries: [grasp, cut, {text: grip, ground_truth: grasp}]\n";
+
+  static std::string ScenarioText(const std::string& objects, const std::string& queries,
+                                  const std::string& extra) {
+    return "name: tiny\nseed: 3\nmodel: tiny.abck\nsampler: {name: ddim, steps: 5}\n" + objects +
+           queries + extra;
+  }
+
+  static void WriteScenario(const std::string& name, const std::string& extra) {
+    std::ofstream(dir_ + "/" + name) << ScenarioText(kObjects, kQueries, extra);
+  }
+
+  Result Run(const std::string& args) const {
+    return Shell(std::string(AFFORDBENCH_EXE) + " " + args, dir_ + "/cmd");
+  }
+
+  static std::string dir_;
+};
+std::string RunCli::dir_;
+
+TEST_F(RunCli, SchemaErrorsExitTwoNamingFileAndKeyAndWriteNothing) {
+  const struct {
+    std::string text;
+    const char* expected;
+  } cases[] = {
+      {ScenarioText(kObjects, kQueries, "colour: red\n"), "colour: unknown key"},
+      {ScenarioText(kObjects, kQueries, "poses_per_query: lots\n"),
+       "poses_per_query: expected an integer"},
+      {ScenarioText(kObjects, kQueries, "protocol: {close_force_n: -5}\n"), "close_force_n"},
+      {ScenarioText("objects: [{mesh: {file: nowhere.obj}}]\n", kQueries, ""),
+       "mesh.file: file 'nowhere.obj' not found"},
+      {ScenarioText("objects: [{generated: {category: teapot}}]\n", kQueries, ""),
+       "unknown category 'teapot'"},
+      {ScenarioText(kObjects, "queries: []\n", ""), "queries: expected a non-empty list"},
+  };
+  for (const auto& c : cases) {
+    std::ofstream(dir_ + "/bad.yaml") << c.text;
+    const Result r = Run("run " + dir_ + "/bad.yaml --out " + dir_ + "/bad_out --quiet");
+    EXPECT_EQ(r.exit_code, 2) << c.text << r.err;
+    EXPECT_THAT(r.err, HasSubstr("bad.yaml")) << c.text;
+    EXPECT_THAT(r.err, HasSubstr(c.expected)) << r.err;
+    EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+    EXPECT_FALSE(fs::exists(dir_ + "/bad_out")) << c.text;
+  }
+}
+
+TEST_F(RunCli, OneAndTwoThreadsGiveIdenticalStoresAndAReport) {
+  const Result one = Run("run " + dir_ + "/tiny.yaml --out " + dir_ + "/t1 --threads 1 --quiet");
+  ASSERT_EQ(one.exit_code, 0) << one.err;
+  const Result two = Run("run " + dir_ + "/tiny.yaml --out " + dir_ + "/t2 --threads 2 --quiet");
+  ASSERT_EQ(two.exit_code, 0) << two.err;
+  const std::string a = DumpTrials(dir_ + "/t1/results.sqlite", dir_ + "/q");
+  EXPECT_EQ(a, DumpTrials(dir_ + "/t2/results.sqlite", dir_ + "/q"));
+  // mug: grasp, grip (no cut label); knife: grasp, cut, grip -> 5 pairs x 5 poses.
+  EXPECT_EQ(std::count(a.begin(), a.end(), '\n'), 25) << a;
+  EXPECT_THAT(one.out, HasSubstr("grip"));
+  EXPECT_THAT(one.out, HasSubstr("1 (object, query) pairs skipped"));
+  const nlohmann::json report = nlohmann::json::parse(Slurp(dir_ + "/t1/report/report.json"));
+  ASSERT_EQ(report["affordances"].size(), 3u);
+  for (const auto& row : report["affordances"]) {
+    EXPECT_GE(row["success_rate"].get<double>(), 0.0);
+    EXPECT_LE(row["success_rate"].get<double>(), 1.0);
+  }
+  EXPECT_TRUE(fs::exists(dir_ + "/t1/report/report.html"));
+  // A second run of the same name into the same store needs --resume.
+  const Result again = Run("run " + dir_ + "/tiny.yaml --out " + dir_ + "/t1 --quiet");
+  EXPECT_EQ(again.exit_code, 2);
+  EXPECT_THAT(again.err, HasSubstr("--resume"));
+  EXPECT_EQ(DumpTrials(dir_ + "/t1/results.sqlite", dir_ + "/q"), a);
+}
+
+TEST_F(RunCli, ARunKilledMidwayAndResumedEqualsAnUninterruptedRun) {
+  WriteScenario("long.yaml", "poses_per_query: 24\n");
+  const Result whole = Run("run " + dir_ + "/long.yaml --out " + dir_ + "/whole --quiet --no-report");
+  ASSERT_EQ(whole.exit_code, 0) << whole.err;
+  const std::string expected = DumpTrials(dir_ + "/whole/results.sqlite", dir_ + "/q");
+  const long total = std::count(expected.begin(), expected.end(), '\n');
+  ASSERT_EQ(total, 5 * 24);
+
+  const std::string store = dir_ + "/killed/results.sqlite";
+  int kills = 0;
+  for (int attempt = 0; attempt < 3; ++attempt) {
+    const pid_t child = fork();
+    ASSERT_GE(child, 0);
+    if (child == 0) {
+      const std::string scenario = dir_ + "/long.yaml", out = dir_ + "/killed";
+      const int null_fd = ::open("/dev/null", O_WRONLY);
+      dup2(null_fd, 1);
+      dup2(null_fd, 2);
+      execl(AFFORDBENCH_EXE, AFFORDBENCH_EXE, "run", scenario.c_str(), "--out", out.c_str(),
+            "--resume", "--quiet", "--no-report", "--threads", "1", static_cast<char*>(nullptr));
+      _exit(127);
+    }
+    // Kill it once it has stored some, but not all, trials (or give up after 60 s).
+    const long before = fs::exists(store) ? CountTrials(store, dir_ + "/q") : 0;
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+    int status = 0;
+    bool exited = false;
+    while (std::chrono::steady_clock::now() < deadline) {
+      if (waitpid(child, &status, WNOHANG) == child) {
+        exited = true;
+        break;
+      }
+      const long n = fs::exists(store) ? CountTrials(store, dir_ + "/q") : 0;
+      if (n > before + 2) break;
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
+    if (!exited) {
+      kill(child, SIGKILL);
+      waitpid(child, &status, 0);
+      ++kills;
+    }
+    const long stored = CountTrials(store, dir_ + "/q");
+    EXPECT_LE(stored, total);
+    if (stored == total) break;
+  }
+  EXPECT_GE(kills, 1) << "the run finished before it could be killed";
+  const Result resumed = Run("run " + dir_ + "/long.yaml --out " + dir_ + "/killed --resume --quiet");
+  ASSERT_EQ(resumed.exit_code, 0) << resumed.err;
+  EXPECT_EQ(DumpTrials(store, dir_ + "/q"), expected);
+}
+
+TEST_F(RunCli, BenchPassesOnItsOwnBaselineAndFailsOnABetterOne) {
+  const std::string baseline = dir_ + "/baseline.json";
+  Result r = Run("bench " + dir_ + "/tiny.yaml --baseline " + baseline + " --update-baseline --quiet");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  nlohmann::json b = nlohmann::json::parse(Slurp(baseline));
+  ASSERT_EQ(b["affordances"].size(), 3u);
+
+  r = Run("bench " + dir_ + "/tiny.yaml --baseline " + baseline + " --tolerance 100 --quiet");
+  EXPECT_EQ(r.exit_code, 0) << r.out << r.err;
+  EXPECT_THAT(r.out, HasSubstr("bench: no regression"));
+
+  // A baseline better than reality: grasping 100 % with a tight interval.
+  nlohmann::json better = b;
+  better["affordances"][0]["success_rate"] = 1.0;
+  better["affordances"][0]["success_lo"] = 1.0;
+  std::ofstream(dir_ + "/better.json") << better.dump(2);
+  r = Run("bench " + dir_ + "/tiny.yaml --baseline " + dir_ + "/better.json --tolerance 100 --quiet");
+  EXPECT_EQ(r.exit_code, 1) << r.out << r.err;
+  EXPECT_THAT(r.out, HasSubstr("REGRESSION (below the interval)"));
+
+  // Far faster than reality.
+  nlohmann::json faster = b;
+  faster["performance"]["trials_per_s"] = 1e9;
+  std::ofstream(dir_ + "/faster.json") << faster.dump(2);
+  r = Run("bench " + dir_ + "/tiny.yaml --baseline " + dir_ + "/faster.json --quiet");
+  EXPECT_EQ(r.exit_code, 1) << r.out << r.err;
+  EXPECT_THAT(r.out, HasSubstr("REGRESSION (slower than 1/tolerance)"));
+
+  std::ofstream(dir_ + "/broken.json") << "{\"format\": 3";
+  r = Run("bench " + dir_ + "/tiny.yaml --baseline " + dir_ + "/broken.json --quiet");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_THAT(r.err, HasSubstr("broken.json"));
+}
+
+}  // namespace
+}  // namespace affordbench
