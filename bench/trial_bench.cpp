@@ -1,5 +1,7 @@
 // The 40 mm box trial (shake-v1 defaults) against the bare Bullet stepping of the same scene:
-// same world, bodies and number of steps, no protocol logic. Run:
+// same world, bodies and number of steps, no protocol logic. Both are timed with the calling
+// thread's CPU clock (the reported "Time"; wall time on a shared machine mostly measures the
+// other processes). Run:
 //   build/bench/trial_bench --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
 #include <benchmark/benchmark.h>
 
@@ -28,27 +30,27 @@ const BoxScene& Scene() {
   return scene;
 }
 
+// The whole trial: world construction, spawn check, protocol, contact read-out.
 void BM_BoxTrial(benchmark::State& state) {
   const BoxScene& s = Scene();
   long steps = 0;
   for (auto _ : state) {
+    const double start = ThreadCpuSeconds();
     const TrialResult r = RunTrial(*s.gripper, s.box, s.X_OG, s.protocol);
+    state.SetIterationTime(ThreadCpuSeconds() - start);
     steps = r.steps;
     benchmark::DoNotOptimize(r.outcome);
   }
   state.counters["steps"] = static_cast<double>(steps);
-  state.counters["trials/s"] =
-      benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
 }
-BENCHMARK(BM_BoxTrial)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_BoxTrial)->UseManualTime()->Unit(benchmark::kMillisecond);
 
+// The stepping loop only (world construction excluded, favouring "bare").
 void BM_BareSteppingSameScene(benchmark::State& state) {
   const BoxScene& s = Scene();
   const long steps = RunTrial(*s.gripper, s.box, s.X_OG, s.protocol).steps;
   for (auto _ : state) {
-    // Timed part: the stepping loop only (world construction excluded, favouring "bare").
-    const double seconds = RunBareStepping(*s.gripper, s.box, s.X_OG, s.protocol, steps);
-    state.SetIterationTime(seconds);
+    state.SetIterationTime(RunBareStepping(*s.gripper, s.box, s.X_OG, s.protocol, steps));
   }
   state.counters["steps"] = static_cast<double>(steps);
 }

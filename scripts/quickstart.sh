@@ -1,9 +1,14 @@
 #!/usr/bin/env bash
-# The main job: installs what is missing, builds, and runs the quickstart.
-# Today the quickstart is one demo grasp trial (a 40 mm box grasped across its middle by the
-# floating 2F-85); it becomes `affordbench run scenarios/quickstart.yaml` once the runner lands.
+# The main job: installs what is missing, builds, and runs the quickstart scenario on the
+# shipped model (assets/models/3dapnet-default.abck). Output: runs/quickstart/ (results.sqlite,
+# report/report.html). Extra arguments go to `affordbench run` (e.g. --threads 1, --resume).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/setup.sh
 BUILD_DIR=${AFFORDBENCH_BUILD_DIR:-build}
-"$BUILD_DIR/affordbench" trial --object assets/objects/box_40mm.obj --pose "0 0 0 1 0 0 -0.13" "$@"
+OUT=${AFFORDBENCH_QUICKSTART_OUT:-runs/quickstart}
+if [ -e "$OUT/results.sqlite" ] && [[ " $* " != *" --resume "* ]]; then
+  # A rerun starts afresh; the previous run is kept beside it.
+  mv "$OUT" "$OUT.previous.$(date +%Y%m%d-%H%M%S)"
+fi
+"$BUILD_DIR/sim/affordbench" run scenarios/quickstart.yaml --out "$OUT" "$@"

@@ -2,6 +2,7 @@
 // header-only, so core still links Eigen only.
 #include "affordbench/core/dataset.h"
 
+#include <cmath>
 #include <nlohmann/json.hpp>
 #include <set>
 
@@ -137,6 +138,17 @@ ObjectGrasps ReadObjectGrasps(const std::string& path) {
     for (int k = 0; k < 7; ++k) {
       if (!pose[k].is_number()) throw InputError(path, where + ".pose", "non-numeric value");
       r.pose[k] = pose[k].get<double>();
+      if (!std::isfinite(r.pose[k])) {
+        throw InputError(path, where + ".pose", "non-finite value (NaN or Inf)");
+      }
+    }
+    // Stored poses are unit quaternions (written by XyzwXyzFromPose); anything else is damage.
+    const double q_norm = std::sqrt(r.pose[0] * r.pose[0] + r.pose[1] * r.pose[1] +
+                                    r.pose[2] * r.pose[2] + r.pose[3] * r.pose[3]);
+    if (std::abs(q_norm - 1.0) > 1e-3) {
+      throw InputError(path, where + ".pose",
+                       "expected a unit quaternion [qx,qy,qz,qw] first, got norm " +
+                           std::to_string(q_norm));
     }
     r.outcome = StringField(path, c, "outcome", where);
     r.contacts_after_close =

@@ -32,8 +32,10 @@ std::string ReadFileOrThrow(const std::string& path) {
   return buffer.str();
 }
 
-void WriteFileAtomic(const std::string& path, const std::string& content) {
-  const std::string tmp = path + ".tmp." + std::to_string(getpid());
+namespace {
+
+// Writes `content` to `tmp` and syncs it; on failure removes `tmp` and throws naming `path`.
+void WriteSyncedTemp(const std::string& path, const std::string& tmp, const std::string& content) {
   const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
   if (fd < 0) {
     throw InputError(path, "", std::string("cannot write: ") + std::strerror(errno));
@@ -55,10 +57,37 @@ void WriteFileAtomic(const std::string& path, const std::string& content) {
     ::unlink(tmp.c_str());
     throw InputError(path, "", std::string("cannot write: ") + std::strerror(err));
   }
-  if (::rename(tmp.c_str(), path.c_str()) != 0) {
-    const int err = errno;
-    ::unlink(tmp.c_str());
-    throw InputError(path, "", std::string("cannot write: ") + std::strerror(err));
+}
+
+std::string TempPathFor(const std::string& path) {
+  return path + ".tmp." + std::to_string(getpid());
+}
+
+}  // namespace
+
+void WriteFileAtomic(const std::string& path, const std::string& content) {
+  WriteFilesAtomic({{path, content}});
+}
+
+void WriteFilesAtomic(const std::vector<std::pair<std::string, std::string>>& path_and_content) {
+  std::vector<std::string> temps;
+  try {
+    for (const auto& [path, content] : path_and_content) {
+      const std::string tmp = TempPathFor(path);
+      WriteSyncedTemp(path, tmp, content);
+      temps.push_back(tmp);
+    }
+  } catch (...) {
+    for (const std::string& tmp : temps) ::unlink(tmp.c_str());
+    throw;
+  }
+  for (size_t i = 0; i < temps.size(); ++i) {
+    const std::string& path = path_and_content[i].first;
+    if (::rename(temps[i].c_str(), path.c_str()) != 0) {
+      const int err = errno;
+      for (size_t j = i; j < temps.size(); ++j) ::unlink(temps[j].c_str());
+      throw InputError(path, "", std::string("cannot write: ") + std::strerror(err));
+    }
   }
 }
 

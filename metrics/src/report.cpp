@@ -627,10 +627,10 @@ void WriteReport(const Report& report, const std::vector<Picture>& pictures,
   // Render everything before writing anything, so an error leaves no partial report.
   const std::string j = ReportJson(report), csv = TrialsCsv(report), md = SummaryMarkdown(report),
                     html = ReportHtml(report, pictures);
-  WriteFileAtomic(out_dir + "/report.json", j);
-  WriteFileAtomic(out_dir + "/trials.csv", csv);
-  WriteFileAtomic(out_dir + "/summary.md", md);
-  WriteFileAtomic(out_dir + "/report.html", html);
+  WriteFilesAtomic({{out_dir + "/report.json", j},
+                    {out_dir + "/trials.csv", csv},
+                    {out_dir + "/summary.md", md},
+                    {out_dir + "/report.html", html}});
 }
 
 }  // namespace affordbench::metrics

@@ -148,6 +148,11 @@ void AddDetect(CLI::App& app, int& exit_code) {
   cmd->add_option("--threads", o->threads, "LibTorch intra-op threads")->capture_default_str();
   cmd->add_option("--out", o->out, "output JSON")->required();
   cmd->callback([o, &exit_code] {
+    for (const std::string& t : o->texts) {  // an empty query would get an arbitrary embedding
+      if (t.find_first_not_of(" \t\r\n") == std::string::npos)
+        throw InputError("", "--text",
+                         "empty affordance text; expected a phrase such as \"grasp\"");
+    }
     engine::SetNumThreads(o->threads);
     const std::string model_path = ModelPathOrDefault(o->model);
     const auto model = engine::Model::Load(model_path);
@@ -162,7 +167,7 @@ void AddDetect(CLI::App& app, int& exit_code) {
     try {
       det = model->Detect(cloud.points, o->texts, d);
     } catch (const InputError& e) {
-      throw InputError(o->cloud, e.field(), e.what());
+      throw InputError(o->cloud, "", e.what());  // e.what() already starts with the field
     }
     nlohmann::json j;
     j["model"] = model_path;
@@ -230,6 +235,9 @@ void AddEvaluate(CLI::App& app, int& exit_code) {
     const auto model = engine::Model::Load(model_path);
     const DatasetManifest manifest = LoadDatasetManifest(o->data);
     auto samples = LoadDatasetSplit(manifest, o->split);
+    if (samples.empty())  // metrics of nothing are undefined, not 0 %
+      throw InputError(manifest.dir + "/manifest.json", "split",
+                       "no objects in split '" + o->split + "'");
     if (o->phrasings == "heldout") {
       samples = WithHeldoutPhrasings(std::move(samples), manifest);
     } else if (o->phrasings != "trained") {

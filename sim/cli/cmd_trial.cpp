@@ -126,9 +126,9 @@ void AddTrialCommands(CLI::App& app, int& exit_code) {
   auto bench_threads = std::make_shared<int>(2);
   CLI::App* bench = app.add_subcommand(
       "bench-trial",
-      "Benchmark: median wall time of the 40 mm box trial on one thread, next to the bare "
-      "Bullet stepping of the same scene (same bodies and number of steps, no protocol "
-      "logic), and trials/s with several threads.");
+      "Benchmark: median thread-CPU time of the 40 mm box trial on one thread, next to the "
+      "bare Bullet stepping of the same scene (same bodies and number of steps, no protocol "
+      "logic), and trials/s with several threads (wall clock, so it shows machine load).");
   bench->add_option("--trials", *bench_trials, "trials per measurement (default 200)");
   bench->add_option("--threads", *bench_threads, "threads for the throughput run (default 2)");
   bench->callback([bench_trials, bench_threads, &exit_code]() {
@@ -143,9 +143,10 @@ void AddTrialCommands(CLI::App& app, int& exit_code) {
     std::vector<double> trial_s, bare_s;
     TrialResult first;
     for (int i = 0; i < *bench_trials; ++i) {
+      const double cpu_start = ThreadCpuSeconds();
       const TrialResult r = RunTrial(*gripper, box, X_OG, protocol);
+      trial_s.push_back(ThreadCpuSeconds() - cpu_start);
       if (i == 0) first = r;
-      trial_s.push_back(r.wall_time_s);
       bare_s.push_back(RunBareStepping(*gripper, box, X_OG, protocol, r.steps));
     }
     const auto start = std::chrono::steady_clock::now();
@@ -162,12 +163,15 @@ void AddTrialCommands(CLI::App& app, int& exit_code) {
     const double trial_median = Median(trial_s), bare_median = Median(bare_s);
     std::printf("box trial: outcome %s, %ld steps (%.3f s simulated at dt %.5f s)\n",
                 OutcomeName(first.outcome), first.steps, first.sim_time_s, protocol.time_step_s);
-    std::printf("trial, 1 thread:        median %.3f ms  (%.0f trials/s)\n", trial_median * 1e3,
-                1.0 / trial_median);
-    std::printf("bare stepping, 1 thread: median %.3f ms\n", bare_median * 1e3);
+    std::printf("trial, 1 thread:         median %.3f ms CPU  (%.0f trials/s per core)\n",
+                trial_median * 1e3, 1.0 / trial_median);
+    std::printf("bare stepping, 1 thread: median %.3f ms CPU\n", bare_median * 1e3);
     std::printf("ratio trial / bare:      %.2f\n", trial_median / bare_median);
-    std::printf("throughput, %d threads:  %.0f trials/s\n", *bench_threads,
-                *bench_threads * per_thread / elapsed);
+    std::printf(
+        "throughput, %d threads:   %.0f trials/s wall (CPU-bound estimate on %d idle "
+        "cores: %.0f)\n",
+        *bench_threads, *bench_threads * per_thread / elapsed, *bench_threads,
+        *bench_threads / trial_median);
     exit_code = kExitOk;
   });
 }

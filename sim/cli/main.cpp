@@ -39,7 +39,8 @@ int main(int argc, char** argv) {
   } catch (const CLI::CallForVersion& e) {
     return app.exit(e);
   } catch (const CLI::ParseError& e) {
-    app.exit(e);
+    // One line, like every other input error.
+    std::fprintf(stderr, "affordbench: error: %s (see --help)\n", e.what());
     return affordbench::kExitBadInput;
   } catch (const affordbench::InputError& e) {
     std::fprintf(stderr, "affordbench: error: %s\n", e.what());

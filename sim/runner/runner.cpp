@@ -8,6 +8,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <exception>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -325,7 +326,7 @@ RunSummary RunScenario(const Scenario& scenario, const RunOptions& options) {
     ProgressBar bar("trials", jobs.size(), "trials", options.progress);
     std::atomic<size_t> next{0};
     std::mutex error_mutex;
-    std::string first_error;
+    std::exception_ptr first_error;  // rethrown as is: an InputError (disk full) stays exit 2
     auto worker = [&] {
       for (size_t j = next++; j < jobs.size(); j = next++) {
         try {
@@ -339,9 +340,9 @@ RunSummary RunScenario(const Scenario& scenario, const RunOptions& options) {
                        scenario.protocol);
           store.InsertTrial(
               ToRecord(result, {run_id, object.id, text, job.pose_index}, object, map.kind, pose));
-        } catch (const std::exception& e) {
+        } catch (...) {
           std::lock_guard<std::mutex> lock(error_mutex);
-          if (first_error.empty()) first_error = e.what();
+          if (!first_error) first_error = std::current_exception();
           next = jobs.size();
         }
         bar.Advance();
@@ -352,7 +353,7 @@ RunSummary RunScenario(const Scenario& scenario, const RunOptions& options) {
       pool.emplace_back(worker);
     }
     for (auto& thread : pool) thread.join();
-    if (!first_error.empty()) throw std::runtime_error("trial failed: " + first_error);
+    if (first_error) std::rethrow_exception(first_error);
   }
   const double trial_seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - trials_start).count();

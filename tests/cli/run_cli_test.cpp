@@ -15,24 +15,14 @@
 #include <string>
 #include <thread>
 
+#include "cli/cli_fixtures.h"
+
 namespace affordbench {
 namespace {
 
 namespace fs = std::filesystem;
 using ::testing::HasSubstr;
-
-struct Result {
-  int exit_code = -1;
-  std::string out;
-  std::string err;
-};
-
-std::string Slurp(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
+using namespace clitest;  // Result, Slurp, MakeTempDir, SharedTinyWorld
 
 // Shell-runs `command`, capturing stdout and stderr.
 Result Shell(const std::string& command, const std::string& scratch) {
@@ -68,17 +58,10 @@ long CountTrials(const std::string& store, const std::string& scratch) {
 class RunCli : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    char pattern[] = "/tmp/affordbench-runcli-XXXXXX";
-    dir_ = mkdtemp(pattern);
-    const std::string exe = AFFORDBENCH_EXE;
-    Result r = Shell(exe + " dataset build --out " + dir_ + "/data --objects 3 --candidates 8 --seed 5 "
-                     "--threads 1 --quiet",
-                     dir_ + "/setup");
-    ASSERT_EQ(r.exit_code, 0) << r.err;
-    r = Shell(exe + " train --data " + dir_ + "/data --out " + dir_ + "/full.abck --export " +
-                  dir_ + "/tiny.abck --config tiny --epochs 1 --threads 1 --val-every 0",
-              dir_ + "/setup");
-    ASSERT_EQ(r.exit_code, 0) << r.err;
+    dir_ = MakeTempDir("runcli");
+    const TinyWorld& world = SharedTinyWorld();  // tiny dataset + tiny model, cached per binary
+    ASSERT_TRUE(world.ok) << world.error;
+    model_ = world.model;
     WriteScenario("tiny.yaml", "poses_per_query: 5\n");
   }
   static void TearDownTestSuite() { fs::remove_all(dir_); }
@@ -91,7 +74,7 @@ class RunCli : public ::testing::Test {
 
   static std::string ScenarioText(const std::string& objects, const std::string& queries,
                                   const std::string& extra) {
-    return "name: tiny\nseed: 3\nmodel: tiny.abck\nsampler: {name: ddim, steps: 5}\n" + objects +
+    return "name: tiny\nseed: 3\nmodel: " + model_ + "\nsampler: {name: ddim, steps: 5}\n" + objects +
            queries + extra;
   }
 
@@ -104,8 +87,10 @@ class RunCli : public ::testing::Test {
   }
 
   static std::string dir_;
+  static std::string model_;
 };
 std::string RunCli::dir_;
+std::string RunCli::model_;
 
 TEST_F(RunCli, SchemaErrorsExitTwoNamingFileAndKeyAndWriteNothing) {
   const struct {

@@ -23,8 +23,9 @@ const ObjectAsset& Box40() {
 TEST(Trial, BoxAcrossMiddleIsGraspedFromAbove) {
   const TrialResult r = RunTrial(*ShippedGripper(), Box40(), TopDownPose(0.13), ProtocolParams());
   EXPECT_EQ(r.outcome, Outcome::kSuccess) << OutcomeName(r.outcome);
-  // The pads stop on the box faces (40 mm + 2 x 1 mm hull margin).
-  EXPECT_NEAR(r.opening_after_close_m, 0.042, 0.001);
+  // The pads stop on the box faces: contacts are clipped at the geometric surfaces (under
+  // 80 N the pads sink up to ~0.35 mm per side into the object: solver softness).
+  EXPECT_NEAR(r.opening_after_close_m, 0.040, 0.001);
   EXPECT_LT(r.object_translation_m, 0.005);
   ASSERT_FALSE(r.contacts_after_close.empty());
   bool pad_seen[2] = {false, false};
@@ -32,7 +33,7 @@ TEST(Trial, BoxAcrossMiddleIsGraspedFromAbove) {
     pad_seen[c.pad] = true;
     // Left pad (-x of G = -x of O here) touches the -x face; normals point into the object.
     const double side = c.pad == 0 ? -1.0 : 1.0;
-    EXPECT_NEAR(c.p_O.x(), side * 0.021, 0.001);
+    EXPECT_NEAR(c.p_O.x(), side * 0.020, 0.001);
     EXPECT_NEAR(c.n_O.x(), -side, 0.05);
     EXPECT_GE(c.impulse, 0.0);
   }
@@ -94,21 +95,42 @@ TEST(Trial, BoxWiderThanTheStrokeIsNeverASuccess) {
   }
 }
 
-// DISABLED: ends `unstable` with the current drive (see the physics README, open problems).
-TEST(Trial, DISABLED_ThinPlateIsGraspedAcrossItsThickness) {
+TEST(Trial, ThinPlateIsGraspedAcrossItsThickness) {
   const ObjectAsset plate = BoxAsset(Eigen::Vector3d(0.005, 0.06, 0.06));
   const TrialResult r = RunTrial(*ShippedGripper(), plate, TopDownPose(0.13), ProtocolParams());
   EXPECT_EQ(r.outcome, Outcome::kSuccess) << OutcomeName(r.outcome);
-  EXPECT_NEAR(r.opening_after_close_m, 0.007, 0.001);
+  EXPECT_NEAR(r.opening_after_close_m, 0.005, 0.001);
+  EXPECT_LT(r.object_translation_m, 0.005);
 }
 
-// DISABLED: ends `unstable`; Bullet also reports the box-pad vs 32-gon hull contact ~5 mm
-// late. See the physics README, open problems.
-TEST(Trial, DISABLED_UprightCylinderIsGraspedFromAbove) {
+// A 5 mm wall (a bowl's or pan's rim) held near its top edge: the pads reach over the rim.
+TEST(Trial, ThinWallIsGraspedAcrossItsThicknessAtTheRim) {
+  const ObjectAsset wall = BoxAsset(Eigen::Vector3d(0.005, 0.06, 0.04));
+  const TrialResult r = RunTrial(*ShippedGripper(), wall, TopDownPose(0.155), ProtocolParams());
+  EXPECT_EQ(r.outcome, Outcome::kSuccess) << OutcomeName(r.outcome);
+  EXPECT_NEAR(r.opening_after_close_m, 0.005, 0.001);
+  bool pad_seen[2] = {false, false};
+  for (const Contact& c : r.contacts_final) pad_seen[c.pad] = true;
+  EXPECT_TRUE(pad_seen[0] && pad_seen[1]);
+}
+
+// A knife or scissors blade, 2 and 3 mm thick (0.5-0.7 g), squeezed with 80 N; the 2 mm
+// blade is only 0.5 mm thicker than the closed gripper's 1.5 mm gap.
+TEST(Trial, ThinBladeIsGraspedAcrossItsThickness) {
+  for (double thickness : {0.002, 0.003}) {
+    const ObjectAsset blade = BoxAsset(Eigen::Vector3d(thickness, 0.08, 0.03));
+    const TrialResult r = RunTrial(*ShippedGripper(), blade, TopDownPose(0.13), ProtocolParams());
+    EXPECT_EQ(r.outcome, Outcome::kSuccess) << OutcomeName(r.outcome) << " at " << thickness;
+    EXPECT_NEAR(r.opening_after_close_m, thickness, 0.001);
+  }
+}
+
+// A 32-sided hull: the pads stop on its surface (contact found on time, not mm late).
+TEST(Trial, UprightCylinderIsGraspedFromAbove) {
   const ObjectAsset cylinder = CylinderAsset(0.02, 0.08);
   const TrialResult r = RunTrial(*ShippedGripper(), cylinder, TopDownPose(0.15), ProtocolParams());
   EXPECT_EQ(r.outcome, Outcome::kSuccess) << OutcomeName(r.outcome);
-  EXPECT_NEAR(r.opening_after_close_m, 0.042, 0.002);
+  EXPECT_NEAR(r.opening_after_close_m, 0.040, 0.002);
 }
 
 TEST(Trial, SameTrialTwiceIsBitIdentical) {

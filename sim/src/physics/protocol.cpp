@@ -36,6 +36,7 @@ const DoubleField kDoubleFields[] = {
     {"close_timeout_s", &ProtocolParams::close_timeout_s, Range::kPositive},
     {"stall_speed_m_s", &ProtocolParams::stall_speed_m_s, Range::kPositive},
     {"stall_time_s", &ProtocolParams::stall_time_s, Range::kNonNegative},
+    {"squeeze_ramp_s", &ProtocolParams::squeeze_ramp_s, Range::kNonNegative},
     {"settle_s", &ProtocolParams::settle_s, Range::kNonNegative},
     {"lift_height_m", &ProtocolParams::lift_height_m, Range::kNonNegative},
     {"lift_duration_s", &ProtocolParams::lift_duration_s, Range::kNonNegative},

@@ -1,6 +1,8 @@
 // The shake-v1 trial: spawn check, close, settle, contacts, lift, shake, hold, decide.
 #include "affordbench/sim/trial.h"
 
+#include <time.h>
+
 #include <chrono>
 #include <cmath>
 
@@ -102,10 +104,11 @@ TrialResult RunTrial(const GripperModel& gripper, const ObjectAsset& object,
   const std::array<bool, 2> touching = world.PadsTouching();
   if (!touching[0] && !touching[1]) return finish(Outcome::kEmpty);
 
-  // The drive holds: it keeps pressing with its force cap but closes no further (a finger
-  // pushed harder than the cap yields outward).
+  // The drive keeps its close command through the disturbance, as the real 2F-85 does after
+  // object detection: it presses with the force cap and closes further (at the set speed)
+  // when the object gives way; a finger pushed harder than the cap yields outward.
   for (int side = 0; side < 2; ++side) {
-    world.CommandFingerVelocity(side, 0.0, protocol.close_force_n);
+    world.CommandFingerVelocity(side, -protocol.close_speed_m_s, protocol.close_force_n);
   }
   // 3. Disturb, gravity on: lift along world +z, shake along the approach, then about the
   //    closing axis through the pad centres.
@@ -205,15 +208,21 @@ SimulatedPads DriveSimulatedGripper(const GripperModel& gripper, double theta,
   return pads;
 }
 
+double ThreadCpuSeconds() {
+  timespec t{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
+  return static_cast<double>(t.tv_sec) + 1e-9 * static_cast<double>(t.tv_nsec);
+}
+
 double RunBareStepping(const GripperModel& gripper, const ObjectAsset& object,
                        const Eigen::Isometry3d& X_OG, const ProtocolParams& protocol, long steps) {
   TrialWorld world(gripper, &object, X_OG, protocol);
   for (int side = 0; side < 2; ++side) {
     world.CommandFingerVelocity(side, -protocol.close_speed_m_s, protocol.close_force_n);
   }
-  const auto start = std::chrono::steady_clock::now();
+  const double start = ThreadCpuSeconds();
   for (long i = 0; i < steps; ++i) world.StepBare();
-  return Elapsed(start);
+  return ThreadCpuSeconds() - start;
 }
 
 }  // namespace affordbench

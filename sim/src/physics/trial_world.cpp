@@ -3,11 +3,15 @@
 #include <BulletCollision/CollisionShapes/btBoxShape.h>
 #include <BulletCollision/CollisionShapes/btCompoundShape.h>
 #include <BulletCollision/CollisionShapes/btConvexHullShape.h>
+#include <BulletCollision/CollisionShapes/btConvexPolyhedron.h>
 
 #include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
+#include <map>
+#include <memory>
+#include <vector>
 
 namespace affordbench::physics {
 namespace {
@@ -35,6 +39,40 @@ struct PenetrationCallback : public btCollisionWorld::ContactResultCallback {
     return 0;
   }
 };
+
+// Polyhedral features (the face lists SAT and clipping need) cost more to build than a box
+// trial's collision detection. They are a pure function of the shape's points and margin, so
+// each thread keeps the ones it built (bounded) and copies them into new shapes: the result
+// is identical to building them afresh, whatever the cache holds.
+void InitPolyhedralFeatures(btPolyhedralConvexShape& shape, std::vector<btScalar> key) {
+  constexpr size_t kMaxCached = 4096;
+  thread_local std::map<std::vector<btScalar>, std::unique_ptr<btConvexPolyhedron>> cache;
+  key.push_back(shape.getMargin());
+  auto it = cache.find(key);
+  if (it != cache.end()) {
+    shape.setPolyhedralFeatures(*it->second);
+    return;
+  }
+  shape.initializePolyhedralFeatures();
+  if (cache.size() >= kMaxCached) cache.clear();
+  cache.emplace(std::move(key), std::make_unique<btConvexPolyhedron>(*shape.getConvexPolyhedron()));
+}
+
+void InitBoxFeatures(btBoxShape& box) {
+  const btVector3 h = box.getHalfExtentsWithMargin();
+  InitPolyhedralFeatures(box, {btScalar(-1), h.x(), h.y(), h.z()});  // -1: box, not a hull
+}
+
+void InitHullFeatures(btConvexHullShape& hull) {
+  std::vector<btScalar> key;
+  key.reserve(3 * hull.getNumPoints() + 1);
+  key.push_back(btScalar(hull.getNumPoints()));
+  for (int i = 0; i < hull.getNumPoints(); ++i) {
+    const btVector3& p = hull.getUnscaledPoints()[i];
+    key.insert(key.end(), {p.x(), p.y(), p.z()});
+  }
+  InitPolyhedralFeatures(hull, std::move(key));
+}
 
 }  // namespace
 
@@ -70,13 +108,20 @@ TrialWorld::TrialWorld(const GripperModel& gripper, const ObjectAsset* object,
   world_ = std::make_unique<btMultiBodyDynamicsWorld>(dispatcher_.get(), broadphase_.get(),
                                                       solver_.get(), config_.get());
   world_->setGravity(btVector3(0, 0, 0));
+  // Hull-hull contacts by separating-axis test + face clipping (the shapes carry polyhedral
+  // features): exact at grasp scale, where GJK's absolute tolerances report a box pad against
+  // a 32-gon hull millimetres late (see README).
+  world_->getDispatchInfo().m_enableSatConvex = true;
   btContactSolverInfo& solver_info = world_->getSolverInfo();
   solver_info.m_numIterations = protocol.solver_iterations;
   solver_info.m_solverMode |= SOLVER_USE_2_FRICTION_DIRECTIONS;
   // The solver's random order would make worlds differ between runs; keep it fixed.
   solver_info.m_solverMode &= ~SOLVER_RANDMIZE_ORDER;
   // Stop iterating once the solve has converged (deterministic: same residuals, same exit).
-  solver_info.m_leastSquaresResidualThreshold = 1e-9;
+  solver_info.m_leastSquaresResidualThreshold = 1e-7;
+  // Two independent friction rows per contact (a friction pyramid) instead of the implicit
+  // cone: 9 % fewer instructions per trial, same outcomes on the test objects (README).
+  solver_info.m_solverMode |= SOLVER_DISABLE_IMPLICIT_CONE_FRICTION;
 
   min_half_span_ = gripper.PadCentreHalfSpan(gripper.max_angle());
   max_half_span_ = gripper.PadCentreHalfSpan(gripper.min_angle());
@@ -112,6 +157,7 @@ void TrialWorld::AddGripper(const Eigen::Isometry3d& X_WG) {
   for (const GripperBox& b : g.boxes()) {
     auto box = std::make_unique<btBoxShape>(ToBullet(Eigen::Vector3d(0.5 * b.size_m)));
     box->setMargin(kGripperMargin);
+    InitBoxFeatures(*box);
     const Eigen::Isometry3d X_GB = X_GL.at(b.link) * b.X_LB;
     bool used = false;
     for (int side = 0; side < 2; ++side) {
@@ -211,8 +257,11 @@ void TrialWorld::AddObject(const ObjectAsset& object) {
   for (const ConvexPart& part : object.parts) {
     auto hull = std::make_unique<btConvexHullShape>();
     for (const Eigen::Vector3d& v : part.hull_vertices) hull->addPoint(ToBullet(v), false);
-    hull->recalcLocalAabb();
     hull->setMargin(object.collision_margin_m);
+    hull->recalcLocalAabb();
+    // Polyhedral features make Bullet clip hull faces against the pad faces: a whole contact
+    // patch per step, at the geometric surfaces (the margin is not added; see README).
+    InitHullFeatures(*hull);
     compound->addChildShape(ToBullet(X_BO), hull.get());
     shapes_.push_back(std::move(hull));
   }
@@ -241,6 +290,7 @@ double TrialWorld::SpawnPenetration() const {
   for (const auto& [X_GB, size] : gripper_.CollisionBoxesInG(gripper_.min_angle())) {
     btBoxShape box(ToBullet(Eigen::Vector3d(0.5 * size)));
     box.setMargin(kGripperMargin);
+    InitBoxFeatures(box);
     btCollisionObject probe;
     probe.setCollisionShape(&box);
     probe.setWorldTransform(ToBullet(Eigen::Isometry3d(X_WG_spawn_ * X_GB)));
@@ -279,10 +329,16 @@ void TrialWorld::ApplyDrive() {
   // (LimitFingerMotion).
   const std::array<bool, 2> touching = PadsTouching();
   const bool squeezing = touching[0] && touching[1];
+  squeeze_steps_ = squeezing ? squeeze_steps_ + 1 : 0;
+  // The grip force builds up over `squeeze_ramp_s` (a real gripper's force does too): a full
+  // step of force on first contact, before the contact patch has formed, flings light objects
+  // held at an edge.
+  const double ramp_s = protocol_.squeeze_ramp_s;
+  const double ramp = ramp_s > 0.0 ? std::min(1.0, squeeze_steps_ * dt_ / ramp_s) : 1.0;
   for (int side = 0; side < 2; ++side) {
     if (squeezing) {
       closing_motors_[side]->SetImpulseBounds(0.0, 0.0);
-      gripper_body_->addJointTorque(PadLink(side), -finger_force_[side]);
+      gripper_body_->addJointTorque(PadLink(side), -finger_force_[side] * ramp);
     } else {
       closing_motors_[side]->SetImpulseBounds(-finger_force_[side] * dt_,
                                               finger_force_[side] * dt_);
@@ -292,28 +348,32 @@ void TrialWorld::ApplyDrive() {
 }
 
 void TrialWorld::LimitFingerMotion() {
-  // The drive closes no faster than commanded (zero while holding) and stays in its stroke.
-  // A finger pushed open by more than its force cap moves freely outward.
-  bool changed = false;
+  // The drive closes no faster than commanded, never opens (the 2F-85's drive is not
+  // backdrivable: a load does not push the fingers apart) and stays in its stroke. Then the
+  // mimic: both fingers take one joint position (the mean) and velocity, as the 2F-85's
+  // linkage does; without it the two force-driven fingers walk sideways together under any
+  // side load. Finally the pads follow the linkage's path: depth is a function of opening.
+  btMultiBody* mb = gripper_body_.get();
+  std::array<double, 2> limited{};
   for (int side = 0; side < 2; ++side) {
-    btMultiBody* mb = gripper_body_.get();
     const double q = mb->getJointPos(PadLink(side));
     const double lowest =
         std::max(min_half_span_, q_previous_[side] + std::min(0.0, finger_velocity_[side]) * dt_);
-    double limited = std::max(q, std::min(lowest, q_previous_[side]));
-    limited = std::min(limited, max_half_span_);
-    if (limited != q) {
-      mb->setJointPos(PadLink(side), limited);
-      mb->setJointVel(PadLink(side), (limited - q_previous_[side]) / dt_);
+    limited[side] = std::min(std::max(q, lowest), std::min(q_previous_[side], max_half_span_));
+  }
+  const double q = 0.5 * (limited[0] + limited[1]);
+  const double v = 0.5 * ((limited[0] - q_previous_[0]) + (limited[1] - q_previous_[1])) / dt_;
+  const double z = gripper_.DepthForHalfSpan(q);
+  bool changed = false;
+  for (int side = 0; side < 2; ++side) {
+    btMultibodyLink& link = mb->getLink(PadLink(side));
+    if (mb->getJointPos(PadLink(side)) != q || link.m_eVector.z() != z) {
+      mb->setJointPos(PadLink(side), q);
+      link.m_eVector.setZ(z);
       changed = true;
     }
-    // The pad follows the linkage's path: its depth is a function of its opening.
-    const double z = gripper_.DepthForHalfSpan(limited);
-    if (mb->getLink(PadLink(side)).m_eVector.z() != z) {
-      mb->getLink(PadLink(side)).m_eVector.setZ(z);
-      changed = true;
-    }
-    q_previous_[side] = limited;
+    mb->setJointVel(PadLink(side), v);
+    q_previous_[side] = q;
   }
   if (changed) UpdateGripperTransforms();
 }

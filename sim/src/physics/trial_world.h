@@ -3,7 +3,8 @@
 // (pad + inner finger), driven by a force-capped motor; after every step the link's pivot is
 // moved along the approach axis to the URDF pad path z(x), so the pads stay parallel and
 // follow the real linkage. The object is a dynamic rigid body with a compound of convex hulls.
-// Everything here is owned by the TrialWorld; nothing is shared between worlds. See the
+// Everything here is owned by the TrialWorld; nothing is shared between worlds except the
+// per-thread cache of polyhedral face lists (identical copies; see trial_world.cpp). See the
 // physics README for why each choice was made.
 #pragma once
 
@@ -131,6 +132,7 @@ class TrialWorld {
   std::array<double, 2> finger_velocity_{};  // commanded d|x|/dt
   std::array<double, 2> finger_force_{};     // closing force cap (N)
   std::array<double, 2> q_previous_{};       // pad-centre |x| after the last step
+  long squeeze_steps_ = 0;                   // consecutive steps with both pads touching
   std::array<btMultiBodyLinkCollider*, 2> pad_colliders_{};
 
   std::unique_ptr<btRigidBody> object_body_;

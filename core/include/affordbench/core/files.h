@@ -3,6 +3,8 @@
 #pragma once
 
 #include <string>
+#include <utility>
+#include <vector>
 
 namespace affordbench {
 
@@ -12,6 +14,11 @@ std::string ReadFileOrThrow(const std::string& path);
 // Writes `content` to `path` atomically (temp file + fsync + rename). Throws InputError naming
 // the path if the folder is missing or read-only, or the disk is full; leaves no temp file.
 void WriteFileAtomic(const std::string& path, const std::string& content);
+
+// Writes several files as a set: every temp file is written and synced first, and only if all
+// succeeded are they renamed into place; on any failure every temp file is removed and no
+// target is touched (a full disk mid-way leaves no partial set).
+void WriteFilesAtomic(const std::vector<std::pair<std::string, std::string>>& path_and_content);
 
 // Root of the shipped data (the folder holding assets/ and scenarios/): $AFFORDBENCH_HOME if
 // set, else the source tree the binary was built from, else two folders above the executable.

@@ -34,6 +34,7 @@ struct ProtocolParams {
   double close_timeout_s = 1.0;
   double stall_speed_m_s = 0.004;  // a finger slower than this is stalled ...
   double stall_time_s = 0.04;      // ... for this long (both fingers) ends the close
+  double squeeze_ramp_s = 0.05;    // grip force rises 0 -> cap over this once both pads touch
   double settle_s = 0.1;
   double lift_height_m = 0.10;  // along world +z
   double lift_duration_s = 0.4;
@@ -104,10 +105,14 @@ struct SimulatedPads {
 SimulatedPads DriveSimulatedGripper(const GripperModel& gripper, double theta,
                                     const ProtocolParams& protocol);
 
+// CPU time consumed so far by the calling thread (s), for benchmarks.
+double ThreadCpuSeconds();
+
 // The bare stepping cost of a trial's scene: builds the same world (same bodies, shapes and
 // solver settings), commands the fingers closed once, and calls stepSimulation `steps` times
 // with no protocol logic (no spawn check, trajectory, stall test or contact read-out).
-// Returns the wall time of the stepping loop alone (s).
+// Returns the CPU time of the calling thread spent in the stepping loop alone (s): on a
+// loaded machine wall time mostly measures the other processes.
 double RunBareStepping(const GripperModel& gripper, const ObjectAsset& object,
                        const Eigen::Isometry3d& X_OG, const ProtocolParams& protocol, long steps);
 
