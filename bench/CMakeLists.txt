@@ -5,6 +5,9 @@ if(NOT TARGET affordbench_sim_physics)
 endif()
 foreach(src ${AFFORDBENCH_BENCH_SOURCES})
   get_filename_component(name ${src} NAME_WE)
+  if(name MATCHES "^engine_" AND NOT TARGET affordbench_engine)
+    continue()  # the torch-free (sanitizer) build has no engine
+  endif()
   add_executable(${name} ${src})
   target_link_libraries(${name} PRIVATE affordbench_sim affordbench_metrics affordbench_core
     deps_bullet benchmark::benchmark)

@@ -40,3 +40,13 @@ if(TARGET affordbench)
     add_dependencies(cli_tests affordbench)
   endif()
 endif()
+
+# The regression benchmark on the shipped model (scenarios/ci-smoke.yaml against its committed
+# baseline). Serial, so that its trials/s and latency are not measured under the other tests.
+if(TARGET affordbench AND EXISTS ${AFFORDBENCH_SOURCE_DIR}/scenarios/ci-smoke.baseline.json)
+  add_test(NAME CiSmoke.BenchAgainstCommittedBaseline
+    COMMAND affordbench bench ${AFFORDBENCH_SOURCE_DIR}/scenarios/ci-smoke.yaml
+            --baseline ${AFFORDBENCH_SOURCE_DIR}/scenarios/ci-smoke.baseline.json --quiet)
+  set_tests_properties(CiSmoke.BenchAgainstCommittedBaseline PROPERTIES RUN_SERIAL TRUE
+    TIMEOUT 900 ENVIRONMENT "AFFORDBENCH_HOME=${AFFORDBENCH_SOURCE_DIR}")
+endif()

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <filesystem>
 #include <nlohmann/json.hpp>
 #include <string>
 
@@ -205,6 +206,7 @@ void AddRunCommands(CLI::App& app, int& exit_code) {
       "baseline. Exit 1 on a regression.");
   AddRunOptions(bench, bench_args->run);
   bench->add_option("--baseline", bench_args->baseline, "baseline JSON")->required();
+  // Without --out the run goes to a scratch folder that is removed at the end.
   bench->add_flag("--update-baseline", bench_args->update_baseline,
                   "write this run's figures as the new baseline instead of comparing");
   bench->add_option("--tolerance", bench_args->performance_tolerance,
@@ -215,13 +217,22 @@ void AddRunCommands(CLI::App& app, int& exit_code) {
     BenchArgs args = *bench_args;
     json baseline;
     if (!args.update_baseline) baseline = ReadBaseline(args.baseline);  // fail before running
+    std::string scratch;  // removed at the end: a bench run is measured, not kept
     if (args.run.out.empty()) {
       char pattern[] = "/tmp/affordbench-bench-XXXXXX";
       const char* dir = mkdtemp(pattern);
       if (dir == nullptr) throw InputError("/tmp", "", "cannot create a temporary folder");
-      args.run.out = dir;
+      args.run.out = scratch = dir;
+      args.run.no_report = true;
     }
-    const runner::RunSummary summary = Execute(args.run);
+    runner::RunSummary summary;
+    try {
+      summary = Execute(args.run);
+    } catch (...) {
+      if (!scratch.empty()) std::filesystem::remove_all(scratch);
+      throw;
+    }
+    if (!scratch.empty()) std::filesystem::remove_all(scratch);
     runner::PrintAffordanceTable(summary);
     if (args.update_baseline) {
       const Scenario scenario = LoadScenario(args.run.scenario);
