@@ -35,6 +35,7 @@ struct BenchArgs {
   std::string baseline;
   bool update_baseline = false;
   double performance_tolerance = 3.0;
+  double iou_tolerance = 0.05;
 };
 
 constexpr const char* kBaselineFormat = "affordbench-bench-baseline";
@@ -63,7 +64,8 @@ json BaselineFromSummary(const std::string& scenario, const runner::RunSummary& 
                            {"success_hi", row.success_hi},
                            {"consistent_success_rate", row.consistent / n},
                            {"consistent_lo", row.consistent_lo},
-                           {"consistent_hi", row.consistent_hi}});
+                           {"consistent_hi", row.consistent_hi},
+                           {"map_iou", row.map_iou >= 0 ? json(row.map_iou) : json(nullptr)}});
   }
   return {{"format", kBaselineFormat},
           {"version", kBaselineVersion},
@@ -84,7 +86,7 @@ double NumberField(const json& object, const char* key, const std::string& file,
 
 // Compares `summary` with the baseline; prints a table; returns true if anything regressed.
 bool Compare(const json& baseline, const std::string& file, const runner::RunSummary& summary,
-             double tolerance) {
+             double tolerance, double iou_tolerance) {
   bool regressed = false;
   std::printf("\n%-22s %-11s %9s %9s %18s  %s\n", "affordance", "metric", "baseline", "now",
               "baseline 95% CI", "verdict");
@@ -126,6 +128,17 @@ bool Compare(const json& baseline, const std::string& file, const runner::RunSum
       std::printf("%-22s %-11s %8.1f%% %8.1f%% %7.1f–%5.1f%%  %s\n", text.c_str(), m.name,
                   100 * base, 100 * rate, 100 * lo, 100 * hi,
                   bad ? "REGRESSION (below the interval)" : "ok");
+    }
+    // The engine's maps: pooled IoU has no binomial interval, so an absolute tolerance.
+    if (rows[i].contains("map_iou") && rows[i]["map_iou"].is_number()) {
+      const double base = rows[i]["map_iou"].get<double>();
+      const double now_iou = now ? now->map_iou : -1;
+      const bool bad = now_iou < base - iou_tolerance;
+      regressed |= bad;
+      char now_text[16] = "-";
+      if (now_iou >= 0) std::snprintf(now_text, sizeof(now_text), "%.1f%%", 100 * now_iou);
+      std::printf("%-22s %-11s %8.1f%% %9s %18s  %s\n", text.c_str(), "map IoU", 100 * base,
+                  now_text, "", bad ? "REGRESSION (below baseline - tolerance)" : "ok");
     }
   }
   const json& perf = baseline.at("performance");
@@ -202,8 +215,8 @@ void AddRunCommands(CLI::App& app, int& exit_code) {
   CLI::App* bench = app.add_subcommand(
       "bench",
       "Regression benchmark: run a scenario afresh and compare per-affordance success and "
-      "affordance-consistent success (Wilson 95% intervals) and performance (ratios) with a "
-      "baseline. Exit 1 on a regression.");
+      "affordance-consistent success (Wilson 95% intervals), predicted-map IoU (absolute "
+      "tolerance) and performance (ratios) with a baseline. Exit 1 on a regression.");
   AddRunOptions(bench, bench_args->run);
   bench->add_option("--baseline", bench_args->baseline, "baseline JSON")->required();
   // Without --out the run goes to a scratch folder that is removed at the end.
@@ -213,6 +226,9 @@ void AddRunCommands(CLI::App& app, int& exit_code) {
                     "performance tolerance as a ratio (default 3: fail if trials/s drops below "
                     "1/3 of the baseline or detect latency triples)")
       ->check(CLI::Range(1.0, 1000.0));
+  bench->add_option("--iou-tolerance", bench_args->iou_tolerance,
+                    "allowed absolute drop of an affordance's predicted-map IoU (default 0.05)")
+      ->check(CLI::Range(0.0, 1.0));
   bench->callback([bench_args, &exit_code] {
     BenchArgs args = *bench_args;
     json baseline;
@@ -241,7 +257,8 @@ void AddRunCommands(CLI::App& app, int& exit_code) {
       exit_code = kExitOk;
       return;
     }
-    const bool regressed = Compare(baseline, args.baseline, summary, args.performance_tolerance);
+    const bool regressed = Compare(baseline, args.baseline, summary, args.performance_tolerance,
+                                   args.iou_tolerance);
     std::printf("%s\n", regressed ? "bench: REGRESSION" : "bench: no regression");
     exit_code = regressed ? kExitRegression : kExitOk;
   });

@@ -1,10 +1,10 @@
 #include "mesh_cloud.h"
 
 #include <algorithm>
-#include <limits>
 
 #include "affordbench/core/error.h"
 #include "affordbench/core/random.h"
+#include "affordbench/core/sampling.h"
 
 namespace affordbench::runner {
 
@@ -37,24 +37,9 @@ std::vector<Eigen::Vector3f> SampleMeshCloud(const TriangleMesh& mesh, size_t n_
     const Eigen::Vector3d& a = mesh.vertices[t[0]];
     p = a + u * (mesh.vertices[t[1]] - a) + v * (mesh.vertices[t[2]] - a);
   }
-  // Farthest-point thinning, starting from sample 0.
   std::vector<Eigen::Vector3f> out;
   out.reserve(n_points);
-  std::vector<double> distance(dense.size(), std::numeric_limits<double>::infinity());
-  size_t current = 0;
-  for (size_t k = 0; k < n_points; ++k) {
-    out.push_back(dense[current].cast<float>());
-    size_t farthest = 0;
-    double best = -1.0;
-    for (size_t i = 0; i < dense.size(); ++i) {
-      distance[i] = std::min(distance[i], (dense[i] - dense[current]).squaredNorm());
-      if (distance[i] > best) {
-        best = distance[i];
-        farthest = i;
-      }
-    }
-    current = farthest;
-  }
+  for (size_t i : FarthestPointIndices(dense, n_points)) out.push_back(dense[i].cast<float>());
   return out;
 }
 

@@ -375,6 +375,10 @@ RunSummary RunScenario(const Scenario& scenario, const RunOptions& options) {
     row.success_hi = g.success.hi;
     row.consistent_lo = g.consistent_success.lo;
     row.consistent_hi = g.consistent_success.hi;
+    const auto text_metrics = report.affordance.per_text.find(g.name);
+    if (text_metrics != report.affordance.per_text.end() && text_metrics->second.iou) {
+      row.map_iou = *text_metrics->second.iou;
+    }
     summary.affordances.push_back(row);
   }
   if (options.report && scenario.report) {
@@ -387,8 +391,8 @@ RunSummary RunScenario(const Scenario& scenario, const RunOptions& options) {
 }
 
 void PrintAffordanceTable(const RunSummary& summary) {
-  std::printf("\n%-22s %-8s %7s  %-22s  %-22s\n", "affordance", "kind", "trials",
-              "success [95% CI]", "consistent [95% CI]");
+  std::printf("\n%-22s %-8s %7s  %-22s  %-22s  %s\n", "affordance", "kind", "trials",
+              "success [95% CI]", "consistent [95% CI]", "map IoU");
   for (const AffordanceRow& row : summary.affordances) {
     char success[64], consistent[64];
     const double n = std::max<long>(1, row.trials);
@@ -396,8 +400,10 @@ void PrintAffordanceTable(const RunSummary& summary) {
                   100 * row.success_lo, 100 * row.success_hi);
     std::snprintf(consistent, sizeof(consistent), "%5.1f%% [%4.1f, %5.1f]",
                   100.0 * row.consistent / n, 100 * row.consistent_lo, 100 * row.consistent_hi);
-    std::printf("%-22s %-8s %7ld  %-22s  %-22s\n", row.text.c_str(), row.kind.c_str(), row.trials,
-                success, consistent);
+    char iou[16] = "-";
+    if (row.map_iou >= 0) std::snprintf(iou, sizeof(iou), "%5.1f%%", 100 * row.map_iou);
+    std::printf("%-22s %-8s %7ld  %-22s  %-22s  %s\n", row.text.c_str(), row.kind.c_str(),
+                row.trials, success, consistent, iou);
   }
   std::printf("\n%ld trials (%ld run now, %.1f trials/s), median detect %.0f ms, %.1f s in total\n",
               summary.trials_total, summary.trials_run_now, summary.trials_per_s,

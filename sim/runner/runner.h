@@ -10,6 +10,7 @@
 #pragma once
 
 #include <map>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -33,6 +34,9 @@ struct AffordanceRow {      // the per-affordance summary printed at the end
   long consistent = 0;      // success and both pads in the ground-truth grasp region
   double success_lo = 0, success_hi = 1;        // Wilson 95 %
   double consistent_lo = 0, consistent_hi = 1;
+  // Foreground IoU of the predicted map vs the ground-truth region, pooled over the
+  // affordance's (object, query) pairs; < 0 when undefined (no ground truth).
+  double map_iou = -1;
 };
 
 struct RunSummary {

@@ -214,6 +214,21 @@ TEST_F(RunCli, BenchPassesOnItsOwnBaselineAndFailsOnABetterOne) {
   EXPECT_EQ(r.exit_code, 1) << r.out << r.err;
   EXPECT_THAT(r.out, HasSubstr("REGRESSION (below the interval)"));
 
+  // Better affordance maps than reality (IoU 1.0 for every labelled affordance).
+  nlohmann::json sharper = b;
+  bool any_iou = false;
+  for (auto& row : sharper["affordances"]) {
+    if (row["map_iou"].is_number() && row["map_iou"].get<double>() < 0.9) {
+      row["map_iou"] = 1.0;
+      any_iou = true;
+    }
+  }
+  ASSERT_TRUE(any_iou) << b.dump(2);
+  std::ofstream(dir_ + "/sharper.json") << sharper.dump(2);
+  r = Run("bench " + dir_ + "/tiny.yaml --baseline " + dir_ + "/sharper.json --tolerance 100 --quiet");
+  EXPECT_EQ(r.exit_code, 1) << r.out << r.err;
+  EXPECT_THAT(r.out, HasSubstr("REGRESSION (below baseline - tolerance)"));
+
   // Far faster than reality.
   nlohmann::json faster = b;
   faster["performance"]["trials_per_s"] = 1e9;

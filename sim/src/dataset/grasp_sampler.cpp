@@ -5,6 +5,7 @@
 #include <limits>
 
 #include "affordbench/core/random.h"
+#include "affordbench/core/sampling.h"
 #include "affordbench/sim/gripper.h"
 #include "convex_geometry.h"
 
@@ -74,29 +75,7 @@ SurfaceSamples SampleSurface(const ObjectSolid& solid, size_t count, uint64_t se
 
 LabelledCloud MakeLabelledCloud(const ProceduralObject& object, const SurfaceSamples& dense,
                                 size_t n_points) {
-  const size_t n = dense.p_O.size();
-  std::vector<size_t> chosen;
-  if (n <= n_points) {
-    for (size_t i = 0; i < n; ++i) chosen.push_back(i);
-  } else {
-    std::vector<double> nearest(n, std::numeric_limits<double>::infinity());
-    size_t current = 0;
-    for (size_t k = 0; k < n_points; ++k) {
-      chosen.push_back(current);
-      const Eigen::Vector3d& c = dense.p_O[current];
-      size_t farthest = 0;
-      double farthest_d = -1.0;
-      for (size_t i = 0; i < n; ++i) {
-        const double d = (dense.p_O[i] - c).squaredNorm();
-        if (d < nearest[i]) nearest[i] = d;
-        if (nearest[i] > farthest_d) {
-          farthest_d = nearest[i];
-          farthest = i;
-        }
-      }
-      current = farthest;
-    }
-  }
+  const std::vector<size_t> chosen = FarthestPointIndices(dense.p_O, n_points);
   LabelledCloud cloud;
   for (size_t i : chosen) {
     cloud.points.push_back(dense.p_O[i].cast<float>());
