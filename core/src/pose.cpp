@@ -10,12 +10,14 @@ namespace affordbench {
 
 Eigen::Isometry3d PoseFromXyzwXyz(const Pose7& pose, const std::string& source) {
   for (double v : pose) {
-    if (!std::isfinite(v)) throw InputError(source, "pose", "contains a non-finite value (NaN or Inf)");
+    if (!std::isfinite(v))
+      throw InputError(source, "pose", "contains a non-finite value (NaN or Inf)");
   }
   const Eigen::Quaterniond q(pose[3], pose[0], pose[1], pose[2]);  // Eigen ctor is (w, x, y, z)
   const double norm = q.norm();
   if (!(norm > 1e-9)) {
-    throw InputError(source, "pose", "quaternion (qx qy qz qw) has zero length; expected a rotation");
+    throw InputError(source, "pose",
+                     "quaternion (qx qy qz qw) has zero length; expected a rotation");
   }
   Eigen::Isometry3d X = Eigen::Isometry3d::Identity();
   X.linear() = q.normalized().toRotationMatrix();

@@ -148,8 +148,8 @@ bool Compare(const json& baseline, const std::string& file, const runner::RunSum
   const double detect_ratio = base_detect > 0 ? summary.detect_ms_median / base_detect : 1.0;
   const bool slow_trials = summary.trials_run_now > 0 && tps_ratio < 1.0 / tolerance;
   const bool slow_detect = detect_ratio > tolerance;
-  std::printf("%-22s %-11s %9.1f %9.1f %18s  ratio %.2f: %s\n", "performance", "trials/s",
-              base_tps, summary.trials_per_s, "", tps_ratio,
+  std::printf("%-22s %-11s %9.1f %9.1f %18s  ratio %.2f: %s\n", "performance", "trials/s", base_tps,
+              summary.trials_per_s, "", tps_ratio,
               slow_trials ? "REGRESSION (slower than 1/tolerance)" : "ok");
   std::printf("%-22s %-11s %9.0f %9.0f %18s  ratio %.2f: %s\n", "performance", "detect ms",
               base_detect, summary.detect_ms_median, "", detect_ratio,
@@ -170,8 +170,9 @@ json ReadBaseline(const std::string& path) {
   }
   if (baseline.value("version", 0) != kBaselineVersion) {
     throw InputError(path, "version",
-                     "expected " + std::to_string(kBaselineVersion) + " (written by another "
-                     "affordbench version; regenerate with --update-baseline)");
+                     "expected " + std::to_string(kBaselineVersion) +
+                         " (written by another "
+                         "affordbench version; regenerate with --update-baseline)");
   }
   if (!baseline.contains("affordances") || !baseline["affordances"].is_array()) {
     throw InputError(path, "affordances", "expected a list");
@@ -188,7 +189,8 @@ void AddRunOptions(CLI::App* cmd, RunArgs& args) {
   cmd->add_option("--out", args.out,
                   "output folder for results.sqlite and report/ (default: the scenario's `out`, "
                   "runs/<scenario name>)");
-  cmd->add_option("--threads", args.threads, "trial threads (default: the scenario's; 0 = all cores)")
+  cmd->add_option("--threads", args.threads,
+                  "trial threads (default: the scenario's; 0 = all cores)")
       ->check(CLI::Range(0, 256));
   cmd->add_flag("--no-report", args.no_report, "do not write DIR/report/");
   cmd->add_flag("--quiet", args.quiet, "no progress bars");
@@ -222,12 +224,14 @@ void AddRunCommands(CLI::App& app, int& exit_code) {
   // Without --out the run goes to a scratch folder that is removed at the end.
   bench->add_flag("--update-baseline", bench_args->update_baseline,
                   "write this run's figures as the new baseline instead of comparing");
-  bench->add_option("--tolerance", bench_args->performance_tolerance,
-                    "performance tolerance as a ratio (default 3: fail if trials/s drops below "
-                    "1/3 of the baseline or detect latency triples)")
+  bench
+      ->add_option("--tolerance", bench_args->performance_tolerance,
+                   "performance tolerance as a ratio (default 3: fail if trials/s drops below "
+                   "1/3 of the baseline or detect latency triples)")
       ->check(CLI::Range(1.0, 1000.0));
-  bench->add_option("--iou-tolerance", bench_args->iou_tolerance,
-                    "allowed absolute drop of an affordance's predicted-map IoU (default 0.05)")
+  bench
+      ->add_option("--iou-tolerance", bench_args->iou_tolerance,
+                   "allowed absolute drop of an affordance's predicted-map IoU (default 0.05)")
       ->check(CLI::Range(0.0, 1.0));
   bench->callback([bench_args, &exit_code] {
     BenchArgs args = *bench_args;
@@ -257,8 +261,8 @@ void AddRunCommands(CLI::App& app, int& exit_code) {
       exit_code = kExitOk;
       return;
     }
-    const bool regressed = Compare(baseline, args.baseline, summary, args.performance_tolerance,
-                                   args.iou_tolerance);
+    const bool regressed =
+        Compare(baseline, args.baseline, summary, args.performance_tolerance, args.iou_tolerance);
     std::printf("%s\n", regressed ? "bench: REGRESSION" : "bench: no regression");
     exit_code = regressed ? kExitRegression : kExitOk;
   });

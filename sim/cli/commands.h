@@ -11,15 +11,15 @@ class App;
 
 namespace affordbench::cli {
 
-void AddTrialCommands(CLI::App& app, int& exit_code);    // trial, bench-trial
+void AddTrialCommands(CLI::App& app, int& exit_code);  // trial, bench-trial
 // dataset build, dataset stats. Creates the `dataset` subcommand if it does not exist yet (find
 // it with app.get_subcommand("dataset") after this call to add more, e.g. import-3dap).
 void AddDatasetCommands(CLI::App& app, int& exit_code);
 // dataset import-3dap (cmd_import.cpp); `dataset` is the subcommand AddDatasetCommands made.
 void AddImport3dapCommand(CLI::App& dataset, int& exit_code);
-void AddReportCommands(CLI::App& app, int& exit_code);   // report
-void AddEngineCommands(CLI::App& app, int& exit_code);   // train, detect, evaluate (cmd_engine.cpp)
-void AddRunCommands(CLI::App& app, int& exit_code);      // run, bench (cmd_run.cpp)
+void AddReportCommands(CLI::App& app, int& exit_code);  // report
+void AddEngineCommands(CLI::App& app, int& exit_code);  // train, detect, evaluate (cmd_engine.cpp)
+void AddRunCommands(CLI::App& app, int& exit_code);     // run, bench (cmd_run.cpp)
 
 // Writes DIR/{report.json,trials.csv,summary.md,report.html} for one run of a store, with
 // pictures (cmd_report.cpp; the runner calls it at the end of a run).

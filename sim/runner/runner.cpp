@@ -23,8 +23,8 @@
 #include "affordbench/engine/engine.h"
 #include "affordbench/metrics/report.h"
 #include "affordbench/metrics/store.h"
-#include "affordbench/sim/gripper.h"
 #include "affordbench/sim/grasp_sampler.h"
+#include "affordbench/sim/gripper.h"
 #include "affordbench/sim/object.h"
 #include "affordbench/sim/procedural.h"
 #include "affordbench/sim/trial.h"
@@ -97,14 +97,16 @@ std::vector<RunObject> MaterializeObjects(const Scenario& scenario) {
                          "unknown category '" + g.category + "'; expected one of: " + known);
       }
       for (int i = 0; i < g.count; ++i) {
-        const uint64_t seed = DeriveSeed(g.seed, {HashString(g.category), static_cast<uint64_t>(i)});
+        const uint64_t seed =
+            DeriveSeed(g.seed, {HashString(g.category), static_cast<uint64_t>(i)});
         char id[160];
         std::snprintf(id, sizeof(id), "%s_s%llu_%02d", g.category.c_str(),
                       static_cast<unsigned long long>(g.seed), i);
         if (!ids.insert(id).second) {
           throw InputError(spec.where, "generated",
-                           std::string("object id '") + id + "' repeats: give each block of the "
-                           "same category its own seed");
+                           std::string("object id '") + id +
+                               "' repeats: give each block of the "
+                               "same category its own seed");
         }
         const ProceduralObject procedural = GenerateProceduralObject(g.category, seed, id);
         RunObject object;
@@ -224,10 +226,11 @@ RunSummary RunScenario(const Scenario& scenario, const RunOptions& options) {
   info.protocol = ProtocolToYaml(scenario.protocol);
   info.seed = scenario.seed;
   char seeds[256];
-  std::snprintf(seeds, sizeof(seeds),
-                "{\"sampler\": \"%s\", \"steps\": %d, \"guidance\": %.17g, \"poses_per_query\": %d}",
-                scenario.sampler.name.c_str(), scenario.sampler.steps, scenario.sampler.guidance,
-                scenario.poses_per_query);
+  std::snprintf(
+      seeds, sizeof(seeds),
+      "{\"sampler\": \"%s\", \"steps\": %d, \"guidance\": %.17g, \"poses_per_query\": %d}",
+      scenario.sampler.name.c_str(), scenario.sampler.steps, scenario.sampler.guidance,
+      scenario.poses_per_query);
   info.seeds_json = seeds;
   info.bullet_version = std::to_string(btGetVersion());
   info.binary_version = AFFORDBENCH_VERSION;
@@ -264,8 +267,7 @@ RunSummary RunScenario(const Scenario& scenario, const RunOptions& options) {
     for (int o = 0; o < static_cast<int>(objects.size()); ++o) {
       std::vector<const Pair*> todo;
       for (const Pair& pair : pairs) {
-        if (pair.object == o &&
-            !maps.count({objects[o].id, scenario.queries[pair.query].text})) {
+        if (pair.object == o && !maps.count({objects[o].id, scenario.queries[pair.query].text})) {
           todo.push_back(&pair);
         }
       }
@@ -335,9 +337,8 @@ RunSummary RunScenario(const Scenario& scenario, const RunOptions& options) {
           const std::string& text = scenario.queries[job.pair->query].text;
           const auto& map = maps.at({object.id, text});
           const Pose7& pose = map.predicted_poses[job.pose_index];
-          const TrialResult result =
-              RunTrial(*gripper, object.asset, PoseFromXyzwXyz(pose, "sampled pose"),
-                       scenario.protocol);
+          const TrialResult result = RunTrial(
+              *gripper, object.asset, PoseFromXyzwXyz(pose, "sampled pose"), scenario.protocol);
           store.InsertTrial(
               ToRecord(result, {run_id, object.id, text, job.pose_index}, object, map.kind, pose));
         } catch (...) {

@@ -19,20 +19,20 @@
 namespace affordbench::runner {
 
 struct RunOptions {
-  std::string out_dir;   // overrides the scenario's `out`
-  int threads = -1;      // overrides the scenario's `threads` (0 = all cores)
+  std::string out_dir;  // overrides the scenario's `out`
+  int threads = -1;     // overrides the scenario's `threads` (0 = all cores)
   bool resume = false;
   bool progress = true;
-  bool report = true;    // write DIR/report/ (the scenario may also turn it off)
+  bool report = true;  // write DIR/report/ (the scenario may also turn it off)
 };
 
-struct AffordanceRow {      // the per-affordance summary printed at the end
+struct AffordanceRow {  // the per-affordance summary printed at the end
   std::string text;
-  std::string kind;         // "grasp" / "function"
+  std::string kind;  // "grasp" / "function"
   long trials = 0;
   long successes = 0;
-  long consistent = 0;      // success and both pads in the ground-truth grasp region
-  double success_lo = 0, success_hi = 1;        // Wilson 95 %
+  long consistent = 0;                    // success and both pads in the ground-truth grasp region
+  double success_lo = 0, success_hi = 1;  // Wilson 95 %
   double consistent_lo = 0, consistent_hi = 1;
   // Foreground IoU of the predicted map vs the ground-truth region, pooled over the
   // affordance's (object, query) pairs; < 0 when undefined (no ground truth).
@@ -42,11 +42,11 @@ struct AffordanceRow {      // the per-affordance summary printed at the end
 struct RunSummary {
   std::string out_dir;
   std::string store_path;
-  std::string report_dir;    // empty if no report was written
-  long trials_total = 0;     // in the run, after this call
-  long trials_run_now = 0;   // executed by this call (the rest were resumed)
-  long pairs_skipped = 0;    // (object, query) pairs whose object lacks the ground-truth label
-  double trials_per_s = 0;   // of the trials executed by this call
+  std::string report_dir;       // empty if no report was written
+  long trials_total = 0;        // in the run, after this call
+  long trials_run_now = 0;      // executed by this call (the rest were resumed)
+  long pairs_skipped = 0;       // (object, query) pairs whose object lacks the ground-truth label
+  double trials_per_s = 0;      // of the trials executed by this call
   double detect_ms_median = 0;  // engine latency per (object, all queries) call
   double wall_s = 0;
   std::vector<AffordanceRow> affordances;

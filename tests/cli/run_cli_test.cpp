@@ -1,7 +1,7 @@
 // `affordbench run` and `affordbench bench` as a user runs them, on a tiny model trained here.
+#include <fcntl.h>
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
-#include <fcntl.h>
 #include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -70,12 +70,13 @@ class RunCli : public ::testing::Test {
       "objects:\n"
       "  - generated: {category: mug, count: 1, seed: 1}\n"
       "  - generated: {category: knife, count: 1, seed: 2}\n";
-  static constexpr const char* kQueries = "queries: [grasp, cut, {text: grip, ground_truth: grasp}]\n";
+  static constexpr const char* kQueries =
+      "queries: [grasp, cut, {text: grip, ground_truth: grasp}]\n";
 
   static std::string ScenarioText(const std::string& objects, const std::string& queries,
                                   const std::string& extra) {
-    return "name: tiny\nseed: 3\nmodel: " + model_ + "\nsampler: {name: ddim, steps: 5}\n" + objects +
-           queries + extra;
+    return "name: tiny\nseed: 3\nmodel: " + model_ + "\nsampler: {name: ddim, steps: 5}\n" +
+           objects + queries + extra;
   }
 
   static void WriteScenario(const std::string& name, const std::string& extra) {
@@ -145,7 +146,8 @@ TEST_F(RunCli, OneAndTwoThreadsGiveIdenticalStoresAndAReport) {
 
 TEST_F(RunCli, ARunKilledMidwayAndResumedEqualsAnUninterruptedRun) {
   WriteScenario("long.yaml", "poses_per_query: 24\n");
-  const Result whole = Run("run " + dir_ + "/long.yaml --out " + dir_ + "/whole --quiet --no-report");
+  const Result whole =
+      Run("run " + dir_ + "/long.yaml --out " + dir_ + "/whole --quiet --no-report");
   ASSERT_EQ(whole.exit_code, 0) << whole.err;
   const std::string expected = DumpTrials(dir_ + "/whole/results.sqlite", dir_ + "/q");
   const long total = std::count(expected.begin(), expected.end(), '\n');
@@ -189,14 +191,16 @@ TEST_F(RunCli, ARunKilledMidwayAndResumedEqualsAnUninterruptedRun) {
     if (stored == total) break;
   }
   EXPECT_GE(kills, 1) << "the run finished before it could be killed";
-  const Result resumed = Run("run " + dir_ + "/long.yaml --out " + dir_ + "/killed --resume --quiet");
+  const Result resumed =
+      Run("run " + dir_ + "/long.yaml --out " + dir_ + "/killed --resume --quiet");
   ASSERT_EQ(resumed.exit_code, 0) << resumed.err;
   EXPECT_EQ(DumpTrials(store, dir_ + "/q"), expected);
 }
 
 TEST_F(RunCli, BenchPassesOnItsOwnBaselineAndFailsOnABetterOne) {
   const std::string baseline = dir_ + "/baseline.json";
-  Result r = Run("bench " + dir_ + "/tiny.yaml --baseline " + baseline + " --update-baseline --quiet");
+  Result r =
+      Run("bench " + dir_ + "/tiny.yaml --baseline " + baseline + " --update-baseline --quiet");
   ASSERT_EQ(r.exit_code, 0) << r.err;
   nlohmann::json b = nlohmann::json::parse(Slurp(baseline));
   ASSERT_EQ(b["affordances"].size(), 3u);
@@ -210,7 +214,8 @@ TEST_F(RunCli, BenchPassesOnItsOwnBaselineAndFailsOnABetterOne) {
   better["affordances"][0]["success_rate"] = 1.0;
   better["affordances"][0]["success_lo"] = 1.0;
   std::ofstream(dir_ + "/better.json") << better.dump(2);
-  r = Run("bench " + dir_ + "/tiny.yaml --baseline " + dir_ + "/better.json --tolerance 100 --quiet");
+  r = Run("bench " + dir_ + "/tiny.yaml --baseline " + dir_ +
+          "/better.json --tolerance 100 --quiet");
   EXPECT_EQ(r.exit_code, 1) << r.out << r.err;
   EXPECT_THAT(r.out, HasSubstr("REGRESSION (below the interval)"));
 
@@ -225,7 +230,8 @@ TEST_F(RunCli, BenchPassesOnItsOwnBaselineAndFailsOnABetterOne) {
   }
   ASSERT_TRUE(any_iou) << b.dump(2);
   std::ofstream(dir_ + "/sharper.json") << sharper.dump(2);
-  r = Run("bench " + dir_ + "/tiny.yaml --baseline " + dir_ + "/sharper.json --tolerance 100 --quiet");
+  r = Run("bench " + dir_ + "/tiny.yaml --baseline " + dir_ +
+          "/sharper.json --tolerance 100 --quiet");
   EXPECT_EQ(r.exit_code, 1) << r.out << r.err;
   EXPECT_THAT(r.out, HasSubstr("REGRESSION (below baseline - tolerance)"));
 

@@ -1,9 +1,10 @@
+#include "affordbench/core/pose.h"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
 
 #include "affordbench/core/error.h"
-#include "affordbench/core/pose.h"
 #include "affordbench/core/random.h"
 
 namespace affordbench {
@@ -55,7 +56,8 @@ TEST(Pose, FrankaToRobotiqMovesBaseBackAlongApproach) {
   EXPECT_NEAR(X_robotiq.translation().y(), 0.0269, 1e-9);
   // The grasp centres coincide: Franka TCP == 2F-85 open pad centre.
   const Eigen::Vector3d tcp_franka = X_OG * Eigen::Vector3d(0, 0, kFrankaTcpDepth);
-  const Eigen::Vector3d pad_robotiq = X_robotiq * Eigen::Vector3d(0, 0, kRobotiq2f85PadCentreDepthOpen);
+  const Eigen::Vector3d pad_robotiq =
+      X_robotiq * Eigen::Vector3d(0, 0, kRobotiq2f85PadCentreDepthOpen);
   EXPECT_LT((tcp_franka - pad_robotiq).norm(), 1e-12);
   EXPECT_TRUE(Robotiq2f85ToFranka(X_robotiq).isApprox(X_OG));
 }

@@ -22,9 +22,9 @@ std::string ErrorOf(const std::string& yaml) {
 }
 
 TEST(Scenario, MinimalScenarioGetsDocumentedDefaults) {
-  const Scenario s = ParseScenario(
-      "objects:\n  - generated: {category: mug, count: 2}\nqueries: [grasp]\n", "dir/demo.yaml",
-      AFFORDBENCH_SOURCE_DIR);
+  const Scenario s =
+      ParseScenario("objects:\n  - generated: {category: mug, count: 2}\nqueries: [grasp]\n",
+                    "dir/demo.yaml", AFFORDBENCH_SOURCE_DIR);
   EXPECT_EQ(s.name, "demo");
   EXPECT_EQ(s.out_dir, "runs/demo");
   EXPECT_EQ(s.poses_per_query, 8);
@@ -59,7 +59,8 @@ TEST(Scenario, MeshPathsResolveAgainstTheDataRoot) {
 }
 
 TEST(Scenario, UnknownKeyIsNamedWithLineAndPath) {
-  const std::string e = ErrorOf("objects: [{generated: {category: mug, cuont: 3}}]\nqueries: [grasp]\n");
+  const std::string e =
+      ErrorOf("objects: [{generated: {category: mug, cuont: 3}}]\nqueries: [grasp]\n");
   EXPECT_NE(e.find("s.yaml:1"), std::string::npos) << e;
   EXPECT_NE(e.find("objects[0].generated.cuont"), std::string::npos) << e;
   EXPECT_NE(e.find("unknown key"), std::string::npos) << e;
@@ -69,15 +70,17 @@ TEST(Scenario, WrongTypesAndRangesAreRejected) {
   EXPECT_NE(ErrorOf("objects: [{generated: {category: mug, count: many}}]\nqueries: [grasp]\n")
                 .find("objects[0].generated.count: expected an integer"),
             std::string::npos);
-  EXPECT_NE(ErrorOf("objects: [{generated: {category: mug}}]\nqueries: [grasp]\nposes_per_query: 0\n")
-                .find("poses_per_query: expected an integer in [1"),
-            std::string::npos);
+  EXPECT_NE(
+      ErrorOf("objects: [{generated: {category: mug}}]\nqueries: [grasp]\nposes_per_query: 0\n")
+          .find("poses_per_query: expected an integer in [1"),
+      std::string::npos);
   EXPECT_NE(ErrorOf("objects: [{generated: {category: mug}}]\nqueries: grasp\n")
                 .find("queries: expected a non-empty list"),
             std::string::npos);
-  EXPECT_NE(ErrorOf("objects: [{generated: {category: mug}}]\nqueries: [grasp]\nsampler: {name: euler}\n")
-                .find("sampler.name: expected 'ddim' or 'ddpm'"),
-            std::string::npos);
+  EXPECT_NE(
+      ErrorOf("objects: [{generated: {category: mug}}]\nqueries: [grasp]\nsampler: {name: euler}\n")
+          .find("sampler.name: expected 'ddim' or 'ddpm'"),
+      std::string::npos);
   EXPECT_NE(ErrorOf("objects: [{generated: {category: mug}}]\nqueries: ['']\n").find("queries[0]"),
             std::string::npos);
 }
@@ -87,9 +90,10 @@ TEST(Scenario, MissingFilesAndSectionsAreRejected) {
                 .find("objects[0].mesh.file: file 'no/such/mesh.obj' not found"),
             std::string::npos);
   EXPECT_NE(ErrorOf("queries: [grasp]\n").find("objects: is required"), std::string::npos);
-  EXPECT_NE(ErrorOf("objects: [{generated: {category: mug}}]\nmodel: missing.abck\nqueries: [grasp]\n")
-                .find("model: file 'missing.abck' not found"),
-            std::string::npos);
+  EXPECT_NE(
+      ErrorOf("objects: [{generated: {category: mug}}]\nmodel: missing.abck\nqueries: [grasp]\n")
+          .find("model: file 'missing.abck' not found"),
+      std::string::npos);
   EXPECT_NE(ErrorOf("objects: [{generated: {category: mug}, mesh: {file: x}}]\nqueries: [grasp]\n")
                 .find("exactly one of"),
             std::string::npos);

@@ -1,6 +1,7 @@
 // The shake-v1 protocol block: YAML parsing with strict keys, types and ranges.
 #include <yaml-cpp/yaml.h>
 
+#include <charconv>
 #include <cmath>
 #include <limits>
 #include <sstream>
@@ -181,9 +182,13 @@ ProtocolParams LoadProtocolFile(const std::string& path) {
 
 std::string ProtocolToYaml(const ProtocolParams& protocol) {
   std::ostringstream out;
-  out.precision(17);
   out << "name: " << protocol.name << "\n";
-  for (const DoubleField& f : kDoubleFields) out << f.key << ": " << protocol.*(f.member) << "\n";
+  for (const DoubleField& f : kDoubleFields) {
+    // Shortest text that reads back to the same double (0.1, not 0.10000000000000001).
+    char number[32];
+    const auto end = std::to_chars(number, number + sizeof(number), protocol.*(f.member)).ptr;
+    out << f.key << ": " << std::string(number, end) << "\n";
+  }
   for (const IntField& f : kIntFields) out << f.key << ": " << protocol.*(f.member) << "\n";
   return out.str();
 }

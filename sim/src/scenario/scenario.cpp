@@ -65,8 +65,8 @@ class StrictMap {
       Fail(v, KeyPath(key), "expected a number, got " + Describe(v));
     }
     if (x < lo || x > hi) {
-      Fail(v, KeyPath(key), "expected a number in [" + Format(lo) + ", " + Format(hi) + "], got " +
-                                v.Scalar());
+      Fail(v, KeyPath(key),
+           "expected a number in [" + Format(lo) + ", " + Format(hi) + "], got " + v.Scalar());
     }
     return x;
   }
@@ -80,8 +80,8 @@ class StrictMap {
     }
     if (x < lo || x > hi) {
       Fail(v, KeyPath(key),
-           "expected an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) +
-               "], got " + v.Scalar());
+           "expected an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "], got " +
+               v.Scalar());
     }
     return x;
   }
@@ -167,7 +167,8 @@ class Parser {
       StrictMap m(top.Take("sampler"), "sampler", source_);
       s.sampler.name = m.String("name", s.sampler.name);
       if (s.sampler.name != "ddim" && s.sampler.name != "ddpm") {
-        m.Fail(m.Take("name"), "sampler.name", "expected 'ddim' or 'ddpm', got '" + s.sampler.name + "'");
+        m.Fail(m.Take("name"), "sampler.name",
+               "expected 'ddim' or 'ddpm', got '" + s.sampler.name + "'");
       }
       s.sampler.steps = static_cast<int>(m.Integer("steps", s.sampler.steps, 1, 1000));
       s.sampler.guidance = m.Number("guidance", s.sampler.guidance, 0.0, 100.0);
@@ -187,7 +188,8 @@ class Parser {
  private:
   void ParseObjects(StrictMap& top, Scenario* s) {
     const YAML::Node list = top.Take("objects");
-    if (!list) top.Fail(YAML::Node(), "objects", "is required: a list of generated or mesh objects");
+    if (!list)
+      top.Fail(YAML::Node(), "objects", "is required: a list of generated or mesh objects");
     if (!list.IsSequence() || list.size() == 0) {
       top.Fail(list, "objects", "expected a non-empty list");
     }
@@ -217,7 +219,8 @@ class Parser {
         spec.mesh.id = m.String("id", Stem(spec.mesh.file));
         spec.mesh.scale = m.Number("scale", 1.0, 1e-6, 1e6);
         spec.mesh.density_kg_m3 = m.Number("density", 150.0, 1e-3, 1e5);
-        if (m.Has("labels")) spec.mesh.labels = ResolveExisting(m, "labels", m.String("labels", ""));
+        if (m.Has("labels"))
+          spec.mesh.labels = ResolveExisting(m, "labels", m.String("labels", ""));
         spec.mesh.category = m.String("category", "mesh");
         if (!mesh_ids.insert(spec.mesh.id).second) {
           m.Fail(list[i], path + ".mesh.id", "duplicate object id '" + spec.mesh.id + "'");
@@ -248,7 +251,9 @@ class Parser {
         m.Finish();
       }
       if (!IsUsableText(q.text)) {
-        top.Fail(list[i], path, "expected a non-empty affordance text of printable characters (at most 200 bytes)");
+        top.Fail(
+            list[i], path,
+            "expected a non-empty affordance text of printable characters (at most 200 bytes)");
       }
       if (q.ground_truth.empty()) q.ground_truth = q.text;
       if (!seen.insert(q.text).second) top.Fail(list[i], path, "duplicate query '" + q.text + "'");

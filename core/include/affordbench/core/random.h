@@ -25,10 +25,10 @@ class Rng {
  public:
   explicit Rng(uint64_t seed);
   uint64_t NextU64();
-  double Uniform();                          // [0, 1)
-  double Uniform(double lo, double hi);      // [lo, hi)
-  uint64_t UniformInt(uint64_t n);           // [0, n), n > 0, unbiased
-  double Normal();                           // N(0, 1), Box-Muller (cached pair)
+  double Uniform();                      // [0, 1)
+  double Uniform(double lo, double hi);  // [lo, hi)
+  uint64_t UniformInt(uint64_t n);       // [0, n), n > 0, unbiased
+  double Normal();                       // N(0, 1), Box-Muller (cached pair)
 
  private:
   uint64_t s_[4];

@@ -23,8 +23,8 @@ struct GeneratedObjectsSpec {
 // PLY cloud in O (core/README.md) that supplies ground-truth regions; without it, metrics that
 // need ground truth are reported as missing for this object.
 struct MeshObjectSpec {
-  std::string id;        // defaults to the file's stem
-  std::string file;      // resolved path
+  std::string id;    // defaults to the file's stem
+  std::string file;  // resolved path
   double scale = 1.0;
   double density_kg_m3 = 150.0;
   std::string labels;    // resolved path or empty
@@ -49,22 +49,22 @@ struct QuerySpec {
 struct SamplerSpec {
   std::string name = "ddim";  // "ddim" (deterministic, `steps` steps) or "ddpm" (1000 steps)
   int steps = 50;
-  double guidance = 0.2;      // classifier-free guidance w: (w+1) eps_cond - w eps_uncond
+  double guidance = 0.2;  // classifier-free guidance w: (w+1) eps_cond - w eps_uncond
 };
 
 struct Scenario {
-  std::string name;           // defaults to the file's stem
-  std::string source;         // the file it was read from
+  std::string name;    // defaults to the file's stem
+  std::string source;  // the file it was read from
   uint64_t seed = 0;
-  int threads = 0;            // 0: all cores
-  std::string model;          // checkpoint path (default: the shipped model)
+  int threads = 0;    // 0: all cores
+  std::string model;  // checkpoint path (default: the shipped model)
   std::vector<ObjectSpec> objects;
   std::vector<QuerySpec> queries;
   int poses_per_query = 8;
   SamplerSpec sampler;
   ProtocolParams protocol;
-  std::string out_dir;        // default "runs/<name>"
-  bool report = true;         // write DIR/report/ at the end
+  std::string out_dir;  // default "runs/<name>"
+  bool report = true;   // write DIR/report/ at the end
 };
 
 // Relative paths in a scenario are resolved against the scenario file's folder, then against
