@@ -20,6 +20,7 @@
 #include <unistd.h>
 
 #include <cstdint>
+#include <cstdlib>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -117,6 +118,19 @@ struct Result {
            "\nstderr:\n" + err + "\nstdout:\n" + out.substr(0, 2000);
   }
 };
+
+// Runs `command` through /bin/sh (so tests may write "exe args" as one string), capturing
+// stdout and stderr in `scratch`.out / `scratch`.err.
+inline Result RunShell(const std::string& command, const std::string& scratch) {
+  const std::string full = command + " >" + scratch + ".out 2>" + scratch + ".err";
+  const int status = std::system(full.c_str());
+  Result r;
+  if (WIFEXITED(status)) r.exit_code = WEXITSTATUS(status);
+  if (WIFSIGNALED(status)) r.term_signal = WTERMSIG(status);
+  r.out = Slurp(scratch + ".out");
+  r.err = Slurp(scratch + ".err");
+  return r;
+}
 
 struct RunLimits {
   long long max_file_bytes = -1;  // RLIMIT_FSIZE for the child (SIGXFSZ left at its default)

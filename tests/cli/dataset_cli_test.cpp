@@ -10,17 +10,16 @@
 #include <sstream>
 #include <string>
 
+#include "cli/cli_fixtures.h"
+
 namespace affordbench {
 namespace {
 
 namespace fs = std::filesystem;
 using ::testing::HasSubstr;
 
-struct Result {
-  int exit_code = -1;
-  std::string out;
-  std::string err;
-};
+using clitest::Result;
+using clitest::Slurp;
 
 class DatasetCli : public ::testing::Test {
  protected:
@@ -32,22 +31,8 @@ class DatasetCli : public ::testing::Test {
 
   std::string Path(const std::string& name) const { return dir_ + "/" + name; }
 
-  static std::string Slurp(const std::string& path) {
-    std::ifstream in(path, std::ios::binary);
-    std::stringstream s;
-    s << in.rdbuf();
-    return s.str();
-  }
-
   Result Run(const std::string& args) const {
-    const std::string command = std::string(AFFORDBENCH_EXE) + " " + args + " >" +
-                                Path("stdout.txt") + " 2>" + Path("stderr.txt");
-    const int status = std::system(command.c_str());
-    Result r;
-    r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-    r.out = Slurp(Path("stdout.txt"));
-    r.err = Slurp(Path("stderr.txt"));
-    return r;
+    return clitest::RunShell(std::string(AFFORDBENCH_EXE) + " " + args, Path("cmd"));
   }
 
   std::string dir_;

@@ -12,6 +12,7 @@
 #include <string>
 #include <vector>
 
+#include "cli/cli_fixtures.h"
 #include "core/pickle_writer.h"
 
 namespace affordbench {
@@ -23,11 +24,7 @@ using testing::DumpPickle;
 using ::testing::HasSubstr;
 using testing::Py;
 
-struct Result {
-  int exit_code = -1;
-  std::string out;
-  std::string err;
-};
+using clitest::Result;
 
 class ImportCli : public ::testing::Test {
  protected:
@@ -45,17 +42,7 @@ class ImportCli : public ::testing::Test {
   }
 
   Result Run(const std::string& args) const {
-    const std::string command = std::string(AFFORDBENCH_EXE) + " " + args + " >" +
-                                Path("stdout.txt") + " 2>" + Path("stderr.txt");
-    const int status = std::system(command.c_str());
-    Result r;
-    r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-    std::stringstream out, err;
-    out << std::ifstream(Path("stdout.txt")).rdbuf();
-    err << std::ifstream(Path("stderr.txt")).rdbuf();
-    r.out = out.str();
-    r.err = err.str();
-    return r;
+    return clitest::RunShell(std::string(AFFORDBENCH_EXE) + " " + args, Path("cmd"));
   }
 
   // A hostile pickle must be refused before anything is created: no payload marker, no output.

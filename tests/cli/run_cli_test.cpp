@@ -24,21 +24,10 @@ namespace fs = std::filesystem;
 using ::testing::HasSubstr;
 using namespace clitest;  // Result, Slurp, MakeTempDir, SharedTinyWorld
 
-// Shell-runs `command`, capturing stdout and stderr.
-Result Shell(const std::string& command, const std::string& scratch) {
-  const std::string full = command + " >" + scratch + ".out 2>" + scratch + ".err";
-  const int status = std::system(full.c_str());
-  Result r;
-  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  r.out = Slurp(scratch + ".out");
-  r.err = Slurp(scratch + ".err");
-  return r;
-}
-
 // The trials of a store without timings, one line each, in key order: what must not depend on
 // threads or interruptions.
 std::string DumpTrials(const std::string& store, const std::string& scratch) {
-  const Result r = Shell(
+  const Result r = RunShell(
       "sqlite3 -separator ' ' " + store +
           " \"SELECT t.object_id, t.affordance, t.pose_index, t.outcome, t.qx, t.qy, t.qz, t.qw, "
           "t.tx, t.ty, t.tz, t.object_translation_m, t.steps, (SELECT count(*) FROM contacts c "
@@ -51,7 +40,7 @@ std::string DumpTrials(const std::string& store, const std::string& scratch) {
 }
 
 long CountTrials(const std::string& store, const std::string& scratch) {
-  const Result r = Shell("sqlite3 " + store + " 'SELECT count(*) FROM trials'", scratch);
+  const Result r = RunShell("sqlite3 " + store + " 'SELECT count(*) FROM trials'", scratch);
   return r.exit_code == 0 ? std::atol(r.out.c_str()) : -1;
 }
 
@@ -84,7 +73,7 @@ class RunCli : public ::testing::Test {
   }
 
   Result Run(const std::string& args) const {
-    return Shell(std::string(AFFORDBENCH_EXE) + " " + args, dir_ + "/cmd");
+    return RunShell(std::string(AFFORDBENCH_EXE) + " " + args, dir_ + "/cmd");
   }
 
   static std::string dir_;
