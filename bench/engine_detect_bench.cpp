@@ -4,8 +4,8 @@
 //
 //   engine_detect_bench --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
 //
-// Uses the shipped checkpoint if present, else a freshly initialised light model (latency
-// does not depend on the weights' values).
+// Uses ENGINE_BENCH_MODEL or else the shipped checkpoint if present, else a freshly initialised
+// light model (latency depends on the configuration, not on the weights' values).
 #include <benchmark/benchmark.h>
 #include <torch/torch.h>
 
@@ -31,7 +31,8 @@ std::shared_ptr<Model> BenchModel(const std::string& which) {
   auto& m = cache[which];
   if (m) return m;
   SetThreads();
-  const std::string shipped = DataPath(kDefaultModelPath);
+  const char* env_model = std::getenv("ENGINE_BENCH_MODEL");
+  const std::string shipped = env_model ? env_model : DataPath(kDefaultModelPath);
   if (which == "default" && std::filesystem::exists(shipped)) {
     m = Model::Load(shipped);
   } else {

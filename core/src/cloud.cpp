@@ -373,6 +373,27 @@ LabelledCloud ReadCloudPly(const std::string& path, size_t max_points) {
 
   const size_t n_props = vertex.properties.size();
   std::vector<double> row(n_props);
+  const bool binary = format != "ascii";
+  const bool big_endian = format == "binary_big_endian";
+  size_t stride = 0;
+  std::vector<size_t> offsets(n_props);
+  for (size_t i = 0; i < n_props; ++i) {
+    offsets[i] = stride;
+    stride += PlyTypeSize(vertex.properties[i].type);
+  }
+  // Check the data can be there before allocating for it: a short header must not make us
+  // allocate gigabytes. ASCII needs at least a digit and a separator per value.
+  const size_t remaining = data.size() - std::min(pos, data.size());
+  if (binary && remaining < stride * vertex.count) {
+    throw InputError(path, "element vertex",
+                     "truncated: expected " + std::to_string(vertex.count) + " vertices of " +
+                         std::to_string(stride) + " bytes after the header");
+  }
+  if (!binary && remaining + 1 < 2 * n_props * vertex.count) {
+    throw InputError(path, "element vertex",
+                     "truncated: expected " + std::to_string(vertex.count) + " vertex lines of " +
+                         std::to_string(n_props) + " values after the header");
+  }
   LabelledCloud cloud;
   cloud.points.resize(vertex.count);
   if (has_normals) cloud.normals.resize(vertex.count);
@@ -383,20 +404,6 @@ LabelledCloud ReadCloudPly(const std::string& path, size_t max_points) {
     labels.region.resize(vertex.count);
     labels.grasp_region.resize(vertex.count);
     cloud.affordances.push_back(std::move(labels));
-  }
-
-  const bool binary = format != "ascii";
-  const bool big_endian = format == "binary_big_endian";
-  size_t stride = 0;
-  std::vector<size_t> offsets(n_props);
-  for (size_t i = 0; i < n_props; ++i) {
-    offsets[i] = stride;
-    stride += PlyTypeSize(vertex.properties[i].type);
-  }
-  if (binary && data.size() - std::min(pos, data.size()) < stride * vertex.count) {
-    throw InputError(path, "element vertex",
-                     "truncated: expected " + std::to_string(vertex.count) + " vertices of " +
-                         std::to_string(stride) + " bytes after the header");
   }
   const int ix = column["x"], iy = column["y"], iz = column["z"];
   for (size_t v = 0; v < vertex.count; ++v) {
@@ -424,17 +431,21 @@ LabelledCloud ReadCloudPly(const std::string& path, size_t max_points) {
         }
       }
     }
-    const Eigen::Vector3d p(row[ix], row[iy], row[iz]);
+    // Checked after the cast: a double beyond float range (1e300) becomes inf.
+    const Eigen::Vector3f p = Eigen::Vector3d(row[ix], row[iy], row[iz]).cast<float>();
     if (!p.allFinite()) {
-      throw InputError(path, "vertex " + std::to_string(v), "non-finite coordinates");
+      throw InputError(path, "vertex " + std::to_string(v),
+                       "non-finite coordinates (NaN, Inf or beyond float range)");
     }
-    cloud.points[v] = p.cast<float>();
+    cloud.points[v] = p;
     if (has_normals) {
-      const Eigen::Vector3d n(row[column["nx"]], row[column["ny"]], row[column["nz"]]);
+      const Eigen::Vector3f n =
+          Eigen::Vector3d(row[column["nx"]], row[column["ny"]], row[column["nz"]]).cast<float>();
       if (!n.allFinite()) {
-        throw InputError(path, "vertex " + std::to_string(v), "non-finite normal");
+        throw InputError(path, "vertex " + std::to_string(v),
+                         "non-finite normal (NaN, Inf or beyond float range)");
       }
-      cloud.normals[v] = n.cast<float>();
+      cloud.normals[v] = n;
     }
     for (size_t k = 0; k < affordance_columns.size(); ++k) {
       const double r = row[affordance_columns[k].region_column];

@@ -18,7 +18,7 @@ json ParseJsonFile(const std::string& path) {
   const std::string text = ReadFileOrThrow(path);
   try {
     return json::parse(text);
-  } catch (const json::parse_error& e) {
+  } catch (const json::exception& e) {  // parse_error, and out_of_range for 1e400
     throw InputError(path, "", std::string("invalid JSON: ") + e.what());
   }
 }

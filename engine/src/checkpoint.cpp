@@ -1,7 +1,9 @@
 // The .abck checkpoint file (layout in engine/README.md):
 //   "ABCKPT\r\n" | u32 version | u32 reserved | u64 header_len | header JSON |
 //   u64 payload_len | payload (float32 LE tensors, header order) | u32 CRC32 of all before it
+#include <algorithm>
 #include <cstring>
+#include <limits>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <sstream>
@@ -16,22 +18,6 @@ namespace {
 constexpr char kMagic[8] = {'A', 'B', 'C', 'K', 'P', 'T', '\r', '\n'};
 constexpr uint32_t kVersion = 1;
 
-uint32_t Crc32(const char* data, size_t size) {
-  static const auto table = [] {
-    std::array<uint32_t, 256> t{};
-    for (uint32_t i = 0; i < 256; ++i) {
-      uint32_t c = i;
-      for (int k = 0; k < 8; ++k) c = (c & 1) ? 0xEDB88320u ^ (c >> 1) : c >> 1;
-      t[i] = c;
-    }
-    return t;
-  }();
-  uint32_t crc = 0xFFFFFFFFu;
-  for (size_t i = 0; i < size; ++i) {
-    crc = table[(crc ^ static_cast<uint8_t>(data[i])) & 0xFF] ^ (crc >> 8);
-  }
-  return crc ^ 0xFFFFFFFFu;
-}
 
 template <typename T>
 void Put(std::string& out, T value) {
@@ -53,16 +39,45 @@ std::string ShapeString(const std::vector<int64_t>& shape) {
   return s + "]";
 }
 
+// nlohmann's get<int>() static_casts a float, and a float out of int range (1e300) is UB:
+// accept only JSON integers that fit.
+int64_t IntFromJson(const nlohmann::json& j, int64_t lo, int64_t hi) {
+  if (!j.is_number_integer()) {
+    throw std::runtime_error(std::string("expected an integer, got ") + j.type_name());
+  }
+  if (j.is_number_unsigned() && j.get<uint64_t>() > static_cast<uint64_t>(hi)) {
+    throw std::runtime_error("integer out of range: " + j.dump());
+  }
+  const int64_t v = j.get<int64_t>();
+  if (v < lo || v > hi) throw std::runtime_error("integer out of range: " + j.dump());
+  return v;
+}
+
+int IntFromJson(const nlohmann::json& j) {
+  return static_cast<int>(
+      IntFromJson(j, std::numeric_limits<int>::min(), std::numeric_limits<int>::max()));
+}
+
+std::vector<int> IntsFromJson(const nlohmann::json& j) {
+  if (!j.is_array()) {
+    throw std::runtime_error(std::string("expected a list of integers, got ") + j.type_name());
+  }
+  std::vector<int> out;
+  for (const nlohmann::json& item : j) out.push_back(IntFromJson(item));
+  return out;
+}
+
 nlohmann::json SaToJson(const SetAbstractionConfig& c) {
   return {{"npoint", c.npoint}, {"radii", c.radii}, {"nsamples", c.nsamples}, {"mlps", c.mlps}};
 }
 
 SetAbstractionConfig SaFromJson(const nlohmann::json& j) {
   SetAbstractionConfig c;
-  c.npoint = j.at("npoint").get<int>();
+  c.npoint = IntFromJson(j.at("npoint"));
   c.radii = j.at("radii").get<std::vector<float>>();
-  c.nsamples = j.at("nsamples").get<std::vector<int>>();
-  c.mlps = j.at("mlps").get<std::vector<std::vector<int>>>();
+  c.nsamples = IntsFromJson(j.at("nsamples"));
+  if (!j.at("mlps").is_array()) throw std::runtime_error("mlps: expected a list of lists");
+  for (const nlohmann::json& m : j.at("mlps")) c.mlps.push_back(IntsFromJson(m));
   if (c.radii.size() != c.nsamples.size() || c.radii.size() != c.mlps.size() || c.radii.empty())
     throw std::runtime_error("radii, nsamples and mlps must have the same non-zero length");
   for (const auto& m : c.mlps)
@@ -71,6 +86,23 @@ SetAbstractionConfig SaFromJson(const nlohmann::json& j) {
 }
 
 }  // namespace
+
+uint32_t CheckpointCrc32(const char* data, size_t size) {
+  static const auto table = [] {
+    std::array<uint32_t, 256> t{};
+    for (uint32_t i = 0; i < 256; ++i) {
+      uint32_t c = i;
+      for (int k = 0; k < 8; ++k) c = (c & 1) ? 0xEDB88320u ^ (c >> 1) : c >> 1;
+      t[i] = c;
+    }
+    return t;
+  }();
+  uint32_t crc = 0xFFFFFFFFu;
+  for (size_t i = 0; i < size; ++i) {
+    crc = table[(crc ^ static_cast<uint8_t>(data[i])) & 0xFF] ^ (crc >> 8);
+  }
+  return crc ^ 0xFFFFFFFFu;
+}
 
 std::string ConfigToJson(const ModelConfig& c) {
   nlohmann::json j = {{"name", c.name},
@@ -83,6 +115,7 @@ std::string ConfigToJson(const ModelConfig& c) {
                       {"fp1_mlp", c.fp1_mlp},
                       {"point_feature_dim", c.point_feature_dim},
                       {"text_dim", c.text_dim},
+                      {"denoiser_widths", c.denoiser_widths},
                       {"cloud_net0", c.cloud_net0},
                       {"text_net0", c.text_net0},
                       {"diffusion_steps", c.diffusion_steps},
@@ -102,22 +135,28 @@ ModelConfig ConfigFromJson(const std::string& text, const std::string& source) {
     c.length_scale = j.at("length_scale").get<double>();
     c.sa1 = SaFromJson(j.at("sa1"));
     c.sa2 = SaFromJson(j.at("sa2"));
-    c.sa3_mlp = j.at("sa3_mlp").get<std::vector<int>>();
-    c.fp3_mlp = j.at("fp3_mlp").get<std::vector<int>>();
-    c.fp2_mlp = j.at("fp2_mlp").get<std::vector<int>>();
-    c.fp1_mlp = j.at("fp1_mlp").get<std::vector<int>>();
-    c.point_feature_dim = j.at("point_feature_dim").get<int>();
-    c.text_dim = j.at("text_dim").get<int>();
-    c.cloud_net0 = j.at("cloud_net0").get<std::vector<int>>();
-    c.text_net0 = j.at("text_net0").get<std::vector<int>>();
-    c.diffusion_steps = j.at("diffusion_steps").get<int>();
+    c.sa3_mlp = IntsFromJson(j.at("sa3_mlp"));
+    c.fp3_mlp = IntsFromJson(j.at("fp3_mlp"));
+    c.fp2_mlp = IntsFromJson(j.at("fp2_mlp"));
+    c.fp1_mlp = IntsFromJson(j.at("fp1_mlp"));
+    c.point_feature_dim = IntFromJson(j.at("point_feature_dim"));
+    c.text_dim = IntFromJson(j.at("text_dim"));
+    // Absent in format-1 checkpoints written before the widths were configurable.
+    if (j.contains("denoiser_widths")) {
+      c.denoiser_widths = IntsFromJson(j.at("denoiser_widths"));
+    }
+    c.cloud_net0 = IntsFromJson(j.at("cloud_net0"));
+    c.text_net0 = IntsFromJson(j.at("text_net0"));
+    c.diffusion_steps = IntFromJson(j.at("diffusion_steps"));
     c.beta_start = j.at("beta_start").get<double>();
     c.beta_end = j.at("beta_end").get<double>();
     c.p_uncond = j.at("p_uncond").get<double>();
     c.guidance = j.at("guidance").get<double>();
     c.eta_init = j.at("eta_init").get<double>();
     if (c.sa3_mlp.empty() || c.fp3_mlp.empty() || c.fp2_mlp.empty() || c.fp1_mlp.empty() ||
-        c.length_scale <= 0 || c.point_feature_dim < 1 || c.text_dim < 1)
+        c.length_scale <= 0 || c.point_feature_dim < 1 || c.text_dim < 1 ||
+        c.denoiser_widths.size() != 3 ||
+        *std::min_element(c.denoiser_widths.begin(), c.denoiser_widths.end()) < 1)
       throw std::runtime_error("empty MLP or non-positive width/scale");
     return c;
   } catch (const InputError&) {
@@ -149,7 +188,7 @@ void WriteCheckpoint(const std::string& path, const CheckpointContents& contents
   out += header_text;
   Put<uint64_t>(out, payload.size());
   out += payload;
-  Put<uint32_t>(out, Crc32(out.data(), out.size()));
+  Put<uint32_t>(out, CheckpointCrc32(out.data(), out.size()));
   WriteFileAtomic(path, out);
 }
 
@@ -179,7 +218,7 @@ CheckpointContents ReadCheckpoint(const std::string& path) {
                          : "checkpoint has trailing bytes after the checksum");
   }
   const uint32_t stored = Get<uint32_t>(data, data.size() - 4);
-  if (Crc32(data.data(), data.size() - 4) != stored) {
+  if (CheckpointCrc32(data.data(), data.size() - 4) != stored) {
     throw InputError(path, "checksum", "checksum mismatch: the checkpoint is corrupted");
   }
   CheckpointContents contents;
@@ -200,16 +239,25 @@ CheckpointContents ReadCheckpoint(const std::string& path) {
   try {
     for (const auto& entry : header.at("tensors")) {
       const std::string name = entry.at("name").get<std::string>();
-      const std::vector<int64_t> shape = entry.at("shape").get<std::vector<int64_t>>();
+      const nlohmann::json& shape_json = entry.at("shape");
+      if (!shape_json.is_array()) throw std::runtime_error("bad shape of " + name);
+      std::vector<int64_t> shape;
       int64_t numel = 1;
-      for (int64_t s : shape) {
-        if (s < 0 || s > (int64_t(1) << 32)) throw std::runtime_error("bad shape of " + name);
-        numel *= s;
+      for (const nlohmann::json& dim : shape_json) {
+        const int64_t s = IntFromJson(dim, 0, int64_t(1) << 32);
+        // [2^32, 2^32, ...] overflows int64: the data can never be there anyway.
+        if (__builtin_mul_overflow(numel, s, &numel)) {
+          throw std::runtime_error("bad shape of " + name);
+        }
+        shape.push_back(s);
+      }
+      if (static_cast<uint64_t>(numel) > (end - at) / sizeof(float)) {
+        throw std::runtime_error("tensor data shorter than the header says");
       }
       const size_t bytes = static_cast<size_t>(numel) * sizeof(float);
-      if (at + bytes > end) throw std::runtime_error("tensor data shorter than the header says");
       torch::Tensor t = torch::empty(shape, torch::kFloat);
-      std::memcpy(t.data_ptr<float>(), data.data() + at, bytes);
+      // An empty tensor has no storage: memcpy to its null pointer is UB even for 0 bytes.
+      if (bytes > 0) std::memcpy(t.data_ptr<float>(), data.data() + at, bytes);
       at += bytes;
       contents.tensors.emplace_back(name, t);
     }
@@ -232,7 +280,7 @@ void LoadModelTensors(net::NetworkImpl& network,
                       const std::string& path) {
   std::map<std::string, torch::Tensor> by_name;
   for (const auto& [name, t] : tensors) {
-    if (name.rfind("optim/", 0) == 0) continue;
+    if (name.rfind("optim/", 0) == 0 || name.rfind("optim_pose/", 0) == 0) continue;
     by_name[name] = t;
   }
   torch::NoGradGuard no_grad;

@@ -167,12 +167,12 @@ torch::Tensor SamplePoses(const ModelImpl& model, const torch::Tensor& c, const 
   int64_t width = 0;
   for (int k = 0; k < 3; ++k) {
     offset[k] = width;
-    width += 2 * net::kContextDims[k];
+    width += 2 * d.context_dims[k];
   }
   torch::Tensor w2 = torch::zeros({width, width});
   torch::Tensor b2 = torch::zeros({width});
   for (int k = 0; k < 3; ++k) {
-    const int64_t dk = net::kContextDims[k];
+    const int64_t dk = d.context_dims[k];
     const std::array<net::Mlp2, 2> nets = {d.cloud_influence[k], d.text_influence[k]};
     const std::array<torch::Tensor, 2> feats = {ctx.cloud[k], ctx.text[k]};
     for (int m = 0; m < 2; ++m) {
@@ -218,7 +218,7 @@ torch::Tensor SamplePoses(const ModelImpl& model, const torch::Tensor& c, const 
     const std::array<torch::Tensor, 3> skips = {d2, d1, g};
     torch::Tensor x = d3.unsqueeze(0);
     for (int k = 0; k < 3; ++k) {
-      const int64_t dk = net::kContextDims[k];
+      const int64_t dk = d.context_dims[k];
       const torch::Tensor mc = masks.narrow(2, offset[k], dk);
       const torch::Tensor mt = masks.narrow(2, offset[k] + dk, dk);
       const torch::Tensor wc = torch::sigmoid(mc - mt);  // softmax over {cloud, text}

@@ -2,6 +2,7 @@
 // the diffusion schedule. Semantics follow shared/reference/3dapnet-official.md section 1.
 #include "network.h"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
@@ -34,6 +35,7 @@ ModelConfig LightConfig() {
   c.fp2_mlp = {128, 64};
   c.fp1_mlp = {64, 64};
   c.point_feature_dim = 128;
+  c.denoiser_widths = {128, 64, 32};
   c.cloud_net0 = {256, 128, 32};
   c.text_net0 = {128, 64, 32};
   return c;
@@ -333,11 +335,18 @@ DenoiserImpl::DenoiserImpl(const ModelConfig& c) {
   }
   cloud_net0 = register_module("cloud_net0", ContextNet0(c.sa3_mlp.back(), c.cloud_net0));
   text_net0 = register_module("text_net0", ContextNet0(c.text_dim, c.text_net0));
-  const std::array<int, 3> up_in = {2 + 4, 4 + 6, 6 + 7};
-  const std::array<int, 3> up_out = {4, 6, 7};
-  const std::array<int, 4> widths = {7, 6, 4, 2};
+  const std::vector<int>& w = c.denoiser_widths;
+  if (w.size() != 3 || *std::min_element(w.begin(), w.end()) < 1) {
+    throw InputError("", "config.denoiser_widths", "expected 3 positive widths");
+  }
+  const std::array<int, 4> widths = {7, w[0], w[1], w[2]};
   for (int k = 0; k < 3; ++k) {
-    const int d = kContextDims[k];
+    const int d = widths[3 - k];
+    context_dims[k] = d;
+    const int up_out = widths[2 - k];
+    // Hidden width of the decoder MLPs: the paper's equals up_out (4, 6, 7); a wider U-Net
+    // keeps at least the stage's context width so the last stage is not a 7-wide bottleneck.
+    const int up_hidden = std::max(up_out, d);
     const std::string s = std::to_string(k + 1);
     cloud_net[k] = register_module("cloud_net" + s, ContextNetK(c.cloud_net0[2], d));
     text_net[k] = register_module("text_net" + s, ContextNetK(c.text_net0[2], d));
@@ -345,7 +354,7 @@ DenoiserImpl::DenoiserImpl(const ModelConfig& c) {
     cloud_influence[k] = register_module("cloud_influence" + s, Mlp2(2 * d + 7, d, d));
     text_influence[k] = register_module("text_influence" + s, Mlp2(2 * d + 7, d, d));
     down[k] = register_module("down" + s, Mlp2(widths[k], widths[k + 1], widths[k + 1]));
-    up[k] = register_module("up" + s, Mlp2(up_in[k], up_out[k], up_out[k]));
+    up[k] = register_module("up" + s, Mlp2(d + up_out, up_hidden, up_out));
   }
 }
 

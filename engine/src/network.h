@@ -89,10 +89,11 @@ struct Mlp2Impl : torch::nn::Module {
 };
 TORCH_MODULE(Mlp2);
 
-inline constexpr std::array<int, 3> kContextDims = {2, 4, 6};
 
 struct DenoiserImpl : torch::nn::Module {
   explicit DenoiserImpl(const ModelConfig& config);
+  // Context width d_k of decoder stage k (the paper's 2, 4, 6): denoiser_widths reversed.
+  std::array<int, 3> context_dims{};
   struct Context {
     std::array<torch::Tensor, 3> cloud, text;  // c_k, t_k: [R, d_k]
   };
@@ -180,6 +181,8 @@ struct CheckpointContents {
   std::string training_state_json;  // "" if none
 };
 void WriteCheckpoint(const std::string& path, const CheckpointContents& contents);
+// CRC-32 (IEEE, reflected, as zlib's) that closes every checkpoint file.
+uint32_t CheckpointCrc32(const char* data, size_t size);
 CheckpointContents ReadCheckpoint(const std::string& path);
 // Named model tensors (parameters, then buffers) and loading them with shape checks.
 std::vector<std::pair<std::string, torch::Tensor>> NamedModelTensors(net::NetworkImpl& network);

@@ -33,8 +33,9 @@ struct Pair {
 // can be checkpointed by name.
 class Adam {
  public:
-  Adam(std::vector<std::pair<std::string, torch::Tensor>> params, double lr, double wd)
-      : params_(std::move(params)), lr_(lr), wd_(wd) {
+  Adam(std::vector<std::pair<std::string, torch::Tensor>> params, double lr, double wd,
+       std::string prefix = "optim/")
+      : params_(std::move(params)), lr_(lr), wd_(wd), prefix_(std::move(prefix)) {
     for (auto& [name, p] : params_) {
       m_.push_back(torch::zeros_like(p));
       v_.push_back(torch::zeros_like(p));
@@ -62,8 +63,8 @@ class Adam {
   }
   void AppendState(std::vector<std::pair<std::string, torch::Tensor>>* out) const {
     for (size_t i = 0; i < params_.size(); ++i) {
-      out->emplace_back("optim/m/" + params_[i].first, m_[i]);
-      out->emplace_back("optim/v/" + params_[i].first, v_[i]);
+      out->emplace_back(prefix_ + "m/" + params_[i].first, m_[i]);
+      out->emplace_back(prefix_ + "v/" + params_[i].first, v_[i]);
     }
   }
   void LoadState(const std::vector<std::pair<std::string, torch::Tensor>>& tensors, int64_t step,
@@ -71,10 +72,11 @@ class Adam {
     std::map<std::string, torch::Tensor> by_name(tensors.begin(), tensors.end());
     torch::NoGradGuard no_grad;
     for (size_t i = 0; i < params_.size(); ++i) {
-      for (auto [prefix, state] : {std::pair{"optim/m/", &m_[i]}, std::pair{"optim/v/", &v_[i]}}) {
-        auto it = by_name.find(prefix + params_[i].first);
+      for (auto [kind, state] : {std::pair{"m/", &m_[i]}, std::pair{"v/", &v_[i]}}) {
+        const std::string name = prefix_ + kind + params_[i].first;
+        auto it = by_name.find(name);
         if (it == by_name.end() || it->second.sizes() != state->sizes()) {
-          throw InputError(path, std::string(prefix) + params_[i].first,
+          throw InputError(path, name,
                            "optimizer state missing or of the wrong shape; cannot --resume");
         }
         state->copy_(it->second);
@@ -83,12 +85,14 @@ class Adam {
     step_ = step;
   }
   int64_t step() const { return step_; }
+  void set_lr(double lr) { lr_ = lr; }
 
  private:
   static constexpr double kBeta1 = 0.9, kBeta2 = 0.999, kEps = 1e-8;
   std::vector<std::pair<std::string, torch::Tensor>> params_;
   std::vector<torch::Tensor> m_, v_;
   double lr_, wd_;
+  std::string prefix_;
   int64_t step_ = 0;
 };
 
@@ -183,6 +187,66 @@ std::string Fmt(const char* format, double a, double b = 0, double c = 0, double
   return buf;
 }
 
+EvaluationMetrics Validate(const Model& model, const std::vector<DatasetSample>& val,
+                           const TrainOptions& options) {
+  EvaluateOptions eo;
+  eo.num_poses = options.val_poses;
+  eo.sampler = Sampler::kDdim;
+  eo.steps = 20;
+  eo.seed = options.seed;
+  eo.progress = false;
+  return Evaluate(model, val, eo);
+}
+
+// Global features c [samples * R, C] of the frozen backbone (eval mode, FPS from point 0 as in
+// Detect) for every training cloud rotated by 2 pi r / R about z, r = 0..R-1.
+torch::Tensor CacheGlobalFeatures(ModelImpl& impl, const std::vector<DatasetSample>& samples,
+                                  const std::vector<Pair>& pairs, int R, bool progress) {
+  torch::NoGradGuard no_grad;
+  impl.network->eval();
+  std::vector<const Pair*> cloud_of(samples.size(), nullptr);
+  for (const Pair& p : pairs) {
+    if (!cloud_of[p.sample]) cloud_of[p.sample] = &p;
+  }
+  const int64_t C = impl.config.sa3_mlp.back();
+  torch::Tensor out = torch::zeros({static_cast<int64_t>(samples.size()) * R, C});
+  ProgressBar bar("features", samples.size(), "clouds", progress);
+  for (size_t s = 0; s < samples.size(); ++s) {
+    if (cloud_of[s]) {
+      const std::vector<float>& xyz0 = cloud_of[s]->xyz;
+      const int64_t N = static_cast<int64_t>(xyz0.size() / 3);
+      torch::Tensor xyz = torch::empty({R, N, 3});
+      for (int r = 0; r < R; ++r) {
+        float* x = xyz.data_ptr<float>() + r * N * 3;
+        std::copy(xyz0.begin(), xyz0.end(), x);
+        if (r != 0) RotateZ(2.0 * M_PI * r / R, x, N, nullptr);
+      }
+      const std::vector<int64_t> starts(R, 0);
+      out.slice(0, static_cast<int64_t>(s) * R, static_cast<int64_t>(s + 1) * R)
+          .copy_(impl.network->backbone->forward(xyz, starts).global_feature);
+    }
+    bar.Advance();
+  }
+  bar.Finish();
+  return out;
+}
+
+// Copies the backbone's and head's tensors from another checkpoint of the same shapes.
+void InitBackboneAndHead(ModelImpl& impl, const std::string& path) {
+  const CheckpointContents contents = ReadCheckpoint(path);
+  std::map<std::string, torch::Tensor> by_name(contents.tensors.begin(), contents.tensors.end());
+  torch::NoGradGuard no_grad;
+  for (auto& [name, tensor] : NamedModelTensors(*impl.network)) {
+    if (name.rfind("backbone.", 0) != 0 && name.rfind("head.", 0) != 0) continue;
+    auto it = by_name.find(name);
+    if (it == by_name.end() || it->second.sizes() != tensor.sizes()) {
+      throw InputError(path, name, "missing or of another shape; --init-from needs the same "
+                                   "backbone and head configuration");
+    }
+    tensor.copy_(it->second);
+  }
+}
+
 }  // namespace
 
 TrainResult Train(const std::vector<DatasetSample>& train, const std::vector<DatasetSample>& val,
@@ -215,13 +279,23 @@ TrainResult Train(const std::vector<DatasetSample>& train, const std::vector<Dat
     params.emplace_back(item.key(), item.value());
   }
   Adam adam(params, options.lr, options.weight_decay);
-  int epochs_done = 0;
+  std::vector<std::pair<std::string, torch::Tensor>> denoiser_params;
+  for (const auto& item : impl.network->denoiser->named_parameters()) {
+    denoiser_params.emplace_back("denoiser." + item.key(), item.value());
+  }
+  Adam pose_adam(denoiser_params, options.pose_lr, options.weight_decay, "optim_pose/");
+  int epochs_done = 0, pose_steps_done = 0;
   nlohmann::json history = nlohmann::json::array();
+  if (!resuming && !options.init_from.empty()) InitBackboneAndHead(impl, options.init_from);
   if (resuming) {
     LoadModelTensors(*impl.network, resumed.tensors, options.out_path);
     const nlohmann::json state = nlohmann::json::parse(resumed.training_state_json);
     adam.LoadState(resumed.tensors, state.at("adam_step").get<int64_t>(), options.out_path);
     epochs_done = state.at("epochs_done").get<int>();
+    pose_steps_done = state.value("pose_steps_done", 0);
+    if (pose_steps_done > 0) {
+      pose_adam.LoadState(resumed.tensors, pose_steps_done, options.out_path);
+    }
     history = state.value("history", nlohmann::json::array());
     Log(options, "resuming " + options.out_path + " after epoch " + std::to_string(epochs_done));
   }
@@ -242,6 +316,28 @@ TrainResult Train(const std::vector<DatasetSample>& train, const std::vector<Dat
   TrainResult result;
   result.model = model;
   const auto start = Clock::now();
+  auto SaveTrainingCheckpoint = [&] {
+    if (options.out_path.empty()) return;
+    CheckpointContents contents;
+    contents.config = config;
+    contents.encoder_id = impl.encoder->id();
+    contents.tensors = NamedModelTensors(*impl.network);
+    adam.AppendState(&contents.tensors);
+    if (pose_steps_done > 0) pose_adam.AppendState(&contents.tensors);
+    nlohmann::json state = {{"epochs_done", epochs_done},
+                            {"adam_step", adam.step()},
+                            {"pose_steps_done", pose_steps_done},
+                            {"seed", options.seed},
+                            {"batch", B},
+                            {"poses_per_pair", P},
+                            {"history", history}};
+    contents.training_state_json = state.dump();
+    WriteCheckpoint(options.out_path, contents);
+  };
+  auto OutOfTime = [&] {
+    const double elapsed = std::chrono::duration<double>(Clock::now() - start).count();
+    return options.time_limit_s > 0 && elapsed >= options.time_limit_s;
+  };
   const int first_epoch = epochs_done + 1;
   ProgressBar bar(
       "train", static_cast<uint64_t>(std::max(0, options.epochs - epochs_done)) * steps_per_epoch,
@@ -346,17 +442,10 @@ TrainResult Train(const std::vector<DatasetSample>& train, const std::vector<Dat
                             {"seconds", stats.seconds}};
 
     const bool last = epoch == options.epochs;
-    const double elapsed = std::chrono::duration<double>(Clock::now() - start).count();
-    const bool out_of_time = options.time_limit_s > 0 && elapsed >= options.time_limit_s;
+    const bool out_of_time = OutOfTime();
     if (!val.empty() && options.val_every > 0 &&
         (epoch % options.val_every == 0 || last || out_of_time)) {
-      EvaluateOptions eo;
-      eo.num_poses = options.val_poses;
-      eo.sampler = Sampler::kDdim;
-      eo.steps = 20;
-      eo.seed = options.seed;
-      eo.progress = false;
-      const EvaluationMetrics m = Evaluate(*model, val, eo);
+      const EvaluationMetrics m = Validate(*model, val, options);
       entry["val"] = {
           {"acc", m.acc}, {"macc", m.macc}, {"miou", m.miou}, {"mesm", m.mesm}, {"mcr", m.mcr}};
       Log(options,
@@ -365,18 +454,7 @@ TrainResult Train(const std::vector<DatasetSample>& train, const std::vector<Dat
               Fmt(" mesm %.3f mcr %.1f (DDIM-20, %.0f poses)", m.mesm, m.mcr, options.val_poses));
     }
     history.push_back(entry);
-    if (!options.out_path.empty()) {
-      CheckpointContents contents;
-      contents.config = config;
-      contents.encoder_id = impl.encoder->id();
-      contents.tensors = NamedModelTensors(*impl.network);
-      adam.AppendState(&contents.tensors);
-      nlohmann::json state = {{"epochs_done", epochs_done}, {"adam_step", adam.step()},
-                              {"seed", options.seed},       {"batch", B},
-                              {"poses_per_pair", P},        {"history", history}};
-      contents.training_state_json = state.dump();
-      WriteCheckpoint(options.out_path, contents);
-    }
+    SaveTrainingCheckpoint();
     if (out_of_time && !last) {
       Log(options,
           "time limit reached after epoch " + std::to_string(epoch) + "; resume with --resume");
@@ -386,6 +464,97 @@ TrainResult Train(const std::vector<DatasetSample>& train, const std::vector<Dat
   bar.Finish();
   impl.network->eval();
   result.epochs_done = epochs_done;
+
+  // --- pose stage: the denoiser alone on cached global features ------------------------------
+  // A time limit that has already passed still runs (and saves) one pose step.
+  if (epochs_done >= options.epochs && pose_steps_done < options.pose_steps) {
+    const auto stage_start = Clock::now();
+    const int R = std::max(1, options.pose_rotations);
+    const torch::Tensor features = CacheGlobalFeatures(impl, train, pairs, R, options.progress);
+    std::vector<size_t> with_poses;
+    for (size_t i = 0; i < pairs.size(); ++i) {
+      if (pairs[i].num_poses > 0) with_poses.push_back(i);
+    }
+    if (with_poses.empty()) throw InputError("", "--data", "no training pair has GT poses");
+    Log(options, Fmt("pose stage: %.0f pairs with poses, %.0f azimuths, %.0f rows per step",
+                     with_poses.size(), R, options.pose_batch));
+    ProgressBar pose_bar("pose", options.pose_steps - pose_steps_done, "steps", options.progress);
+    const int64_t rows = std::max(1, options.pose_batch);
+    double window_loss = 0;
+    int64_t window_n = 0;
+    while (pose_steps_done < options.pose_steps) {
+      Rng rng(DeriveSeed(options.seed, {4, static_cast<uint64_t>(pose_steps_done)}));
+      std::vector<int64_t> feature_row(rows), text_row(rows);
+      std::vector<float> g0(rows * 7), a(rows), sd(rows), tau(rows), mask(rows);
+      for (int64_t r = 0; r < rows; ++r) {
+        const Pair& pair = pairs[with_poses[rng.UniformInt(with_poses.size())]];
+        const int azimuth = static_cast<int>(rng.UniformInt(static_cast<uint64_t>(R)));
+        const size_t j = rng.UniformInt(static_cast<uint64_t>(pair.num_poses));
+        float* pose = g0.data() + r * 7;
+        std::copy(pair.poses.begin() + j * 7, pair.poses.begin() + j * 7 + 7, pose);
+        if (azimuth != 0) RotateZ(2.0 * M_PI * azimuth / R, nullptr, 0, pose);
+        feature_row[r] = static_cast<int64_t>(pair.sample) * R + azimuth;
+        text_row[r] = pair.text;
+        const int t = 1 + static_cast<int>(rng.UniformInt(static_cast<uint64_t>(sched.T)));
+        a[r] = static_cast<float>(std::sqrt(sched.alpha_bar[t]));
+        sd[r] = static_cast<float>(std::sqrt(1.0 - sched.alpha_bar[t]));
+        tau[r] = static_cast<float>(t / double(sched.T));
+        mask[r] = rng.Uniform() < config.p_uncond ? 0.0f : 1.0f;
+      }
+      auto col = [rows](std::vector<float>& v) {
+        return torch::from_blob(v.data(), {rows, 1}, torch::kFloat).clone();
+      };
+      const torch::Tensor g = torch::from_blob(g0.data(), {rows, 7}, torch::kFloat).clone();
+      at::Generator gen = at::detail::createCPUGenerator(
+          DeriveSeed(options.seed, {5, static_cast<uint64_t>(pose_steps_done)}));
+      const torch::Tensor eps = torch::randn({rows, 7}, gen);
+      const torch::Tensor g_t = col(a) * g + col(sd) * eps;
+      const torch::Tensor c = features.index_select(0, torch::tensor(feature_row, torch::kLong));
+      const torch::Tensor text = text_table.index_select(0, torch::tensor(text_row, torch::kLong));
+      pose_adam.ZeroGrad();
+      const torch::Tensor eps_hat =
+          impl.network->denoiser->forward(g_t, c, text, col(mask), col(tau));
+      const torch::Tensor loss = torch::mse_loss(eps_hat, eps);
+      loss.backward();
+      const double progress = double(pose_steps_done) / options.pose_steps;
+      pose_adam.set_lr(options.pose_lr * (0.01 + 0.99 * 0.5 * (1.0 + std::cos(M_PI * progress))));
+      pose_adam.Step();
+      ++pose_steps_done;
+      window_loss += loss.item<double>();
+      ++window_n;
+      pose_bar.SetStatus(Fmt("loss %.4f", window_loss / window_n));
+      pose_bar.Advance();
+      const bool done = pose_steps_done == options.pose_steps;
+      const bool out_of_time = OutOfTime();
+      if (pose_steps_done % std::max(1, options.pose_val_every) == 0 || done || out_of_time) {
+        impl.network->eval();
+        nlohmann::json entry = {{"pose_step", pose_steps_done},
+                                {"loss_pose", window_loss / window_n}};
+        result.pose_stage_loss = window_loss / window_n;
+        if (!val.empty() && options.val_every > 0) {
+          const EvaluationMetrics m = Validate(*model, val, options);
+          entry["val"] = {{"mesm", m.mesm}, {"mcr", m.mcr}};
+          Log(options, Fmt("pose step %.0f  loss %.4f  val mesm %.3f mcr %.1f (DDIM-20, %.0f poses)",
+                           pose_steps_done, window_loss / window_n, m.mesm, m.mcr,
+                           options.val_poses));
+        }
+        history.push_back(entry);
+        window_loss = 0;
+        window_n = 0;
+        SaveTrainingCheckpoint();
+        if (out_of_time && !done) {
+          Log(options, "time limit reached after pose step " + std::to_string(pose_steps_done) +
+                           "; resume with --resume");
+          break;
+        }
+      }
+    }
+    pose_bar.Finish();
+    result.pose_stage_seconds =
+        std::chrono::duration<double>(Clock::now() - stage_start).count();
+  }
+  impl.network->eval();
+  result.pose_steps_done = pose_steps_done;
   return result;
 }
 

@@ -193,6 +193,25 @@ class Transaction {
 
 }  // namespace
 
+bool ResultsStore::IsBlank(const std::string& path) {
+  sqlite3* db = nullptr;
+  if (sqlite3_open_v2(path.c_str(), &db, SQLITE_OPEN_READONLY | SQLITE_OPEN_NOMUTEX, nullptr) !=
+      SQLITE_OK) {
+    sqlite3_close(db);
+    return false;
+  }
+  bool blank = false;
+  try {
+    Stmt version(db, path, "PRAGMA user_version");
+    Stmt tables(db, path, "SELECT count(*) FROM sqlite_master");
+    blank = version.Step() && version.Int(0) == 0 && tables.Step() && tables.Int(0) == 0;
+  } catch (const InputError&) {
+    blank = false;  // not SQLite at all: the normal open reports it
+  }
+  sqlite3_close(db);
+  return blank;
+}
+
 ResultsStore::ResultsStore(const std::string& path, Mode mode)
     : path_(path), read_only_(mode == Mode::kReadOnly) {
   const int flags =

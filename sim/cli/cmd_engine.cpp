@@ -58,8 +58,11 @@ std::vector<DatasetSample> WithHeldoutPhrasings(std::vector<DatasetSample> sampl
 
 void AddTrain(CLI::App& app, int& exit_code) {
   struct Options {
-    std::string data, out, config = "light", export_path;
+    std::string data, out, config = "light", export_path, init_from;
     int epochs = 60, batch = 16, poses_per_pair = 16, threads = 2, val_every = 5;
+    int pose_steps = 0, pose_batch = 1024, pose_rotations = 24, pose_val_every = 2000;
+    double pose_lr = 1e-3;
+    std::vector<int> denoiser_widths;
     bool resume = false, no_rotate = false;
     uint64_t seed = 1;
     double lr = 1e-3, time_limit_min = 0;
@@ -80,8 +83,28 @@ void AddTrain(CLI::App& app, int& exit_code) {
   cmd->add_option("--config", o->config, "network size: light | paper | tiny")
       ->capture_default_str();
   cmd->add_option("--lr", o->lr, "Adam learning rate")->capture_default_str();
+  cmd->add_option("--denoiser-widths", o->denoiser_widths,
+                  "override the config's denoiser U-Net widths, e.g. 6,4,2 (the paper's)")
+      ->delimiter(',')
+      ->expected(3);
   cmd->add_option("--export", o->export_path,
                   "also write a weights-only checkpoint (no optimizer state; for shipping)");
+  cmd->add_option("--pose-steps", o->pose_steps,
+                  "after the epochs, train the denoiser alone for this many steps on cached "
+                  "features of the frozen backbone (0 = no pose stage)")
+      ->capture_default_str();
+  cmd->add_option("--pose-batch", o->pose_batch, "(pair, azimuth, GT pose) rows per pose step")
+      ->capture_default_str();
+  cmd->add_option("--pose-rotations", o->pose_rotations,
+                  "azimuths per training cloud whose features the pose stage caches")
+      ->capture_default_str();
+  cmd->add_option("--pose-lr", o->pose_lr, "pose-stage Adam rate (cosine-decayed to 1 %)")
+      ->capture_default_str();
+  cmd->add_option("--pose-val-every", o->pose_val_every,
+                  "pose steps between validation passes and checkpoint saves")
+      ->capture_default_str();
+  cmd->add_option("--init-from", o->init_from,
+                  "start the backbone and affordance head from this checkpoint (same config)");
   cmd->add_flag("--resume", o->resume, "continue from --out if it exists (same config)");
   cmd->add_flag("--no-rotate", o->no_rotate, "disable rotation augmentation about z");
   cmd->add_option("--seed", o->seed, "training seed")->capture_default_str();
@@ -98,6 +121,7 @@ void AddTrain(CLI::App& app, int& exit_code) {
     const auto val = LoadDatasetSplit(manifest, "val");
     engine::TrainOptions t;
     t.config = ConfigByName(o->config);
+    if (!o->denoiser_widths.empty()) t.config.denoiser_widths = o->denoiser_widths;
     t.out_path = o->out;
     t.resume = o->resume;
     t.epochs = o->epochs;
@@ -108,6 +132,16 @@ void AddTrain(CLI::App& app, int& exit_code) {
     t.seed = o->seed;
     t.val_every = o->val_every;
     t.time_limit_s = o->time_limit_min * 60.0;
+    t.pose_steps = o->pose_steps;
+    t.pose_batch = o->pose_batch;
+    t.pose_rotations = o->pose_rotations;
+    t.pose_lr = o->pose_lr;
+    t.pose_val_every = o->pose_val_every;
+    t.init_from = o->init_from;
+    if (t.pose_batch < 1 || t.pose_rotations < 1 || t.pose_val_every < 1 || t.pose_steps < 0) {
+      throw InputError("", "--pose-*", "expected pose steps >= 0 and batch, rotations, "
+                                       "val-every >= 1");
+    }
     std::fprintf(stderr, "train: %zu train objects, %zu val objects, config %s\n", train.size(),
                  val.size(), o->config.c_str());
     const engine::TrainResult r = engine::Train(train, val, t);
@@ -117,8 +151,13 @@ void AddTrain(CLI::App& app, int& exit_code) {
       seconds += e.seconds;
       pairs_per_s += e.samples_per_s / r.epochs.size();
     }
-    std::printf("trained %zu epochs (%d in total) in %.1f s (%.2f pairs/s); wrote %s\n",
-                r.epochs.size(), r.epochs_done, seconds, pairs_per_s, o->out.c_str());
+    std::printf("trained %zu epochs (%d in total) in %.1f s (%.2f pairs/s)", r.epochs.size(),
+                r.epochs_done, seconds, pairs_per_s);
+    if (o->pose_steps > 0) {
+      std::printf("; pose stage %d steps in total (%.1f s here, last loss %.4f)",
+                  r.pose_steps_done, r.pose_stage_seconds, r.pose_stage_loss);
+    }
+    std::printf("; wrote %s\n", o->out.c_str());
     exit_code = kExitOk;
   });
 }

@@ -252,7 +252,10 @@ void AddRunCommands(CLI::App& app, int& exit_code) {
       if (!scratch.empty()) std::filesystem::remove_all(scratch);
       throw;
     }
-    if (!scratch.empty()) std::filesystem::remove_all(scratch);
+    if (!scratch.empty()) {
+      std::filesystem::remove_all(scratch);
+      summary.store_path.clear();  // nothing to point at any more
+    }
     runner::PrintAffordanceTable(summary);
     if (args.update_baseline) {
       const Scenario scenario = LoadScenario(args.run.scenario);

@@ -198,12 +198,16 @@ RunSummary RunScenario(const Scenario& scenario, const RunOptions& options) {
   const std::shared_ptr<const GripperModel> gripper =
       GripperModel::Load(GripperModel::DefaultUrdfPath());
   std::vector<RunObject> objects = MaterializeObjects(scenario);
-  engine::SetNumThreads(threads);
+  // Detection runs on one LibTorch thread whatever `threads` is: a run's batches are small
+  // (tens of poses), so OpenMP's second thread buys little on an idle machine and costs 10-100x
+  // on a busy one (spin barriers; measured: quickstart median detect 29 s at 2 threads under
+  // load vs 1.8 s at 1), and the poses (float reduction order) then never depend on `threads`.
+  engine::SetNumThreads(1);
   const std::shared_ptr<engine::Model> model = engine::Model::Load(scenario.model);
 
   struct stat st {};
   const bool store_existed = stat(summary.store_path.c_str(), &st) == 0;
-  if (store_existed && !options.resume) {
+  if (store_existed && !options.resume && !metrics::ResultsStore::IsBlank(summary.store_path)) {
     metrics::ResultsStore existing(summary.store_path, metrics::ResultsStore::Mode::kReadOnly);
     for (const auto& run : existing.Runs()) {
       if (run.info.name == scenario.name) {
@@ -413,7 +417,7 @@ void PrintAffordanceTable(const RunSummary& summary) {
     std::printf("%ld (object, query) pairs skipped: the object has no such labelled affordance\n",
                 summary.pairs_skipped);
   }
-  std::printf("results: %s\n", summary.store_path.c_str());
+  if (!summary.store_path.empty()) std::printf("results: %s\n", summary.store_path.c_str());
   if (!summary.report_dir.empty()) {
     std::printf("report:  %s/report.html\n", summary.report_dir.c_str());
   }

@@ -41,7 +41,7 @@ struct AffordanceRow {  // the per-affordance summary printed at the end
 
 struct RunSummary {
   std::string out_dir;
-  std::string store_path;
+  std::string store_path;       // empty if the store was a scratch file, since removed
   std::string report_dir;       // empty if no report was written
   long trials_total = 0;        // in the run, after this call
   long trials_run_now = 0;      // executed by this call (the rest were resumed)

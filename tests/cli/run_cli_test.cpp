@@ -7,6 +7,7 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -15,6 +16,7 @@
 #include <string>
 #include <thread>
 
+#include "affordbench/core/random.h"
 #include "cli/cli_fixtures.h"
 
 namespace affordbench {
@@ -133,57 +135,113 @@ TEST_F(RunCli, OneAndTwoThreadsGiveIdenticalStoresAndAReport) {
   EXPECT_EQ(DumpTrials(dir_ + "/t1/results.sqlite", dir_ + "/q"), a);
 }
 
-TEST_F(RunCli, ARunKilledMidwayAndResumedEqualsAnUninterruptedRun) {
-  WriteScenario("long.yaml", "poses_per_query: 24\n");
-  const Result whole =
-      Run("run " + dir_ + "/long.yaml --out " + dir_ + "/whole --quiet --no-report");
-  ASSERT_EQ(whole.exit_code, 0) << whole.err;
-  const std::string expected = DumpTrials(dir_ + "/whole/results.sqlite", dir_ + "/q");
-  const long total = std::count(expected.begin(), expected.end(), '\n');
-  ASSERT_EQ(total, 5 * 24);
+// The kill-and-resume test's child: `affordbench run SCENARIO --out OUT [--resume] --quiet
+// --no-report --threads N`, output to /dev/null.
+pid_t StartRun(const std::string& scenario, const std::string& out, bool resume, int threads) {
+  const std::string thread_count = std::to_string(threads);
+  std::fflush(nullptr);
+  const pid_t child = fork();
+  if (child == 0) {
+    const int null_fd = ::open("/dev/null", O_WRONLY);
+    dup2(null_fd, 1);
+    dup2(null_fd, 2);
+    execl(AFFORDBENCH_EXE, AFFORDBENCH_EXE, "run", scenario.c_str(), "--out", out.c_str(),
+          "--quiet", "--no-report", "--threads", thread_count.c_str(),
+          resume ? "--resume" : static_cast<char*>(nullptr), static_cast<char*>(nullptr));
+    _exit(127);
+  }
+  return child;
+}
 
-  const std::string store = dir_ + "/killed/results.sqlite";
-  int kills = 0;
-  for (int attempt = 0; attempt < 3; ++attempt) {
-    const pid_t child = fork();
-    ASSERT_GE(child, 0);
-    if (child == 0) {
-      const std::string scenario = dir_ + "/long.yaml", out = dir_ + "/killed";
-      const int null_fd = ::open("/dev/null", O_WRONLY);
-      dup2(null_fd, 1);
-      dup2(null_fd, 2);
-      execl(AFFORDBENCH_EXE, AFFORDBENCH_EXE, "run", scenario.c_str(), "--out", out.c_str(),
-            "--resume", "--quiet", "--no-report", "--threads", "1", static_cast<char*>(nullptr));
-      _exit(127);
-    }
-    // Kill it once it has stored some, but not all, trials (or give up after 60 s).
-    const long before = fs::exists(store) ? CountTrials(store, dir_ + "/q") : 0;
-    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
-    int status = 0;
-    bool exited = false;
-    while (std::chrono::steady_clock::now() < deadline) {
-      if (waitpid(child, &status, WNOHANG) == child) {
-        exited = true;
-        break;
-      }
-      const long n = fs::exists(store) ? CountTrials(store, dir_ + "/q") : 0;
-      if (n > before + 2) break;
-      std::this_thread::sleep_for(std::chrono::milliseconds(20));
-    }
-    if (!exited) {
+// Polls the child until `kill_now()` says so (then SIGKILLs it) or it exits. True iff the kill
+// hit a live process (the wait status says SIGKILL; an exit just before the kill does not count).
+template <typename Predicate>
+bool KillWhen(pid_t child, Predicate kill_now) {
+  int status = 0;
+  while (waitpid(child, &status, WNOHANG) != child) {
+    if (kill_now()) {
       kill(child, SIGKILL);
       waitpid(child, &status, 0);
-      ++kills;
+      return WIFSIGNALED(status) && WTERMSIG(status) == SIGKILL;
     }
-    const long stored = CountTrials(store, dir_ + "/q");
-    EXPECT_LE(stored, total);
-    if (stored == total) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
   }
-  EXPECT_GE(kills, 1) << "the run finished before it could be killed";
+  return false;
+}
+
+double SecondsSince(std::chrono::steady_clock::time_point start) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
+
+// Three SIGKILLs at seeded random moments: during start-up and detection (at the latest at the
+// first trial), mid-trials on 2 threads, and near the end on 1 thread; after each the store is
+// intact and holds no doubled trial; the final resume equals the uninterrupted run. Kills wait on
+// the store's trial count, not on wall time, so they land before the end on a loaded machine too
+// (scripts/soak.sh does 20 kills at purely timed moments).
+TEST_F(RunCli, ARunKilledMidwayAndResumedEqualsAnUninterruptedRun) {
+  constexpr int kPosesPerQuery = 60;
+  WriteScenario("long.yaml", "poses_per_query: " + std::to_string(kPosesPerQuery) + "\n");
+  const std::string scenario = dir_ + "/long.yaml", q = dir_ + "/q";
+  const std::string whole_store = dir_ + "/whole/results.sqlite";
+
+  // The uninterrupted run, timing when its first trial is stored (the end of detection).
+  const auto whole_start = std::chrono::steady_clock::now();
+  double first_trial_s = -1;
+  const pid_t whole = StartRun(scenario, dir_ + "/whole", false, 1);
+  ASSERT_GT(whole, 0);
+  EXPECT_FALSE(KillWhen(whole, [&] {
+    if (first_trial_s < 0 && fs::exists(whole_store) && CountTrials(whole_store, q) > 0) {
+      first_trial_s = SecondsSince(whole_start);
+    }
+    return false;
+  }));
+  const std::string expected = DumpTrials(whole_store, q);
+  const long total = std::count(expected.begin(), expected.end(), '\n');
+  ASSERT_EQ(total, 5 * kPosesPerQuery);
+  ASSERT_GT(first_trial_s, 0);
+
+  const std::string store = dir_ + "/killed/results.sqlite";
+  auto stored = [&] { return fs::exists(store) ? CountTrials(store, q) : 0; };
+  Rng rng(DeriveSeed(20240607, {HashString("kill moments")}));
+  int kills = 0;
+  long after_kill[3] = {0, 0, 0};
+  for (int k = 0; k < 3; ++k) {
+    const long before = stored();
+    const int threads = k == 1 ? 2 : 1;
+    const auto start = std::chrono::steady_clock::now();
+    const pid_t child = StartRun(scenario, dir_ + "/killed", true, threads);
+    ASSERT_GT(child, 0);
+    bool hit = false;
+    if (k == 0) {  // start-up/detection: a random share of the first run's time to a trial,
+                   // or at the latest when this run stores its first trial
+      const double delay_s = rng.Uniform(0.3, 0.95) * first_trial_s;
+      hit = KillWhen(child, [&] { return SecondsSince(start) >= delay_s || stored() > 0; });
+    } else {  // mid-trials, then near the end: at a random stored count
+      const long target = k == 1 ? before + std::lround(rng.Uniform(0.2, 0.4) * (total - before))
+                                 : total - std::lround(rng.Uniform(0.15, 0.25) * total);
+      hit = KillWhen(child, [&] { return stored() >= target; });
+    }
+    if (hit) ++kills;
+    after_kill[k] = stored();
+    EXPECT_LT(after_kill[k], total) << "kill " << k + 1 << " came after the last trial";
+    EXPECT_GE(after_kill[k], before) << "kill " << k + 1 << " lost stored trials";
+    if (fs::exists(store)) {
+      const Result check = RunShell("sqlite3 " + store + " 'PRAGMA integrity_check'", q);
+      EXPECT_EQ(check.out, "ok\n") << "after kill " << k + 1 << ": " << check.err;
+      const Result keys = RunShell(
+          "sqlite3 " + store +
+              " 'SELECT count(*) - (SELECT count(*) FROM (SELECT DISTINCT object_id, affordance, "
+              "pose_index FROM trials)) FROM trials'",
+          q);
+      EXPECT_EQ(keys.out, "0\n") << "doubled trials after kill " << k + 1 << keys.err;
+    }
+  }
+  EXPECT_EQ(kills, 3) << "trials stored after the kills: " << after_kill[0] << ", " << after_kill[1]
+                      << ", " << after_kill[2] << " of " << total;
   const Result resumed =
       Run("run " + dir_ + "/long.yaml --out " + dir_ + "/killed --resume --quiet");
   ASSERT_EQ(resumed.exit_code, 0) << resumed.err;
-  EXPECT_EQ(DumpTrials(store, dir_ + "/q"), expected);
+  EXPECT_EQ(DumpTrials(store, q), expected);
 }
 
 TEST_F(RunCli, BenchPassesOnItsOwnBaselineAndFailsOnABetterOne) {

@@ -5,6 +5,8 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <map>
+#include <nlohmann/json.hpp>
 
 #include "../../engine/src/network.h"
 #include "affordbench/core/error.h"
@@ -185,6 +187,85 @@ TEST(EngineTraining, TinyDatasetIsOverfittedAndTrainingResumes) {
   EXPECT_EQ(r2.epochs.size(), 2u);
   EXPECT_EQ(r2.epochs_done, 202);
   EXPECT_NO_THROW(Model::Load(o.out_path));
+}
+
+// The pose stage: only denoiser tensors change, its loss falls, and a run stopped by the time
+// limit and resumed ends bit-identical to an uninterrupted one. --init-from copies the
+// backbone and head.
+TEST(EngineTraining, PoseStageTrainsOnlyTheDenoiserAndResumesExactly) {
+  const auto data = testing::MakeBoxDataset(4, 256, 21);
+  TrainOptions o;
+  o.config = TinyConfig();
+  o.config.diffusion_steps = 100;
+  o.config.denoiser_widths = {32, 16, 8};
+  o.epochs = 2;
+  o.batch = 4;
+  o.val_every = 0;
+  o.progress = false;
+  o.log = [](const std::string&) {};
+  o.out_path = testing::TempPath("pose_base.abck");
+  std::filesystem::remove(o.out_path);
+  Train(data, {}, o);
+  const CheckpointContents base = ReadCheckpoint(o.out_path);
+
+  auto copy_base = [&](const std::string& name) {
+    const std::string p = testing::TempPath(name);
+    std::filesystem::copy_file(o.out_path, p, std::filesystem::copy_options::overwrite_existing);
+    return p;
+  };
+  TrainOptions pose = o;
+  pose.resume = true;
+  pose.pose_steps = 300;
+  pose.pose_batch = 256;
+  pose.pose_rotations = 4;
+  pose.pose_val_every = 100;
+  pose.out_path = copy_base("pose_full.abck");
+  const TrainResult full = Train(data, {}, pose);
+  EXPECT_EQ(full.pose_steps_done, 300);
+  const CheckpointContents after = ReadCheckpoint(pose.out_path);
+  std::map<std::string, torch::Tensor> before(base.tensors.begin(), base.tensors.end());
+  int denoiser_changed = 0;
+  for (const auto& [name, t] : after.tensors) {
+    if (name.rfind("backbone.", 0) == 0 || name.rfind("head.", 0) == 0) {
+      EXPECT_TRUE(torch::equal(t, before.at(name))) << name;
+    } else if (name.rfind("denoiser.", 0) == 0) {
+      denoiser_changed += !torch::equal(t, before.at(name));
+    }
+  }
+  EXPECT_GT(denoiser_changed, 20);
+  std::vector<double> window_loss;
+  const nlohmann::json state = nlohmann::json::parse(after.training_state_json);
+  for (const auto& e : state.at("history")) {
+    if (e.contains("pose_step")) window_loss.push_back(e.at("loss_pose").get<double>());
+  }
+  ASSERT_EQ(window_loss.size(), 3u);
+  EXPECT_LT(window_loss[2], 0.8 * window_loss[0]);
+
+  TrainOptions stopped = pose;
+  stopped.out_path = copy_base("pose_resumed.abck");
+  stopped.time_limit_s = 1e-9;  // already out of time: one step, saved, stopped
+  EXPECT_EQ(Train(data, {}, stopped).pose_steps_done, 1);
+  stopped.time_limit_s = 0;
+  EXPECT_EQ(Train(data, {}, stopped).pose_steps_done, 300);
+  const CheckpointContents resumed = ReadCheckpoint(stopped.out_path);
+  ASSERT_EQ(resumed.tensors.size(), after.tensors.size());
+  for (size_t i = 0; i < after.tensors.size(); ++i) {
+    EXPECT_EQ(resumed.tensors[i].first, after.tensors[i].first);
+    EXPECT_TRUE(torch::equal(resumed.tensors[i].second, after.tensors[i].second))
+        << after.tensors[i].first;
+  }
+
+  TrainOptions init = o;
+  init.epochs = 0;
+  init.init_from = pose.out_path;
+  init.out_path.clear();
+  const TrainResult fresh = Train(data, {}, init);
+  std::map<std::string, torch::Tensor> trained(after.tensors.begin(), after.tensors.end());
+  for (const auto& [name, t] : NamedModelTensors(*fresh.model->impl().network)) {
+    if (name.rfind("backbone.", 0) == 0 || name.rfind("head.", 0) == 0) {
+      EXPECT_TRUE(torch::equal(t, trained.at(name))) << name;
+    }
+  }
 }
 
 }  // namespace

@@ -80,9 +80,9 @@ TEST(EngineNetwork, TensorShapesThroughEveryModule) {
       network->denoiser->ContextFeatures(torch::randn({R, 64}), torch::randn({R, 256}));
   const auto time = network->denoiser->TimeFeatures(torch::rand({R, 1}));
   for (int k = 0; k < 3; ++k) {
-    EXPECT_EQ(ctx.cloud[k].sizes(), (std::vector<int64_t>{R, net::kContextDims[k]}));
-    EXPECT_EQ(ctx.text[k].sizes(), (std::vector<int64_t>{R, net::kContextDims[k]}));
-    EXPECT_EQ(time[k].sizes(), (std::vector<int64_t>{R, net::kContextDims[k]}));
+    EXPECT_EQ(ctx.cloud[k].sizes(), (std::vector<int64_t>{R, network->denoiser->context_dims[k]}));
+    EXPECT_EQ(ctx.text[k].sizes(), (std::vector<int64_t>{R, network->denoiser->context_dims[k]}));
+    EXPECT_EQ(time[k].sizes(), (std::vector<int64_t>{R, network->denoiser->context_dims[k]}));
   }
   const torch::Tensor eps = network->denoiser->Epsilon(torch::randn({R, 7}), ctx, time);
   EXPECT_EQ(eps.sizes(), (std::vector<int64_t>{R, 7}));

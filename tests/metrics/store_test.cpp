@@ -132,6 +132,26 @@ TEST(ResultsStore, AFileThatIsNotAStoreIsAnInputError) {
   EXPECT_THROW(ResultsStore(dir / "missing.sqlite", ResultsStore::Mode::kReadOnly), InputError);
 }
 
+// A first run killed between SQLite creating the WAL file and the schema being written leaves a
+// blank file: the runner treats it as absent (found by scripts/soak.sh).
+TEST(ResultsStore, OnlyAnSqliteFileWithoutSchemaIsBlank) {
+  TempDir dir;
+  const std::string blank = dir / "blank.sqlite", real = dir / "real.sqlite",
+                    junk = dir / "junk.sqlite";
+  sqlite3* db = nullptr;
+  ASSERT_EQ(sqlite3_open(blank.c_str(), &db), SQLITE_OK);
+  ASSERT_EQ(sqlite3_exec(db, "PRAGMA journal_mode = WAL", nullptr, nullptr, nullptr), SQLITE_OK);
+  sqlite3_close(db);
+  EXPECT_TRUE(ResultsStore::IsBlank(blank));
+  { ResultsStore store(real); }
+  EXPECT_FALSE(ResultsStore::IsBlank(real));
+  std::ofstream(junk) << "this is not sqlite at all, just some text padding padding";
+  EXPECT_FALSE(ResultsStore::IsBlank(junk));
+  EXPECT_FALSE(ResultsStore::IsBlank(dir / "missing.sqlite"));
+  { ResultsStore store(blank); }  // a read-write open writes the schema into it
+  EXPECT_FALSE(ResultsStore::IsBlank(blank));
+}
+
 // The runner's loop, as a resumed run would do it: skip what is done, write the rest.
 int WriteMissingTrials(ResultsStore& store, int64_t run, int total) {
   const std::set<TrialKey> done = store.DoneTrialKeys(run);

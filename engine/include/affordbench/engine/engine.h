@@ -51,7 +51,9 @@ struct ModelConfig {
   std::vector<int> fp3_mlp, fp2_mlp, fp1_mlp;
   int point_feature_dim = 512;  // width of F (the head's Linear+BN, no ReLU)
   int text_dim = 256;           // the encoder's width (projected to F's if different)
-  // Denoiser (the 7->6->4->2 U-Net is fixed as in the paper; context nets are configurable).
+  // Denoiser U-Net widths after down1..down3 (the paper's 7->6->4->2 is {6, 4, 2}); the
+  // context width of decoder stage k is the width it scales (2, 4, 6 in the paper).
+  std::vector<int> denoiser_widths = {6, 4, 2};
   std::vector<int> cloud_net0 = {512, 128, 32};
   std::vector<int> text_net0 = {256, 128, 32};
   int diffusion_steps = 1000;  // T
@@ -152,6 +154,19 @@ struct TrainOptions {
   int val_every = 5;        // epochs between validation passes (0 = never)
   int val_poses = 50;       // poses per pair in validation (DDIM, 20 steps)
   double time_limit_s = 0;  // stop (and save) after this much wall time; 0 = none
+  // Pose stage, after the joint epochs: the denoiser alone is trained for pose_steps steps of
+  // pose_batch (object, affordance, GT pose) rows on global features c of the frozen backbone,
+  // cached for pose_rotations azimuths per training cloud (rotation augmentation about z).
+  // One backbone pass per cloud and azimuth instead of one per row makes ~100x more pose
+  // updates affordable on a CPU (engine/README.md, "Training").
+  int pose_steps = 0;
+  int pose_batch = 1024;
+  int pose_rotations = 24;
+  double pose_lr = 1e-3;   // cosine-decayed to 1 % over the stage
+  int pose_val_every = 2000;  // steps between validation passes and checkpoint saves
+  // Initialise the backbone and affordance head from this checkpoint (same config), e.g. to
+  // re-run the pose stage on a new dataset; "" = from scratch.
+  std::string init_from;
   bool progress = true;
   std::function<void(const std::string&)> log;  // lines for the user (default: stderr)
 };
@@ -164,6 +179,9 @@ struct EpochStats {
 struct TrainResult {
   std::vector<EpochStats> epochs;  // those run in this call
   int epochs_done = 0;             // in total, including resumed ones
+  int pose_steps_done = 0;         // pose-stage steps in total
+  double pose_stage_seconds = 0;   // wall time of the pose stage in this call
+  double pose_stage_loss = 0;      // mean pose loss over the last pose_val_every steps
   std::shared_ptr<Model> model;
 };
 

@@ -42,6 +42,9 @@ class ResultsStore {
   ResultsStore& operator=(const ResultsStore&) = delete;
 
   const std::string& path() const { return path_; }
+  // True if `path` is an SQLite file with no tables and schema version 0, as a first run
+  // killed between creating the file and writing the schema leaves it: nothing is stored.
+  static bool IsBlank(const std::string& path);
 
   // Creates the run, or returns the id of the existing run with the same name (resume). A
   // run with that name but a different checkpoint hash, protocol or seed is an InputError:

@@ -1,0 +1,5 @@
+name: a
+objects:
+  - &o {generated: {category: mug}}
+  - *o
+queries: [grasp]

@@ -1,0 +1,16 @@
+# Regression benchmark run by .ci/run against scenarios/ci-smoke.baseline.json:
+# `affordbench bench scenarios/ci-smoke.yaml --baseline scenarios/ci-smoke.baseline.json`.
+# Small enough for CI (about a minute), large enough that a change which breaks grasping or the
+# engine moves a rate out of its Wilson interval.
+name: ci-smoke
+seed: 11
+objects:
+  - generated: {category: mug, count: 3, seed: 201}
+  - generated: {category: knife, count: 3, seed: 202}
+  - generated: {category: hammer, count: 2, seed: 203}
+queries:
+  - grasp
+  - cut
+  - {text: grip, ground_truth: grasp}
+poses_per_query: 16
+sampler: {name: ddim, steps: 30, guidance: 0.2}

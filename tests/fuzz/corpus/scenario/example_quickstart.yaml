@@ -1,0 +1,22 @@
+# The README's main job: a few minutes on 2 cores with the shipped model. Instances are new
+# (their seeds differ from the training set's), and two queries are phrasings the model never
+# saw in training: "grip" (a held-out synonym of grasp) and "hold the handle".
+name: quickstart
+seed: 7
+objects:
+  - generated: {category: mug, count: 3, seed: 101}
+  - generated: {category: knife, count: 3, seed: 102}
+  - generated: {category: bottle, count: 3, seed: 103}
+  - generated: {category: hammer, count: 3, seed: 104}
+  - generated: {category: pan, count: 2, seed: 105}
+queries:
+  - grasp
+  - wrap grasp
+  - open
+  - pour
+  - cut
+  - pound
+  - {text: grip, ground_truth: grasp}
+  - {text: hold the handle, ground_truth: grasp}
+poses_per_query: 16
+sampler: {name: ddim, steps: 50, guidance: 0.2}

@@ -1,0 +1,3 @@
+name: u
+objectz: []
+queries: [grasp]

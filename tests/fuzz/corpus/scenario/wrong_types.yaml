@@ -1,0 +1,5 @@
+name: [1]
+seed: -1
+threads: x
+objects: {}
+queries: 3

@@ -1,0 +1,1 @@
+<robot name="m"><link name="a"><collision><geometry><mesh filename="package://x/y.stl" scale="1 1 1"/></geometry></collision><visual><geometry><cylinder radius="0.1" length="0.2"/></geometry></visual></link></robot>
