@@ -18,7 +18,6 @@ namespace {
 constexpr char kMagic[8] = {'A', 'B', 'C', 'K', 'P', 'T', '\r', '\n'};
 constexpr uint32_t kVersion = 1;
 
-
 template <typename T>
 void Put(std::string& out, T value) {
   char buf[sizeof(T)];

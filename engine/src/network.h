@@ -89,7 +89,6 @@ struct Mlp2Impl : torch::nn::Module {
 };
 TORCH_MODULE(Mlp2);
 
-
 struct DenoiserImpl : torch::nn::Module {
   explicit DenoiserImpl(const ModelConfig& config);
   // Context width d_k of decoder stage k (the paper's 2, 4, 6): denoiser_widths reversed.

@@ -240,8 +240,9 @@ void InitBackboneAndHead(ModelImpl& impl, const std::string& path) {
     if (name.rfind("backbone.", 0) != 0 && name.rfind("head.", 0) != 0) continue;
     auto it = by_name.find(name);
     if (it == by_name.end() || it->second.sizes() != tensor.sizes()) {
-      throw InputError(path, name, "missing or of another shape; --init-from needs the same "
-                                   "backbone and head configuration");
+      throw InputError(path, name,
+                       "missing or of another shape; --init-from needs the same "
+                       "backbone and head configuration");
     }
     tensor.copy_(it->second);
   }
@@ -534,9 +535,9 @@ TrainResult Train(const std::vector<DatasetSample>& train, const std::vector<Dat
         if (!val.empty() && options.val_every > 0) {
           const EvaluationMetrics m = Validate(*model, val, options);
           entry["val"] = {{"mesm", m.mesm}, {"mcr", m.mcr}};
-          Log(options, Fmt("pose step %.0f  loss %.4f  val mesm %.3f mcr %.1f (DDIM-20, %.0f poses)",
-                           pose_steps_done, window_loss / window_n, m.mesm, m.mcr,
-                           options.val_poses));
+          Log(options,
+              Fmt("pose step %.0f  loss %.4f  val mesm %.3f mcr %.1f (DDIM-20, %.0f poses)",
+                  pose_steps_done, window_loss / window_n, m.mesm, m.mcr, options.val_poses));
         }
         history.push_back(entry);
         window_loss = 0;
@@ -550,8 +551,7 @@ TrainResult Train(const std::vector<DatasetSample>& train, const std::vector<Dat
       }
     }
     pose_bar.Finish();
-    result.pose_stage_seconds =
-        std::chrono::duration<double>(Clock::now() - stage_start).count();
+    result.pose_stage_seconds = std::chrono::duration<double>(Clock::now() - stage_start).count();
   }
   impl.network->eval();
   result.pose_steps_done = pose_steps_done;

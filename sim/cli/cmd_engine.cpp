@@ -139,8 +139,9 @@ void AddTrain(CLI::App& app, int& exit_code) {
     t.pose_val_every = o->pose_val_every;
     t.init_from = o->init_from;
     if (t.pose_batch < 1 || t.pose_rotations < 1 || t.pose_val_every < 1 || t.pose_steps < 0) {
-      throw InputError("", "--pose-*", "expected pose steps >= 0 and batch, rotations, "
-                                       "val-every >= 1");
+      throw InputError("", "--pose-*",
+                       "expected pose steps >= 0 and batch, rotations, "
+                       "val-every >= 1");
     }
     std::fprintf(stderr, "train: %zu train objects, %zu val objects, config %s\n", train.size(),
                  val.size(), o->config.c_str());
@@ -154,8 +155,8 @@ void AddTrain(CLI::App& app, int& exit_code) {
     std::printf("trained %zu epochs (%d in total) in %.1f s (%.2f pairs/s)", r.epochs.size(),
                 r.epochs_done, seconds, pairs_per_s);
     if (o->pose_steps > 0) {
-      std::printf("; pose stage %d steps in total (%.1f s here, last loss %.4f)",
-                  r.pose_steps_done, r.pose_stage_seconds, r.pose_stage_loss);
+      std::printf("; pose stage %d steps in total (%.1f s here, last loss %.4f)", r.pose_steps_done,
+                  r.pose_stage_seconds, r.pose_stage_loss);
     }
     std::printf("; wrote %s\n", o->out.c_str());
     exit_code = kExitOk;

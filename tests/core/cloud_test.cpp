@@ -137,6 +137,17 @@ TEST_F(CloudPlyTest, BadFilesThrowInputErrorNamingFileAndProblem) {
                          "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\n"
                          "property float y\nproperty float z\nend_header\nnan 0 0\n"),
                    "non-finite");
+  // Found by fuzzing: a double beyond float range passed the finite check and became Inf.
+  ExpectInputError(Write("huge.ply",
+                         "ply\nformat ascii 1.0\nelement vertex 1\nproperty double x\n"
+                         "property double y\nproperty double z\nend_header\n1e300 0 0\n"),
+                   "beyond float range");
+  // Found by fuzzing: a header promising 900,000 ASCII vertices made the reader allocate
+  // for all of them before it found the data missing.
+  ExpectInputError(Write("promise.ply",
+                         "ply\nformat ascii 1.0\nelement vertex 900000\nproperty float x\n"
+                         "property float y\nproperty float z\nend_header\n0 0 0\n"),
+                   "truncated: expected 900000 vertex lines");  // the check before allocating
   ExpectInputError(Write("label.ply",
                          "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\n"
                          "property float y\nproperty float z\nproperty uchar grasp\n"

@@ -114,6 +114,7 @@ TEST_F(DatasetFormatTest, BadManifestsNameFileAndField) {
   };
   expect("{", "invalid JSON");
   expect(R"({"format": "other"})", "format");
+  expect(R"({"format": "affordbench-dataset", "version": 1e400})", "invalid JSON");  // fuzzing
   expect(R"({"format": "affordbench-dataset", "version": 99})", "unsupported version");
   WriteTiny();
   std::ifstream in(dir_ + "/manifest.json");

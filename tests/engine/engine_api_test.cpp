@@ -3,6 +3,7 @@
 
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -266,6 +267,37 @@ TEST(EngineTraining, PoseStageTrainsOnlyTheDenoiserAndResumesExactly) {
       EXPECT_TRUE(torch::equal(t, trained.at(name))) << name;
     }
   }
+}
+
+// Found by fuzzing (tests/fuzz/README.md): a float in an integer config field was cast with
+// undefined behaviour, and a shape whose element count overflows int64 passed the size check.
+TEST_F(EngineCheckpoint, HostileHeadersAreRefusedBeforeTheyAreUsed) {
+  const std::string bytes = Bytes();
+  uint64_t header_len = 0;
+  std::memcpy(&header_len, bytes.data() + 16, 8);
+  const std::string header = bytes.substr(24, header_len);
+  auto with_header = [&](const std::string& from, const std::string& to) {
+    std::string h = header;
+    const size_t at = h.find(from);
+    EXPECT_NE(at, std::string::npos) << from;
+    h.replace(at, from.size(), to);
+    std::string out = bytes.substr(0, 16);
+    const uint64_t n = h.size();
+    out.append(reinterpret_cast<const char*>(&n), 8);
+    out += h;
+    out += bytes.substr(24 + header_len, bytes.size() - 24 - header_len - 4);
+    const uint32_t crc = CheckpointCrc32(out.data(), out.size());
+    out.append(reinterpret_cast<const char*>(&crc), 4);
+    const std::string p = testing::TempPath("hostile.abck");
+    Write(p, out);
+    return ErrorOf(p);
+  };
+  EXPECT_NE(with_header("\"npoint\":32", "\"npoint\":1e300").find("expected an integer"),
+            std::string::npos);
+  const std::string first_shape = "\"shape\":[";
+  EXPECT_NE(
+      with_header(first_shape, first_shape + "4294967296,4294967296,4294967296,").find("bad shape"),
+      std::string::npos);
 }
 
 }  // namespace

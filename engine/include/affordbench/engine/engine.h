@@ -162,7 +162,7 @@ struct TrainOptions {
   int pose_steps = 0;
   int pose_batch = 1024;
   int pose_rotations = 24;
-  double pose_lr = 1e-3;   // cosine-decayed to 1 % over the stage
+  double pose_lr = 1e-3;      // cosine-decayed to 1 % over the stage
   int pose_val_every = 2000;  // steps between validation passes and checkpoint saves
   // Initialise the backbone and affordance head from this checkpoint (same config), e.g. to
   // re-run the pose stage on a new dataset; "" = from scratch.
