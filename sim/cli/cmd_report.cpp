@@ -153,8 +153,10 @@ std::vector<metrics::Picture> RenderPictures(const metrics::Report& report,
   return maps_pictures;
 }
 
-metrics::Report WriteReportFiles(const ReportOptions& o) {
-  metrics::Report report = metrics::ComputeReport(metrics::LoadReportInputs(o.store, o.run));
+metrics::Report WriteReportFiles(const ReportOptions& o,
+                                 const metrics::Report* computed = nullptr) {
+  metrics::Report report =
+      computed ? *computed : metrics::ComputeReport(metrics::LoadReportInputs(o.store, o.run));
   std::vector<metrics::Picture> pictures;
   if (!o.no_pictures) pictures = RenderPictures(report, o);
   metrics::WriteReport(report, pictures, o.out);
@@ -176,12 +178,12 @@ void RunReport(const ReportOptions& o) {
 }  // namespace
 
 void WriteRunReport(const std::string& store_path, const std::string& run_name,
-                    const std::string& out_dir) {
+                    const std::string& out_dir, const metrics::Report* computed) {
   ReportOptions options;
   options.store = store_path;
   options.run = run_name;
   options.out = out_dir;
-  WriteReportFiles(options);
+  WriteReportFiles(options, computed);
 }
 
 void AddReportCommands(CLI::App& app, int& exit_code) {

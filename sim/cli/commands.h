@@ -9,6 +9,10 @@ namespace CLI {
 class App;
 }
 
+namespace affordbench::metrics {
+struct Report;
+}  // namespace affordbench::metrics
+
 namespace affordbench::cli {
 
 void AddTrialCommands(CLI::App& app, int& exit_code);  // trial, bench-trial
@@ -22,8 +26,9 @@ void AddEngineCommands(CLI::App& app, int& exit_code);  // train, detect, evalua
 void AddRunCommands(CLI::App& app, int& exit_code);     // run, bench (cmd_run.cpp)
 
 // Writes DIR/{report.json,trials.csv,summary.md,report.html} for one run of a store, with
-// pictures (cmd_report.cpp; the runner calls it at the end of a run).
+// pictures (cmd_report.cpp; the runner calls it at the end of a run). `computed`, if given, is
+// that run's metrics::ComputeReport result, so it is not computed twice.
 void WriteRunReport(const std::string& store_path, const std::string& run_name,
-                    const std::string& out_dir);
+                    const std::string& out_dir, const metrics::Report* computed = nullptr);
 
 }  // namespace affordbench::cli

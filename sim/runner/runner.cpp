@@ -389,7 +389,7 @@ RunSummary RunScenario(const Scenario& scenario, const RunOptions& options) {
   if (options.report && scenario.report) {
     summary.report_dir = summary.out_dir + "/report";
     MakeDirs(summary.report_dir);
-    cli::WriteRunReport(summary.store_path, scenario.name, summary.report_dir);
+    cli::WriteRunReport(summary.store_path, scenario.name, summary.report_dir, &report);
   }
   summary.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return summary;
