@@ -1,6 +1,6 @@
 # The crash-and-resume soak's scenario (scripts/soak.sh, tests/soak/README.md): new instances
-# and three queries on the shipped model; about 25-45 s uninterrupted on 1 thread of a loaded
-# 2-core machine, so that 20 SIGKILLs at random moments land in start-up and detection (20
+# and three queries on the shipped model; minutes uninterrupted on 1 thread (528 s on a loaded
+# 2-core machine), so that 20 SIGKILLs at random moments land in start-up and detection (20
 # objects), mid-trials (10304 trials) and near the end.
 name: soak
 seed: 17
