@@ -187,6 +187,35 @@ std::string Fmt(const char* format, double a, double b = 0, double c = 0, double
   return buf;
 }
 
+// Per-row diffusion draws: t ~ U{1..T} (as sqrt(alpha_bar_t), sqrt(1 - alpha_bar_t), t/T) and the
+// classifier-free-guidance keep mask (0 with p_uncond), in that order from `rng`.
+struct NoiseLevels {
+  explicit NoiseLevels(int64_t n) : a(n), s(n), tau(n), mask(n) {}
+  void Draw(int64_t r, Rng& rng, const net::Schedule& sched, double p_uncond) {
+    const int t = 1 + static_cast<int>(rng.UniformInt(static_cast<uint64_t>(sched.T)));
+    a[r] = static_cast<float>(std::sqrt(sched.alpha_bar[t]));
+    s[r] = static_cast<float>(std::sqrt(1.0 - sched.alpha_bar[t]));
+    tau[r] = static_cast<float>(t / double(sched.T));
+    mask[r] = rng.Uniform() < p_uncond ? 0.0f : 1.0f;
+  }
+  std::vector<float> a, s, tau, mask;
+};
+
+// The denoiser's loss ||eps - eps_theta(a g + s eps, c, text, mask, tau)||^2 on rows g [R,7],
+// eps ~ N(0, I) from a generator seeded with noise_seed.
+torch::Tensor DiffusionLoss(net::DenoiserImpl& denoiser, const torch::Tensor& g,
+                            const torch::Tensor& c, const torch::Tensor& text, NoiseLevels& noise,
+                            uint64_t noise_seed) {
+  const int64_t R = g.size(0);
+  auto col = [R](std::vector<float>& v) {
+    return torch::from_blob(v.data(), {R, 1}, torch::kFloat).clone();
+  };
+  at::Generator gen = at::detail::createCPUGenerator(noise_seed);
+  const torch::Tensor eps = torch::randn({R, 7}, gen);
+  const torch::Tensor g_t = col(noise.a) * g + col(noise.s) * eps;
+  return torch::mse_loss(denoiser.forward(g_t, c, text, col(noise.mask), col(noise.tau)), eps);
+}
+
 EvaluationMetrics Validate(const Model& model, const std::vector<DatasetSample>& val,
                            const TrainOptions& options) {
   EvaluateOptions eo;
@@ -395,25 +424,13 @@ TrainResult Train(const std::vector<DatasetSample>& train, const std::vector<Dat
       if (R > 0) {
         const torch::Tensor rows = torch::tensor(row_pair, torch::kLong);
         const torch::Tensor g = torch::from_blob(g0.data(), {R, 7}, torch::kFloat).clone();
-        std::vector<float> a(R), s(R), tau(R), mask(R);
-        for (int64_t r = 0; r < R; ++r) {
-          const int t = 1 + static_cast<int>(rng.UniformInt(static_cast<uint64_t>(sched.T)));
-          a[r] = static_cast<float>(std::sqrt(sched.alpha_bar[t]));
-          s[r] = static_cast<float>(std::sqrt(1.0 - sched.alpha_bar[t]));
-          tau[r] = static_cast<float>(t / double(sched.T));
-          mask[r] = rng.Uniform() < config.p_uncond ? 0.0f : 1.0f;
-        }
-        auto col = [R](std::vector<float>& v) {
-          return torch::from_blob(v.data(), {R, 1}, torch::kFloat).clone();
-        };
-        at::Generator gen = at::detail::createCPUGenerator(DeriveSeed(
-            options.seed, {3, static_cast<uint64_t>(epoch), static_cast<uint64_t>(step)}));
-        const torch::Tensor eps = torch::randn({R, 7}, gen);
-        const torch::Tensor g_t = col(a) * g + col(s) * eps;
-        const torch::Tensor eps_hat =
-            impl.network->denoiser->forward(g_t, feats.global_feature.index_select(0, rows),
-                                            text_fg.index_select(0, rows), col(mask), col(tau));
-        const torch::Tensor loss_pose = torch::mse_loss(eps_hat, eps);
+        NoiseLevels noise(R);
+        for (int64_t r = 0; r < R; ++r) noise.Draw(r, rng, sched, config.p_uncond);
+        const torch::Tensor loss_pose = DiffusionLoss(
+            *impl.network->denoiser, g, feats.global_feature.index_select(0, rows),
+            text_fg.index_select(0, rows), noise,
+            DeriveSeed(options.seed,
+                       {3, static_cast<uint64_t>(epoch), static_cast<uint64_t>(step)}));
         loss = loss + loss_pose;
         loss_pose_value = loss_pose.item<double>();
         sum_pose += loss_pose_value * R;
@@ -486,7 +503,8 @@ TrainResult Train(const std::vector<DatasetSample>& train, const std::vector<Dat
     while (pose_steps_done < options.pose_steps) {
       Rng rng(DeriveSeed(options.seed, {4, static_cast<uint64_t>(pose_steps_done)}));
       std::vector<int64_t> feature_row(rows), text_row(rows);
-      std::vector<float> g0(rows * 7), a(rows), sd(rows), tau(rows), mask(rows);
+      std::vector<float> g0(rows * 7);
+      NoiseLevels noise(rows);
       for (int64_t r = 0; r < rows; ++r) {
         const Pair& pair = pairs[with_poses[rng.UniformInt(with_poses.size())]];
         const int azimuth = static_cast<int>(rng.UniformInt(static_cast<uint64_t>(R)));
@@ -496,26 +514,15 @@ TrainResult Train(const std::vector<DatasetSample>& train, const std::vector<Dat
         if (azimuth != 0) RotateZ(2.0 * M_PI * azimuth / R, nullptr, 0, pose);
         feature_row[r] = static_cast<int64_t>(pair.sample) * R + azimuth;
         text_row[r] = pair.text;
-        const int t = 1 + static_cast<int>(rng.UniformInt(static_cast<uint64_t>(sched.T)));
-        a[r] = static_cast<float>(std::sqrt(sched.alpha_bar[t]));
-        sd[r] = static_cast<float>(std::sqrt(1.0 - sched.alpha_bar[t]));
-        tau[r] = static_cast<float>(t / double(sched.T));
-        mask[r] = rng.Uniform() < config.p_uncond ? 0.0f : 1.0f;
+        noise.Draw(r, rng, sched, config.p_uncond);
       }
-      auto col = [rows](std::vector<float>& v) {
-        return torch::from_blob(v.data(), {rows, 1}, torch::kFloat).clone();
-      };
       const torch::Tensor g = torch::from_blob(g0.data(), {rows, 7}, torch::kFloat).clone();
-      at::Generator gen = at::detail::createCPUGenerator(
-          DeriveSeed(options.seed, {5, static_cast<uint64_t>(pose_steps_done)}));
-      const torch::Tensor eps = torch::randn({rows, 7}, gen);
-      const torch::Tensor g_t = col(a) * g + col(sd) * eps;
       const torch::Tensor c = features.index_select(0, torch::tensor(feature_row, torch::kLong));
       const torch::Tensor text = text_table.index_select(0, torch::tensor(text_row, torch::kLong));
       pose_adam.ZeroGrad();
-      const torch::Tensor eps_hat =
-          impl.network->denoiser->forward(g_t, c, text, col(mask), col(tau));
-      const torch::Tensor loss = torch::mse_loss(eps_hat, eps);
+      const torch::Tensor loss =
+          DiffusionLoss(*impl.network->denoiser, g, c, text, noise,
+                        DeriveSeed(options.seed, {5, static_cast<uint64_t>(pose_steps_done)}));
       loss.backward();
       const double progress = double(pose_steps_done) / options.pose_steps;
       pose_adam.set_lr(options.pose_lr * (0.01 + 0.99 * 0.5 * (1.0 + std::cos(M_PI * progress))));
