@@ -7,6 +7,7 @@
 #include <cerrno>
 #include <cstdlib>
 #include <cstring>
+#include <filesystem>
 #include <fstream>
 #include <sstream>
 
@@ -88,6 +89,19 @@ void WriteFilesAtomic(const std::vector<std::pair<std::string, std::string>>& pa
       for (size_t j = i; j < temps.size(); ++j) ::unlink(temps[j].c_str());
       throw InputError(path, "", std::string("cannot write: ") + std::strerror(err));
     }
+  }
+}
+
+void CreateDirectories(const std::string& path, const std::string& field) {
+  std::error_code ec;
+  if (std::filesystem::is_directory(path, ec)) return;
+  if (std::filesystem::exists(path, ec)) {
+    throw InputError(path, field, "exists and is not a folder");
+  }
+  std::filesystem::create_directories(path, ec);
+  if (ec || !std::filesystem::is_directory(path)) {
+    throw InputError(path, field,
+                     "cannot create the folder: " + (ec ? ec.message() : "not created"));
   }
 }
 

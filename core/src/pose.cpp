@@ -5,6 +5,7 @@
 #include <vector>
 
 #include "affordbench/core/error.h"
+#include "affordbench/core/robotiq_2f85.h"
 
 namespace affordbench {
 
@@ -81,14 +82,14 @@ Pose7 ParsePose7(const std::string& text, const std::string& source) {
 Eigen::Isometry3d FrankaToRobotiq2f85(const Eigen::Isometry3d& X_OG_franka) {
   Eigen::Isometry3d X = X_OG_franka;
   const Eigen::Vector3d approach_O = X_OG_franka.rotation().col(2);
-  X.translation() -= (kRobotiq2f85PadCentreDepthOpen - kFrankaTcpDepth) * approach_O;
+  X.translation() -= (robotiq_2f85::kPadCentreDepthOpenM - kFrankaTcpDepth) * approach_O;
   return X;
 }
 
 Eigen::Isometry3d Robotiq2f85ToFranka(const Eigen::Isometry3d& X_OG_robotiq) {
   Eigen::Isometry3d X = X_OG_robotiq;
   const Eigen::Vector3d approach_O = X_OG_robotiq.rotation().col(2);
-  X.translation() += (kRobotiq2f85PadCentreDepthOpen - kFrankaTcpDepth) * approach_O;
+  X.translation() += (robotiq_2f85::kPadCentreDepthOpenM - kFrankaTcpDepth) * approach_O;
   return X;
 }
 

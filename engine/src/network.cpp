@@ -1,5 +1,5 @@
 // PointNet++ (MSG segmentation variant), affordance head, denoiser U-Net with ContextNets, and
-// the diffusion schedule. Semantics follow shared/reference/3dapnet-official.md section 1.
+// the diffusion schedule. Semantics follow the official code (docs/3dapnet.md, "Network").
 #include "network.h"
 
 #include <algorithm>

@@ -5,6 +5,8 @@
 #include <cmath>
 #include <limits>
 
+#include "affordbench/core/robotiq_2f85.h"
+
 namespace affordbench::metrics {
 namespace {
 
@@ -43,8 +45,9 @@ double PoseDistance7d(const Pose7& a, const Pose7& b) {
 
 const std::array<Eigen::Vector3d, 3>& Robotiq2f85ControlPoints() {
   static const std::array<Eigen::Vector3d, 3> points = {
-      Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(-0.0425, 0, kRobotiq2f85PadCentreDepthOpen),
-      Eigen::Vector3d(0.0425, 0, kRobotiq2f85PadCentreDepthOpen)};
+      Eigen::Vector3d(0, 0, 0),
+      Eigen::Vector3d(-robotiq_2f85::kStrokeM / 2, 0, robotiq_2f85::kPadCentreDepthOpenM),
+      Eigen::Vector3d(robotiq_2f85::kStrokeM / 2, 0, robotiq_2f85::kPadCentreDepthOpenM)};
   return points;
 }
 

@@ -10,6 +10,15 @@ const std::vector<std::string>& KnownOutcomes() {
   return outcomes;
 }
 
+Rgb8 OutcomeColour(const std::string& outcome) {
+  if (outcome == kOutcomeSuccess) return {46, 158, 68};
+  if (outcome == kOutcomeSlipped) return {240, 160, 32};
+  if (outcome == kOutcomeEmpty) return {120, 128, 146};
+  if (outcome == kOutcomeCollisionAtSpawn) return {214, 66, 58};
+  if (outcome == kOutcomeUnstable) return {142, 68, 173};
+  return {60, 60, 60};
+}
+
 const char* AffordanceKindName(AffordanceKind kind) {
   return kind == AffordanceKind::kGrasp ? "grasp" : "function";
 }

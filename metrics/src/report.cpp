@@ -1,12 +1,8 @@
 #include "affordbench/metrics/report.h"
 
-#include <sys/stat.h>
-
 #include <algorithm>
-#include <cerrno>
 #include <cmath>
 #include <cstdio>
-#include <cstring>
 #include <map>
 #include <memory>
 #include <nlohmann/json.hpp>
@@ -81,18 +77,12 @@ std::string MdEscape(const std::string& s) {
   return out;
 }
 
-// Colours shared by charts, legends and (by convention) the rendered pictures.
-const std::map<std::string, std::string>& OutcomeColours() {
-  static const std::map<std::string, std::string> colours = {{kOutcomeSuccess, "#2e9e44"},
-                                                             {kOutcomeSlipped, "#f0a020"},
-                                                             {kOutcomeEmpty, "#8a94a6"},
-                                                             {kOutcomeCollisionAtSpawn, "#d6423a"},
-                                                             {kOutcomeUnstable, "#8e44ad"}};
-  return colours;
-}
-std::string OutcomeColour(const std::string& outcome) {
-  auto it = OutcomeColours().find(outcome);
-  return it == OutcomeColours().end() ? "#444444" : it->second;
+// An outcome's colour (shared with the rendered pictures) as CSS.
+std::string OutcomeColourCss(const std::string& outcome) {
+  const Rgb8 c = OutcomeColour(outcome);
+  char buffer[8];
+  std::snprintf(buffer, sizeof(buffer), "#%02x%02x%02x", c.r, c.g, c.b);
+  return buffer;
 }
 
 // Horizontal bars: success rate with its Wilson interval, and affordance-consistent success.
@@ -149,7 +139,7 @@ std::string OutcomeChartSvg(const std::vector<GroupStats>& groups) {
     << height << "' viewBox='0 0 " << width << ' ' << height << "' role='img'>";
   double lx = label_w;
   for (const std::string& o : KnownOutcomes()) {
-    s << "<rect x='" << lx << "' y='6' width='12' height='10' fill='" << OutcomeColour(o)
+    s << "<rect x='" << lx << "' y='6' width='12' height='10' fill='" << OutcomeColourCss(o)
       << "'/><text x='" << lx + 16 << "' y='15' class='tick'>" << o << "</text>";
     lx += 30 + 7.0 * static_cast<double>(o.size());
   }
@@ -165,7 +155,7 @@ std::string OutcomeChartSvg(const std::vector<GroupStats>& groups) {
       if (count == 0 || g.trials == 0) continue;
       const double w = bar_w * static_cast<double>(count) / static_cast<double>(g.trials);
       s << "<rect x='" << x << "' y='" << y + 2 << "' width='" << w << "' height='15' fill='"
-        << OutcomeColour(outcome) << "'><title>" << HtmlEscape(g.name) << ": " << outcome << ' '
+        << OutcomeColourCss(outcome) << "'><title>" << HtmlEscape(g.name) << ": " << outcome << ' '
         << count << '/' << g.trials << "</title></rect>";
       x += w;
     }
@@ -194,7 +184,7 @@ std::string GroupTableHtml(const std::vector<GroupStats>& groups, const std::str
        "<th title='share of matched contacts where predicted and GT region agree'>agree</th>";
   for (const std::string& o : KnownOutcomes()) {
     auto it = kShort.find(o);
-    h << "<th class='o' title='" << o << "'><i class='sw' style='background:" << OutcomeColour(o)
+    h << "<th class='o' title='" << o << "'><i class='sw' style='background:" << OutcomeColourCss(o)
       << "'></i>" << (it == kShort.end() ? o : it->second) << "</th>";
   }
   h << "</tr></thead><tbody>";
@@ -621,15 +611,7 @@ std::string ReportHtml(const Report& r, const std::vector<Picture>& pictures) {
 
 void WriteReport(const Report& report, const std::vector<Picture>& pictures,
                  const std::string& out_dir) {
-  struct stat st {};
-  if (stat(out_dir.c_str(), &st) != 0) {
-    if (::mkdir(out_dir.c_str(), 0755) != 0 && errno != EEXIST) {
-      throw InputError(out_dir, "--out",
-                       std::string("cannot create folder: ") + std::strerror(errno));
-    }
-  } else if (!S_ISDIR(st.st_mode)) {
-    throw InputError(out_dir, "--out", "exists and is not a folder");
-  }
+  CreateDirectories(out_dir, "--out");
   // Render everything before writing anything, so an error leaves no partial report.
   const std::string j = ReportJson(report), csv = TrialsCsv(report), md = SummaryMarkdown(report),
                     html = ReportHtml(report, pictures);

@@ -13,6 +13,7 @@
 #include "affordbench/core/error.h"
 #include "affordbench/core/files.h"
 #include "affordbench/core/pose.h"
+#include "affordbench/core/stats.h"
 #include "affordbench/sim/gripper.h"
 #include "affordbench/sim/object.h"
 #include "affordbench/sim/trial.h"
@@ -30,11 +31,6 @@ nlohmann::json ContactsJson(const std::vector<Contact>& contacts) {
                    {"impulse", c.impulse}});
   }
   return out;
-}
-
-double Median(std::vector<double> v) {
-  std::sort(v.begin(), v.end());
-  return v.empty() ? 0.0 : v[v.size() / 2];
 }
 
 }  // namespace

@@ -6,6 +6,7 @@
 
 #include "affordbench/core/error.h"
 #include "affordbench/core/random.h"
+#include "affordbench/core/robotiq_2f85.h"
 
 namespace affordbench {
 namespace {
@@ -57,7 +58,7 @@ TEST(Pose, FrankaToRobotiqMovesBaseBackAlongApproach) {
   // The grasp centres coincide: Franka TCP == 2F-85 open pad centre.
   const Eigen::Vector3d tcp_franka = X_OG * Eigen::Vector3d(0, 0, kFrankaTcpDepth);
   const Eigen::Vector3d pad_robotiq =
-      X_robotiq * Eigen::Vector3d(0, 0, kRobotiq2f85PadCentreDepthOpen);
+      X_robotiq * Eigen::Vector3d(0, 0, robotiq_2f85::kPadCentreDepthOpenM);
   EXPECT_LT((tcp_franka - pad_robotiq).norm(), 1e-12);
   EXPECT_TRUE(Robotiq2f85ToFranka(X_robotiq).isApprox(X_OG));
 }

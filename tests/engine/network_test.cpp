@@ -95,8 +95,8 @@ TEST(EngineNetwork, PaperConfigHasTheOfficialPointNetParameterCount) {
   int64_t backbone = 0, denoiser = 0;
   for (const auto& p : network->backbone->parameters()) backbone += p.numel();
   for (const auto& p : network->denoiser->parameters()) denoiser += p.numel();
-  EXPECT_EQ(backbone, 1782764);  // shared/reference/3dapnet-official.md section 1.2
-  EXPECT_EQ(denoiser, 769356);   // section 1.6
+  EXPECT_EQ(backbone, 1782764);  // the official PointNet++ (docs/3dapnet.md, "Network")
+  EXPECT_EQ(denoiser, 769356);   // the official denoiser (docs/3dapnet.md, "Network")
   EXPECT_FALSE(network->head->projection);
 }
 

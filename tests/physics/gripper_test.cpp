@@ -2,10 +2,12 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <string>
 
 #include "affordbench/core/error.h"
+#include "affordbench/core/robotiq_2f85.h"
 #include "affordbench/sim/trial.h"
 #include "physics_fixtures.h"
 
@@ -14,7 +16,8 @@ namespace {
 
 using testing::ShippedGripper;
 
-// DESIGN.md's table: opening between the pad faces and pad-centre depth vs drive angle.
+// The reference table (docs/design.md, "The 2F-85"): opening between the pad faces and
+// pad-centre depth vs drive angle.
 struct PathPoint {
   double theta, opening_mm, depth_mm;
 };
@@ -47,6 +50,28 @@ TEST(GripperModel, PadPathFromUrdfKinematicsMatchesDesignTable) {
   EXPECT_LT(left.translation().x(), 0.0);
   EXPECT_NEAR(left.translation().x(), -right.translation().x(), 1e-12);
   EXPECT_TRUE(g->X_GP(0, 0.0).linear().isApprox(g->X_GP(0, 0.8).linear(), 1e-12));
+}
+
+// core/robotiq_2f85.h carries the numbers metrics and the renderer need without the URDF; the
+// URDF is the one description, so they must be what GripperModel computes from it.
+TEST(GripperModel, CoreNumbersOfThe2F85AreWhatTheUrdfGives) {
+  namespace r2f85 = robotiq_2f85;
+  const auto g = ShippedGripper();
+  EXPECT_NEAR(g->PadCentreDepth(g->min_angle()), r2f85::kPadCentreDepthOpenM, 1e-4);
+  EXPECT_NEAR(g->PadCentreDepth(g->max_angle()), r2f85::kPadCentreDepthClosedM, 1e-4);
+  EXPECT_NEAR(g->pad_size_m().x(), r2f85::kPadThicknessM, 1e-9);
+  EXPECT_NEAR(g->pad_size_m().y(), r2f85::kPadWidthM, 1e-9);
+  EXPECT_NEAR(g->pad_size_m().z(), r2f85::kPadLengthM, 1e-9);
+  // The nominal stroke is the open opening within the model's 1.5 mm rounding, never more.
+  EXPECT_GE(g->Opening(g->min_angle()), r2f85::kStrokeM);
+  EXPECT_LT(g->Opening(g->min_angle()) - r2f85::kStrokeM, 0.0015);
+  // The palm is the top of the base link's collision boxes.
+  double palm = 0;
+  for (const GripperBox& b : g->boxes()) {
+    if (b.link == g->base_link())
+      palm = std::max(palm, b.X_LB.translation().z() + b.size_m.z() / 2);
+  }
+  EXPECT_NEAR(palm, r2f85::kPalmDepthM, 1e-9);
 }
 
 TEST(GripperModel, PathInverseRoundTrips) {

@@ -5,9 +5,9 @@
 
 #include "affordbench/core/error.h"
 #include "affordbench/core/random.h"
+#include "affordbench/core/sampling.h"
 #include "affordbench/runner/stages.h"
 #include "affordbench/sim/grasp_sampler.h"
-#include "mesh_cloud.h"
 
 namespace affordbench::runner {
 namespace {
@@ -20,6 +20,24 @@ void CheckCategory(const ObjectSpec& spec) {
   for (const auto& c : categories) known += (known.empty() ? "" : ", ") + c;
   throw InputError(spec.where, "generated.category",
                    "unknown category '" + category + "'; expected one of: " + known);
+}
+
+// `n_points` points on `mesh` (O frame): area-weighted surface samples thinned by farthest-point
+// sampling, the recipe of the dataset's clouds. Throws InputError if the mesh has no area.
+std::vector<Eigen::Vector3f> SampleMeshCloud(const TriangleMesh& mesh, size_t n_points,
+                                             uint64_t seed) {
+  AreaWeightedSampler triangles;
+  for (const Eigen::Vector3i& t : mesh.triangles) {
+    triangles.Add(mesh.vertices[t[0]], mesh.vertices[t[1]], mesh.vertices[t[2]]);
+  }
+  if (triangles.size() == 0) throw InputError("mesh has no surface area to sample a cloud from");
+  Rng rng(seed);
+  std::vector<Eigen::Vector3d> dense(std::max<size_t>(kDenseSamples, n_points));
+  for (Eigen::Vector3d& p : dense) p = triangles.Draw(rng).p;
+  std::vector<Eigen::Vector3f> out;
+  out.reserve(n_points);
+  for (size_t i : FarthestPointIndices(dense, n_points)) out.push_back(dense[i].cast<float>());
+  return out;
 }
 
 }  // namespace

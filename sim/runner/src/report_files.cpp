@@ -5,6 +5,7 @@
 #include <map>
 
 #include "affordbench/core/pose.h"
+#include "affordbench/core/robotiq_2f85.h"
 #include "affordbench/sim/render.h"
 
 namespace affordbench::runner {
@@ -15,17 +16,13 @@ using metrics::ObjectCloudRecord;
 using metrics::TrialRecord;
 using render::Rgb;
 
-// Colours (kept in step with the report's charts).
+// Cloud colours of the pictures (the captions and legends name them).
 constexpr Rgb kCloudGrey{178, 184, 194};
 constexpr Rgb kPredicted{236, 104, 36};
 constexpr Rgb kGtGraspRegion{64, 128, 222};
 Rgb OutcomeRgb(const std::string& outcome) {
-  if (outcome == metrics::kOutcomeSuccess) return {46, 158, 68};
-  if (outcome == metrics::kOutcomeSlipped) return {240, 160, 32};
-  if (outcome == metrics::kOutcomeEmpty) return {120, 128, 146};
-  if (outcome == metrics::kOutcomeCollisionAtSpawn) return {214, 66, 58};
-  if (outcome == metrics::kOutcomeUnstable) return {142, 68, 173};
-  return {60, 60, 60};
+  const metrics::Rgb8 c = metrics::OutcomeColour(outcome);  // the report's charts use the same
+  return {c.r, c.g, c.b};
 }
 
 std::vector<render::ColouredPoint> Colour(const ObjectCloudRecord& cloud,
@@ -117,7 +114,7 @@ std::vector<metrics::Picture> RenderReportPictures(const metrics::Report& report
       render::GripperGlyph glyph;
       glyph.X_OG = PoseFromXyzwXyz(t->X_OG, in.store_path);
       const double w = t->opening_after_close_m;
-      glyph.opening_m = w > 0.0 && w <= 0.085 ? w : 0.085;
+      glyph.opening_m = w > 0.0 && w <= robotiq_2f85::kStrokeM ? w : robotiq_2f85::kStrokeM;
       glyph.colour = OutcomeRgb(t->outcome);
       grasps.grippers.push_back(glyph);
       ++shown[t->outcome];

@@ -5,6 +5,7 @@
 #include <cstdio>
 
 #include "affordbench/core/error.h"
+#include "affordbench/core/files.h"
 #include "affordbench/core/random.h"
 #include "affordbench/metrics/store.h"
 #include "affordbench/runner/stages.h"
@@ -20,25 +21,6 @@ std::string Hex(uint64_t value) {
   char buffer[17];
   std::snprintf(buffer, sizeof(buffer), "%016llx", static_cast<unsigned long long>(value));
   return buffer;
-}
-
-bool IsDir(const std::string& path) {
-  struct stat st {};
-  return stat(path.c_str(), &st) == 0 && S_ISDIR(st.st_mode);
-}
-
-void MakeDirs(const std::string& path) {
-  std::string partial;
-  size_t start = 0;
-  while (start <= path.size()) {
-    const size_t slash = path.find('/', start);
-    partial = path.substr(0, slash == std::string::npos ? path.size() : slash);
-    start = (slash == std::string::npos ? path.size() : slash) + 1;
-    if (partial.empty() || IsDir(partial)) continue;
-    if (mkdir(partial.c_str(), 0755) != 0 && !IsDir(partial)) {
-      throw InputError(path, "", "cannot create output folder " + partial);
-    }
-  }
 }
 
 std::string ParentFolder(const std::string& path) {
@@ -83,7 +65,7 @@ OpenedRun OpenRunStore(const std::string& store_path, const metrics::RunInfo& in
       }
     }
   }
-  MakeDirs(ParentFolder(store_path));
+  CreateDirectories(ParentFolder(store_path));
   OpenedRun opened;
   opened.store = std::make_unique<metrics::ResultsStore>(store_path);
   for (const auto& run : opened.store->Runs()) {

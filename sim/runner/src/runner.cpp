@@ -7,6 +7,7 @@
 #include <thread>
 
 #include "affordbench/core/files.h"
+#include "affordbench/core/stats.h"
 #include "affordbench/engine/engine.h"
 #include "affordbench/metrics/report.h"
 #include "affordbench/metrics/store.h"
@@ -15,13 +16,6 @@
 
 namespace affordbench::runner {
 namespace {
-
-double Median(std::vector<double> values) {
-  if (values.empty()) return 0.0;
-  std::sort(values.begin(), values.end());
-  const size_t n = values.size();
-  return n % 2 ? values[n / 2] : 0.5 * (values[n / 2 - 1] + values[n / 2]);
-}
 
 double SecondsSince(std::chrono::steady_clock::time_point start) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();

@@ -5,12 +5,12 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
-#include <filesystem>
 #include <mutex>
 #include <set>
 #include <thread>
 
 #include "affordbench/core/error.h"
+#include "affordbench/core/files.h"
 #include "affordbench/core/pose.h"
 #include "affordbench/core/progress.h"
 #include "affordbench/core/random.h"
@@ -168,9 +168,8 @@ ObjectBuildResult BuildDatasetObject(const PlannedObject& planned, const Gripper
 DatasetBuildSummary BuildDataset(const DatasetBuildOptions& options, const GripperModel& gripper) {
   CheckOptions(options);
   const auto start = std::chrono::steady_clock::now();
-  std::error_code ec;
-  std::filesystem::create_directories(options.out_dir + "/objects", ec);
-  if (ec) throw InputError(options.out_dir, "", "cannot create the output folder: " + ec.message());
+  CreateDirectories(options.out_dir, "--out");
+  CreateDirectories(options.out_dir + "/objects", "--out");
 
   const std::vector<PlannedObject> plan = PlanDataset(options);
   int threads =

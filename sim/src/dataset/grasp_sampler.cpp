@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <limits>
 #include <stdexcept>
 
 #include "affordbench/core/random.h"
@@ -52,50 +51,31 @@ void ObjectSolid::RayExits(const Eigen::Vector3d& p, const Eigen::Vector3d& d,
 }
 
 SurfaceSamples SampleSurface(const ObjectSolid& solid, size_t count, uint64_t seed) {
-  struct Triangle {
-    Eigen::Vector3d a, b, c, n;
-    int piece;
-  };
-  std::vector<Triangle> triangles;
-  std::vector<double> cumulative;
-  double total = 0.0;
+  AreaWeightedSampler triangles;
+  std::vector<int> triangle_piece;  // per added triangle
   const std::vector<TriangleMesh> meshes = solid.object().AllPieces();
   for (size_t k = 0; k < meshes.size(); ++k) {
     for (const auto& t : meshes[k].triangles) {
-      Triangle tri{meshes[k].vertices[t[0]], meshes[k].vertices[t[1]], meshes[k].vertices[t[2]],
-                   Eigen::Vector3d::Zero(), static_cast<int>(k)};
-      const Eigen::Vector3d cross = (tri.b - tri.a).cross(tri.c - tri.a);
-      const double area = 0.5 * cross.norm();
-      if (area < 1e-14) continue;
-      tri.n = cross.normalized();
-      total += area;
-      triangles.push_back(tri);
-      cumulative.push_back(total);
+      if (triangles.Add(meshes[k].vertices[t[0]], meshes[k].vertices[t[1]],
+                        meshes[k].vertices[t[2]])) {
+        triangle_piece.push_back(static_cast<int>(k));
+      }
     }
   }
   SurfaceSamples out;
-  if (triangles.empty()) return out;
+  if (triangles.size() == 0) return out;
   Rng rng(seed);
   // Faces shared by touching pieces are inside the union: reject points within this distance
   // of another piece (it also trims a sub-millimetre band along outer seams, harmlessly).
   constexpr double kSeamTolerance = 2e-4;
   const size_t max_draws = 50 * count + 1000;
   for (size_t draw = 0; draw < max_draws && out.p_O.size() < count; ++draw) {
-    const double r = rng.Uniform() * total;
-    const size_t i = std::min<size_t>(
-        std::upper_bound(cumulative.begin(), cumulative.end(), r) - cumulative.begin(),
-        triangles.size() - 1);
-    const Triangle& tri = triangles[i];
-    double u = rng.Uniform(), v = rng.Uniform();
-    if (u + v > 1.0) {
-      u = 1.0 - u;
-      v = 1.0 - v;
-    }
-    const Eigen::Vector3d p = tri.a + u * (tri.b - tri.a) + v * (tri.c - tri.a);
-    if (!solid.mesh_backed() && solid.pieces().InsideOther(p, tri.piece, kSeamTolerance)) continue;
-    out.p_O.push_back(p);
-    out.n_O.push_back(tri.n);
-    out.part.push_back(solid.piece_part()[tri.piece]);
+    const AreaWeightedSampler::Sample s = triangles.Draw(rng);
+    const int piece = triangle_piece[s.triangle];
+    if (!solid.mesh_backed() && solid.pieces().InsideOther(s.p, piece, kSeamTolerance)) continue;
+    out.p_O.push_back(s.p);
+    out.n_O.push_back(triangles.Normal(s.triangle));
+    out.part.push_back(solid.piece_part()[piece]);
   }
   return out;
 }

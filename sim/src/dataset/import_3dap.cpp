@@ -35,8 +35,8 @@ namespace fs = std::filesystem;
 using pickle::Kind;
 using pickle::Value;
 
-// 3DAP words that name a function of a part rather than a grasp (DESIGN.md "What an
-// affordance's poses are"). Everything else (grasp, wrap grasp, lift, openable, grasp to ...)
+// 3DAP words that name a function of a part rather than a grasp (docs/design.md §5, the
+// two-region model). Everything else (grasp, wrap grasp, lift, openable, grasp to ...)
 // is a grasp-type word.
 const std::set<std::string> kFunctionWords = {"contain",  "cut",    "stab", "pour",
                                               "pourable", "listen", "wear", "display",
@@ -490,15 +490,12 @@ class Importer {
     fs::path out = fs::absolute(fs::path(out_dir)).lexically_normal();
     if (out.filename().empty()) out = out.parent_path();  // "DIR/" -> "DIR"
     const fs::path parent = out.parent_path();
-    std::error_code ec;
-    fs::create_directories(parent, ec);
-    if (ec) throw InputError(parent.string(), "--out", "cannot create folder: " + ec.message());
+    CreateDirectories(parent.string(), "--out");
     const fs::path tmp =
         parent / ("." + out.filename().string() + ".import-" + std::to_string(getpid()));
+    std::error_code ec;
     fs::remove_all(tmp, ec);
-    if (!fs::create_directory(tmp, ec) || !fs::create_directory(tmp / "objects", ec)) {
-      throw InputError(out_dir, "--out", "cannot create a folder beside it: " + ec.message());
-    }
+    CreateDirectories((tmp / "objects").string(), "--out");
     // Removes the half-written folder on any failure.
     struct Cleanup {
       fs::path path;

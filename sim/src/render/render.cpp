@@ -9,6 +9,7 @@
 #include <stdexcept>
 
 #include "affordbench/core/error.h"
+#include "affordbench/core/robotiq_2f85.h"
 
 namespace affordbench::render {
 namespace {
@@ -106,19 +107,26 @@ void DrawBox(const GlyphBox& box) {
 }  // namespace
 
 std::vector<GlyphBox> Robotiq2f85GlyphBoxes(double opening_m) {
-  const double w = std::clamp(opening_m, 0.0, 0.085);
+  namespace r2f85 = robotiq_2f85;
+  const double w = std::clamp(opening_m, 0.0, r2f85::kStrokeM);
   const double half_gap = w / 2;
-  const double pad_thickness = 0.00635, pad_half_width = 0.011, pad_half_length = 0.01875;
-  // DESIGN.md: pad centre 130 mm from the base when open, 144 mm when closed.
-  const double pad_z = 0.1303 + 0.014 * (1.0 - w / 0.085);
+  const double pad_thickness = r2f85::kPadThicknessM, pad_half_width = r2f85::kPadWidthM / 2,
+               pad_half_length = r2f85::kPadLengthM / 2;
+  // The pad centre moves forward linearly with the closing (open 130.3 mm, closed 144.3 mm).
+  const double pad_z =
+      r2f85::kPadCentreDepthOpenM +
+      (r2f85::kPadCentreDepthClosedM - r2f85::kPadCentreDepthOpenM) * (1.0 - w / r2f85::kStrokeM);
+  const double palm = r2f85::kPalmDepthM;
+  // Drawing stand-ins (not collision geometry): a 66 x 60 x 75 mm housing, a 15 mm palm bar,
+  // 8 mm finger beams behind the pads.
   const double finger_x = half_gap + pad_thickness + 0.004;  // finger beam behind the pad
   std::vector<GlyphBox> boxes;
-  boxes.push_back({{0, 0, 0.0375}, {0.033, 0.030, 0.0375}});             // housing, base to 75 mm
-  boxes.push_back({{0, 0, 0.0825}, {finger_x + 0.004, 0.012, 0.0075}});  // palm bar to 90 mm
+  boxes.push_back({{0, 0, 0.0375}, {0.033, 0.030, 0.0375}});  // housing, base to 75 mm
+  boxes.push_back({{0, 0, palm - 0.0075}, {finger_x + 0.004, 0.012, 0.0075}});  // palm bar
   for (int side = -1; side <= 1; side += 2) {
     const double beam_top = pad_z + pad_half_length;
-    boxes.push_back({{side * finger_x, 0, (0.09 + beam_top) / 2},
-                     {0.004, pad_half_width, (beam_top - 0.09) / 2}});  // finger
+    boxes.push_back({{side * finger_x, 0, (palm + beam_top) / 2},
+                     {0.004, pad_half_width, (beam_top - palm) / 2}});  // finger
     boxes.push_back({{side * (half_gap + pad_thickness / 2), 0, pad_z},
                      {pad_thickness / 2, pad_half_width, pad_half_length}});  // pad
   }

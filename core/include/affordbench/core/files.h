@@ -20,6 +20,11 @@ void WriteFileAtomic(const std::string& path, const std::string& content);
 // target is touched (a full disk mid-way leaves no partial set).
 void WriteFilesAtomic(const std::vector<std::pair<std::string, std::string>>& path_and_content);
 
+// Creates the folder `path` and any missing parents (nothing to do if it exists). Throws
+// InputError(path, field, ...) if `path` or a parent exists and is not a folder, or a folder
+// cannot be created (read-only file system, procfs, permissions), naming the reason.
+void CreateDirectories(const std::string& path, const std::string& field = "");
+
 // Root of the shipped data (the folder holding assets/ and scenarios/): $AFFORDBENCH_HOME if
 // set, else the source tree the binary was built from, else two folders above the executable.
 std::string DataRoot();

@@ -31,11 +31,11 @@ Pose7 CanonicalizePose7(const Pose7& pose);
 Pose7 ParsePose7(const std::string& text, const std::string& source = "--pose");
 
 // Franka-hand (6-DOF GraspNet / 3DAPNet) poses place the TCP 0.1034 m along +z of G; the 2F-85
-// pad centre (open) is 0.1303 m along +z. Converting a Franka-convention X_OG to the 2F-85
-// moves the base back along its own approach axis by the difference (0.0269 m), keeping the
-// orientation, so that both grippers' grasp centres coincide.
+// pad centre (open) is robotiq_2f85::kPadCentreDepthOpenM = 0.1303 m along +z. Converting a
+// Franka-convention X_OG to the 2F-85 moves the base back along its own approach axis by the
+// difference (0.0269 m), keeping the orientation, so that both grippers' grasp centres
+// coincide.
 inline constexpr double kFrankaTcpDepth = 0.1034;
-inline constexpr double kRobotiq2f85PadCentreDepthOpen = 0.1303;
 Eigen::Isometry3d FrankaToRobotiq2f85(const Eigen::Isometry3d& X_OG_franka);
 Eigen::Isometry3d Robotiq2f85ToFranka(const Eigen::Isometry3d& X_OG_robotiq);
 

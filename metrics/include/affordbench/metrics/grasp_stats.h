@@ -1,5 +1,5 @@
 // Simulation statistics: success rates with Wilson 95% intervals, outcome counts, and the
-// affordance-contact check (DESIGN.md; definitions in metrics/README.md).
+// affordance-contact check (docs/design.md §5; definitions in metrics/README.md).
 #pragma once
 
 #include <Eigen/Core>

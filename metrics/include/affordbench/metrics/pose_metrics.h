@@ -26,7 +26,8 @@ inline constexpr double kControlPointCoverageRadius = 0.02;  // AffordBench, met
 double PoseDistance7d(const Pose7& a, const Pose7& b);
 
 // The 2F-85 control points in G (metres): the base origin and the two open pad-face centres
-// (+-0.0425, 0, 0.1303): half the 85 mm stroke, and the pad-centre depth from DESIGN.md.
+// (+-0.0425, 0, 0.1303): half the 85 mm stroke and the open pad-centre depth
+// (core/robotiq_2f85.h).
 const std::array<Eigen::Vector3d, 3>& Robotiq2f85ControlPoints();
 
 // Mean Euclidean distance (m) between corresponding control points of two poses, minimised over

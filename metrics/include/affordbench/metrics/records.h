@@ -1,6 +1,6 @@
 // Plain records that the metrics module computes on and the results store keeps. They mirror
 // sim's TrialResult (sim/include/affordbench/sim/trial.h) without depending on it: the runner
-// converts. Metrics never sees Bullet or LibTorch (DESIGN.md).
+// converts. Metrics never sees Bullet or LibTorch (docs/design.md §1).
 //
 // Frames: O is the object (point-cloud) frame, G the 2F-85 base. Poses are X_OG as
 // [qx, qy, qz, qw, tx, ty, tz] (quaternion scalar LAST, translation in metres).
@@ -26,8 +26,16 @@ inline constexpr const char* kOutcomeUnstable = "unstable";
 // All outcomes in report order.
 const std::vector<std::string>& KnownOutcomes();
 
+// The colour an outcome is drawn in, in the report's charts and in its pictures (8-bit sRGB):
+// success green, slipped orange, empty grey, collision_at_spawn red, unstable purple; anything
+// else dark grey.
+struct Rgb8 {
+  uint8_t r = 0, g = 0, b = 0;
+};
+Rgb8 OutcomeColour(const std::string& outcome);
+
 // "grasp": the text *is* a grasp (grasp, wrap grasp, open, lift); "function": it names what a
-// part does (cut, pour, contain), and the pads should hold another part (DESIGN.md).
+// part does (cut, pour, contain), and the pads should hold another part (docs/design.md §5).
 enum class AffordanceKind { kGrasp, kFunction };
 const char* AffordanceKindName(AffordanceKind kind);  // "grasp" / "function"
 // Parses "grasp" / "function"; throws InputError(source, "kind", ...) otherwise.

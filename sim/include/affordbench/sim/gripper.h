@@ -2,7 +2,7 @@
 // (assets/grippers/robotiq_2f85/robotiq_2f85.urdf). Built once, shared read-only by all trial
 // threads.
 //
-// Frame G (DESIGN.md): origin at the gripper base / mounting face, approach +z, closing +-x;
+// Frame G (docs/design.md §2): origin at the gripper base / mounting face, approach +z, closing +-x;
 // the left pad (side 0) sits at -x, the right pad (side 1) at +x. Our URDF's root link frame is
 // G itself (the ros-industrial model closes along y; the URDF rotates its base-attached joints
 // by Rz(-90 deg), see the asset README), so no extra rotation is applied here.

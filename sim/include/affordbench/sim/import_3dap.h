@@ -1,7 +1,7 @@
 // Import of the official 3DAP release (`full_shape_release.pkl`, 3DAPNet ICRA 2024) into the
 // AffordBench dataset format (core/dataset.h, core/cloud.h).
 //
-// Input layout (shared/reference/3dapnet-official.md §2): a pickled list of dicts
+// Input layout (docs/3dapnet.md, "Data"): a pickled list of dicts
 //   "shape_id"        str (or int)
 //   "semantic class"  str, e.g. "Mug"
 //   "affordance"      list of str: the affordances present (only these are imported)

@@ -11,6 +11,8 @@
 #include <string>
 #include <vector>
 
+#include "affordbench/core/robotiq_2f85.h"
+
 namespace affordbench::render {
 
 struct Rgb {
@@ -37,7 +39,7 @@ struct ColouredPoint {
 // A simplified Robotiq 2F-85 (boxes: housing, palm bar, two fingers, two pads).
 struct GripperGlyph {
   Eigen::Isometry3d X_OG = Eigen::Isometry3d::Identity();
-  double opening_m = 0.085;  // pad face gap; the pads move 14 mm forward as it closes
+  double opening_m = robotiq_2f85::kStrokeM;  // pad face gap; the pads move forward as it closes
   Rgb colour{60, 60, 60};
   // false: the housing is drawn as a 12 mm stem, so that several glyphs around an object do
   // not hide it; true: the housing box at its real size (66 x 60 mm).

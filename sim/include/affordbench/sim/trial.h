@@ -1,5 +1,5 @@
 // The grasp trial: a floating Robotiq 2F-85 and one object in a Bullet world, run through a
-// protocol (default shake-v1, DESIGN.md). Inputs are immutable and shared; each call builds
+// protocol (default shake-v1, docs/design.md §4). Inputs are immutable and shared; each call builds
 // its own world, so trials run in parallel threads and are deterministic.
 #pragma once
 

@@ -1,7 +1,6 @@
 <?xml version="1.0"?>
-<!-- Robotiq 2F-85, authored for AffordBench from the numbers in DESIGN.md and
-     shared/reference/grasp-protocols.md section 2 (see README.md in this folder for the source of
-     every number). The root link frame IS the AffordBench gripper frame G: origin at the mounting
+<!-- Robotiq 2F-85, authored for AffordBench from published numbers (docs/design.md section 3;
+     README.md in this folder gives the source of every number). The root link frame IS the AffordBench gripper frame G: origin at the mounting
      face, +z = approach, +-x = closing (left finger at -x, right finger at +x). The ros-industrial
      model closes along y; we rotate its two base-attached joint pairs by Rz(-90 deg) and keep all
      child-frame numbers unchanged (in every finger link frame +y points outward, z along the
