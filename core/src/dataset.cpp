@@ -146,9 +146,9 @@ ObjectGrasps ReadObjectGrasps(const std::string& path) {
     const double q_norm = std::sqrt(r.pose[0] * r.pose[0] + r.pose[1] * r.pose[1] +
                                     r.pose[2] * r.pose[2] + r.pose[3] * r.pose[3]);
     if (std::abs(q_norm - 1.0) > 1e-3) {
-      throw InputError(path, where + ".pose",
-                       "expected a unit quaternion [qx,qy,qz,qw] first, got norm " +
-                           std::to_string(q_norm));
+      throw InputError(
+          path, where + ".pose",
+          "expected a unit quaternion [qx,qy,qz,qw] first, got norm " + std::to_string(q_norm));
     }
     r.outcome = StringField(path, c, "outcome", where);
     r.contacts_after_close =
@@ -180,7 +180,8 @@ void WriteDatasetManifest(const DatasetManifest& manifest) {
   const std::string path = manifest.dir + "/manifest.json";
   json j;
   j["format"] = kDatasetFormat;
-  j["version"] = manifest.version;
+  j["version"] = kDatasetFormatVersion;  // the fields below are version 2's
+  j["gripper"] = manifest.gripper;
   j["seed"] = manifest.seed;
   j["source"] = manifest.source;
   j["points_per_cloud"] = manifest.points_per_cloud;
@@ -209,14 +210,24 @@ DatasetManifest LoadDatasetManifest(const std::string& dir) {
   DatasetManifest m;
   m.dir = dir;
   m.version = Field(path, j, "version", json::value_t::number_integer, "").get<int>();
-  if (m.version != kDatasetFormatVersion) {
+  if (m.version < 1 || m.version > kDatasetFormatVersion) {
     throw InputError(path, "version",
-                     "unsupported version " + std::to_string(m.version) + "; this build reads " +
-                         std::to_string(kDatasetFormatVersion));
+                     "unsupported version " + std::to_string(m.version) +
+                         "; this build reads 1 to " + std::to_string(kDatasetFormatVersion));
   }
   const json& seed = Field(path, j, "seed", json::value_t::number_integer, "");
   m.seed = seed.get<uint64_t>();
   m.source = StringField(path, j, "source", "");
+  if (m.version >= 2) {
+    m.gripper = StringField(path, j, "gripper", "");
+    if (m.gripper != kGripperRobotiq2f85 && m.gripper != kGripperFrankaHand) {
+      throw InputError(
+          path, "gripper",
+          "'" + m.gripper + "'; expected " + kGripperRobotiq2f85 + " or " + kGripperFrankaHand);
+    }
+  } else {
+    m.gripper = m.source == "3dap-import" ? kGripperFrankaHand : kGripperRobotiq2f85;
+  }
   m.points_per_cloud =
       Field(path, j, "points_per_cloud", json::value_t::number_integer, "").get<int>();
   for (const json& a : Field(path, j, "affordances", json::value_t::array, "")) {
@@ -257,6 +268,14 @@ DatasetManifest LoadDatasetManifest(const std::string& dir) {
     m.objects.push_back(e);
   }
   return m;
+}
+
+void RequireRobotiq2f85Poses(const DatasetManifest& manifest) {
+  if (manifest.gripper == kGripperRobotiq2f85) return;
+  throw InputError(manifest.dir + "/manifest.json", "gripper",
+                   "the poses are for the " + manifest.gripper +
+                       ", but AffordBench executes poses with the robotiq-2f85 (its base would "
+                       "sit 26.9 mm off); re-import the 3DAP pickle without --keep-franka-poses");
 }
 
 std::vector<DatasetSample> LoadDatasetSplit(const DatasetManifest& manifest,

@@ -352,8 +352,31 @@ Report ComputeReport(ReportInputs inputs) {
   }
   r.affordance = ComputeAffordanceMetrics(masks);
   r.poses = ComputePoseMetrics(poses);
+  std::map<std::string, bool> same_regions;  // function text -> every map has region == grasp
+  for (const AffordanceMapRecord& m : in.maps) {
+    if (m.kind != AffordanceKind::kFunction || m.gt_region.empty()) continue;
+    auto [it, fresh] = same_regions.emplace(m.text, true);
+    it->second = it->second && m.gt_grasp_region == m.gt_region;
+  }
+  for (const auto& [text, same] : same_regions) {
+    if (same) r.grasp_region_is_region.insert(text);
+  }
   return r;
 }
+
+namespace {
+
+// What consistent success means for function words without a separate grasp region.
+std::string GraspRegionNote(const Report& r) {
+  std::string texts;
+  for (const std::string& t : r.grasp_region_is_region) texts += (texts.empty() ? "" : ", ") + t;
+  return "Function words without a separate grasp region in their labels (" + texts +
+         "; grasp region = region, as in a 3DAP import): for them affordance-consistent success "
+         "means both pads on the word's own region (e.g. a knife's blade for cut), not on the "
+         "part one holds to use it.";
+}
+
+}  // namespace
 
 std::string ReportJson(const Report& r) {
   const RunInfo& run = r.inputs.run.info;
@@ -373,7 +396,11 @@ std::string ReportJson(const Report& r) {
               {"created_utc", run.created_utc}};
   j["overall"] = GroupJson(r.overall, "name");
   j["affordances"] = json::array();
-  for (const GroupStats& g : r.by_affordance) j["affordances"].push_back(GroupJson(g, "text"));
+  for (const GroupStats& g : r.by_affordance) {
+    json a = GroupJson(g, "text");
+    a["grasp_region_is_region"] = r.grasp_region_is_region.count(g.name) > 0;
+    j["affordances"].push_back(std::move(a));
+  }
   j["categories"] = json::array();
   for (const GroupStats& g : r.by_category) j["categories"].push_back(GroupJson(g, "category"));
   j["objects"] = json::array();
@@ -469,6 +496,9 @@ std::string SummaryMarkdown(const Report& r) {
   };
   s << "## Per affordance\n\n";
   table(r.by_affordance, "affordance");
+  if (!r.grasp_region_is_region.empty()) {
+    s << GraspRegionNote(r) << "\n\n";
+  }
   s << "## Per category\n\n";
   table(r.by_category, "category");
   s << "## Outcomes\n\n| outcome | count |\n|---|---:|\n";
@@ -523,7 +553,11 @@ std::string ReportHtml(const Report& r, const std::vector<Picture>& pictures) {
     << GroupTableHtml(r.by_affordance, "affordance", true)
     << "<p class='note'>kind: <i>grasp</i> words are a grasp (the text's region is where to "
        "hold); <i>function</i> words name what a part does, so contacts are expected in the GT "
-       "grasp region and <i>not</i> in the predicted function region.</p></section>";
+       "grasp region and <i>not</i> in the predicted function region.</p>";
+  if (!r.grasp_region_is_region.empty()) {
+    h << "<p class='note'>" << HtmlEscape(GraspRegionNote(r)) << "</p>";
+  }
+  h << "</section>";
   h << "<section id='categories'><h2>Per category</h2>" << RateChartSvg(r.by_category)
     << GroupTableHtml(r.by_category, "category", false) << "</section>";
 

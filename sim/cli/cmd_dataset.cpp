@@ -29,7 +29,8 @@ void PrintStatsText(const DatasetStats& s, const std::string& dir) {
   std::printf("dataset %s\n", dir.c_str());
   std::printf("  objects %d, categories %d, affordances %d, points per cloud %d\n", s.objects,
               s.categories, s.affordances, s.points_per_cloud);
-  std::printf("  verified affordance-specific poses %ld\n", s.poses);
+  std::printf("  verified affordance-specific poses %ld (X_OG of the %s)\n", s.poses,
+              s.gripper.c_str());
   std::printf("  splits:");
   for (const auto& [split, n] : s.split_objects) std::printf(" %s %d", split.c_str(), n);
   std::printf("\n\n  %-12s %7s %10s %7s %9s %8s %7s  %s\n", "category", "objects", "candidates",
@@ -56,6 +57,7 @@ nlohmann::json StatsJson(const DatasetStats& s) {
   j["affordances"] = s.affordances;
   j["poses"] = s.poses;
   j["points_per_cloud"] = s.points_per_cloud;
+  j["gripper"] = s.gripper;
   j["splits"] = s.split_objects;
   nlohmann::json categories = nlohmann::json::object();
   for (const auto& [name, c] : s.by_category) {

@@ -127,6 +127,7 @@ void AddTrain(CLI::App& app, int& exit_code) {
   cmd->callback([o, &exit_code] {
     engine::SetNumThreads(o->threads);
     const DatasetManifest manifest = LoadDatasetManifest(o->data);
+    RequireRobotiq2f85Poses(manifest);
     const auto train = LoadDatasetSplit(manifest, "train");
     const auto val = LoadDatasetSplit(manifest, "val");
     engine::TrainOptions t;
@@ -286,6 +287,7 @@ void AddEvaluate(CLI::App& app, int& exit_code) {
     const std::string model_path = ModelPathOrDefault(o->model);
     const auto model = engine::Model::Load(model_path);
     const DatasetManifest manifest = LoadDatasetManifest(o->data);
+    RequireRobotiq2f85Poses(manifest);
     auto samples = LoadDatasetSplit(manifest, o->split);
     if (samples.empty())  // metrics of nothing are undefined, not 0 %
       throw InputError(manifest.dir + "/manifest.json", "split",

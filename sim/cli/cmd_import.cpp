@@ -18,7 +18,9 @@ void AddImport3dapCommand(CLI::App& dataset, int& exit_code) {
       "Import the official 3DAP release (full_shape_release.pkl, 3DAPNet ICRA 2024) into the "
       "AffordBench dataset format. The pickle is read by a restricted unpickler that accepts "
       "only plain data and numpy arrays: any other global (os.system, eval, ...) is refused and "
-      "nothing in the file is ever executed. 4x4 poses become [qx,qy,qz,qw,tx,ty,tz] (qw >= 0); "
+      "nothing in the file is ever executed. 4x4 poses of the Franka hand become 2F-85 poses "
+      "[qx,qy,qz,qw,tx,ty,tz] (qw >= 0; same orientation, base 26.9 mm back along the approach "
+      "so the grasp centre stays); "
       "affordance names are normalised (wrap_grasp -> wrap grasp, displaY -> display; originals "
       "kept in DIR/import_report.json); objects are split 7:1:2 by a seeded shuffle. The dataset "
       "is written to a temporary folder and moved to DIR only when complete.");
@@ -46,6 +48,9 @@ void AddImport3dapCommand(CLI::App& dataset, int& exit_code) {
                   "binarise fractional labels at this value (label = value >= T) instead of "
                   "refusing them")
       ->check(CLI::Range(0.0, 1.0));
+  cmd->add_flag("--keep-franka-poses", args->options.keep_franka_poses,
+                "keep the release's Franka-hand poses instead of converting them to the 2F-85 "
+                "(the dataset records gripper franka-hand; train and evaluate refuse it)");
   cmd->add_flag("--quiet", args->quiet, "no progress bar");
   cmd->add_flag("--json", args->json, "print the summary as JSON");
   cmd->callback([args, &exit_code]() {
@@ -59,6 +64,7 @@ void AddImport3dapCommand(CLI::App& dataset, int& exit_code) {
       j["affordances"] = r.affordances;
       j["poses"] = r.poses;
       j["points_per_cloud"] = r.points_per_cloud;
+      j["gripper"] = r.gripper;
       j["splits"] = r.split_objects;
       j["renamed_affordances"] = r.renamed_affordances;
       j["binarised_labels"] = r.binarised_labels;
@@ -66,10 +72,10 @@ void AddImport3dapCommand(CLI::App& dataset, int& exit_code) {
       std::printf("%s\n", j.dump(2).c_str());
     } else {
       std::printf(
-          "imported %d objects (%d categories, %d affordances, %ld poses, %d points per "
-          "cloud) into %s\n",
-          r.objects, r.categories, r.affordances, static_cast<long>(r.poses), r.points_per_cloud,
-          r.out_dir.c_str());
+          "imported %d objects (%d categories, %d affordances, %ld poses for the %s, %d points "
+          "per cloud) into %s\n",
+          r.objects, r.categories, r.affordances, static_cast<long>(r.poses), r.gripper.c_str(),
+          r.points_per_cloud, r.out_dir.c_str());
       std::printf("  splits:");
       for (const auto& [split, n] : r.split_objects) std::printf(" %s %d", split.c_str(), n);
       std::printf("\n");

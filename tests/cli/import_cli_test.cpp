@@ -84,8 +84,8 @@ TEST_F(ImportCli, ThreeDapPickleImportsAndStatsReadIt) {
                                 DumpPickle(Py::List({Entry("b1", 0.5), Entry("b2", 1.0)}), 4));
   const Result r = Run("dataset import-3dap " + pkl + " --out " + Path("ds") + " --quiet");
   ASSERT_EQ(r.exit_code, 0) << r.err;
-  EXPECT_THAT(r.out, HasSubstr("imported 2 objects (1 categories, 1 affordances, 2 poses, 2048 "
-                               "points per cloud)"));
+  EXPECT_THAT(r.out, HasSubstr("imported 2 objects (1 categories, 1 affordances, 2 poses for "
+                               "the robotiq-2f85, 2048 points per cloud)"));
   EXPECT_TRUE(fs::exists(Path("ds/manifest.json")));
   EXPECT_TRUE(fs::exists(Path("ds/objects/b1.ply")));
   EXPECT_TRUE(fs::exists(Path("ds/objects/b2.grasps.json")));
@@ -94,6 +94,16 @@ TEST_F(ImportCli, ThreeDapPickleImportsAndStatsReadIt) {
   ASSERT_EQ(stats.exit_code, 0) << stats.err;
   EXPECT_THAT(stats.out, HasSubstr("\"objects\": 2"));
   EXPECT_THAT(stats.out, HasSubstr("\"points_per_cloud\": 2048"));
+  EXPECT_THAT(stats.out, HasSubstr("\"gripper\": \"robotiq-2f85\""));
+
+  // Kept for the Franka hand, the dataset is readable but neither trainable nor evaluated.
+  const Result kept = Run("dataset import-3dap " + pkl + " --out " + Path("franka") +
+                          " --keep-franka-poses --quiet");
+  ASSERT_EQ(kept.exit_code, 0) << kept.err;
+  EXPECT_THAT(kept.out, HasSubstr("poses for the franka-hand"));
+  const Result evaluate = Run("evaluate --data " + Path("franka") + " --split all --poses 2");
+  EXPECT_EQ(evaluate.exit_code, 2);
+  EXPECT_THAT(evaluate.err, HasSubstr("manifest.json: gripper: the poses are for the franka-hand"));
 }
 
 TEST_F(ImportCli, OsSystemPayloadIsRefusedAndNeverRuns) {

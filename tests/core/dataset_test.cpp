@@ -78,6 +78,30 @@ TEST_F(DatasetFormatTest, ManifestRoundTrips) {
   EXPECT_EQ(m.objects[0].grasps_file, "objects/mug_0000.grasps.json");
 }
 
+TEST_F(DatasetFormatTest, TheGripperIsRecordedAndVersionOneManifestsReadAsTheyWereMeant) {
+  DatasetManifest written = WriteTiny();
+  EXPECT_EQ(LoadDatasetManifest(dir_).version, 2);
+  EXPECT_EQ(LoadDatasetManifest(dir_).gripper, kGripperRobotiq2f85);
+  written.gripper = kGripperFrankaHand;
+  WriteDatasetManifest(written);
+  EXPECT_EQ(LoadDatasetManifest(dir_).gripper, kGripperFrankaHand);
+  EXPECT_THROW(RequireRobotiq2f85Poses(LoadDatasetManifest(dir_)), InputError);
+  // Version 1 had no gripper: its procedural datasets were 2F-85 poses, its 3DAP imports kept
+  // the Franka hand's.
+  auto version_one = [&](const std::string& source) {
+    WriteText("manifest.json", R"({"format": "affordbench-dataset", "version": 1, "seed": 1,
+        "source": ")" + source + R"(", "points_per_cloud": 3, "affordances": [],
+        "heldout_phrasings": {}, "heldout_categories": [], "objects": []})");
+    return LoadDatasetManifest(dir_);
+  };
+  EXPECT_EQ(version_one("procedural").gripper, kGripperRobotiq2f85);
+  EXPECT_EQ(version_one("3dap-import").gripper, kGripperFrankaHand);
+  WriteText("manifest.json", R"({"format": "affordbench-dataset", "version": 2, "seed": 1,
+      "source": "procedural", "gripper": "panda", "points_per_cloud": 3, "affordances": [],
+      "heldout_phrasings": {}, "heldout_categories": [], "objects": []})");
+  EXPECT_THROW(LoadDatasetManifest(dir_), InputError);
+}
+
 TEST_F(DatasetFormatTest, GraspsRoundTripExactly) {
   WriteTiny();
   const ObjectGrasps g = ReadObjectGrasps(dir_ + "/objects/mug_0000.grasps.json");

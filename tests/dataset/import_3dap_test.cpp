@@ -16,6 +16,7 @@
 #include "affordbench/core/dataset.h"
 #include "affordbench/core/error.h"
 #include "affordbench/core/pose.h"
+#include "affordbench/core/robotiq_2f85.h"
 #include "core/pickle_writer.h"
 
 namespace affordbench {
@@ -168,8 +169,9 @@ void ExpectNothingWritten(const TempFolder& dir, const std::string& out) {
   }
 }
 
+// `actual` is the 3DAP (Franka-hand) pose X converted to the 2F-85, qw >= 0.
 void ExpectPoseEq(const Pose7& actual, const Eigen::Isometry3d& X) {
-  const Pose7 expected = XyzwXyzFromPose(X);
+  const Pose7 expected = XyzwXyzFromPose(FrankaToRobotiq2f85(X));
   for (int k = 0; k < 7; ++k) EXPECT_NEAR(actual[k], expected[k], 1e-12) << "component " << k;
   EXPECT_GE(actual[3], 0.0);
 }
@@ -197,6 +199,9 @@ TEST(Import3dap, TwoObjectPickleBecomesAValidDatasetAtProtocols2And4) {
 
     const DatasetManifest manifest = LoadDatasetManifest(out);
     EXPECT_EQ(manifest.source, "3dap-import");
+    EXPECT_EQ(manifest.gripper, kGripperRobotiq2f85);
+    EXPECT_EQ(report.gripper, kGripperRobotiq2f85);
+    EXPECT_NO_THROW(RequireRobotiq2f85Poses(manifest));
     EXPECT_EQ(manifest.points_per_cloud, kPoints);
     EXPECT_EQ(manifest.affordances, (std::vector<std::string>{"display", "grasp", "wrap grasp"}));
     ASSERT_EQ(manifest.objects.size(), 2u);
@@ -241,6 +246,42 @@ TEST(Import3dap, TwoObjectPickleBecomesAValidDatasetAtProtocols2And4) {
     EXPECT_EQ(d.cloud.affordances[shown].region[2], 0);
     ASSERT_EQ(d.poses.at("display").size(), 1u);
     ExpectPoseEq(d.poses.at("display")[0], display.poses[0].second[0]);
+  }
+}
+
+TEST(Import3dap, FrankaPosesBecome2F85PosesWithTheGraspCentreKeptUnlessAskedToKeepThem) {
+  TempFolder dir;
+  Shape display = Display();
+  const Eigen::Isometry3d X_franka = display.poses[0].second[0];
+  const std::string pkl = WritePickle(dir, Py::List({Entry(display)}), 4);
+
+  const std::string converted = dir / "converted";
+  ImportThreeDap(pkl, converted, Quiet());
+  const Pose7 p = LoadDatasetSplit(LoadDatasetManifest(converted), "all")[0].poses.at("display")[0];
+  const Eigen::Isometry3d X_2f85 = PoseFromXyzwXyz(p);
+  // Same orientation; the 2F-85's open pad centre sits where the Franka TCP was, so its base
+  // is 130.3 - 103.4 = 26.9 mm further back along the approach.
+  EXPECT_TRUE(X_2f85.linear().isApprox(X_franka.linear(), 1e-12));
+  const Eigen::Vector3d approach = X_franka.linear().col(2);
+  EXPECT_TRUE((X_2f85 * Eigen::Vector3d(0, 0, robotiq_2f85::kPadCentreDepthOpenM))
+                  .isApprox(X_franka * Eigen::Vector3d(0, 0, kFrankaTcpDepth), 1e-12));
+  EXPECT_NEAR((X_franka.translation() - X_2f85.translation()).dot(approach), 0.0269, 1e-12);
+
+  Import3dapOptions keep = Quiet();
+  keep.keep_franka_poses = true;
+  const std::string kept = dir / "kept";
+  const Import3dapReport report = ImportThreeDap(pkl, kept, keep);
+  EXPECT_EQ(report.gripper, kGripperFrankaHand);
+  const DatasetManifest manifest = LoadDatasetManifest(kept);
+  EXPECT_EQ(manifest.gripper, kGripperFrankaHand);
+  const Pose7 k = LoadDatasetSplit(manifest, "all")[0].poses.at("display")[0];
+  EXPECT_TRUE(PoseFromXyzwXyz(k).isApprox(X_franka, 1e-12));
+  try {
+    RequireRobotiq2f85Poses(manifest);
+    ADD_FAILURE() << "a Franka-hand dataset was accepted";
+  } catch (const InputError& e) {
+    EXPECT_THAT(e.what(), HasSubstr("manifest.json: gripper"));
+    EXPECT_THAT(e.what(), HasSubstr("franka-hand"));
   }
 }
 

@@ -95,6 +95,31 @@ TEST(Report, PerAffordanceNumbersAreHandComputed) {
   EXPECT_DOUBLE_EQ(*r.poses.mcr, 1.0);  // one pair with truth, prediction 1 cm away
 }
 
+TEST(Report, SaysWhatConsistentMeansForFunctionWordsWithoutAGraspRegionOfTheirOwn) {
+  TempDir dir;
+  {
+    const Report r = ComputeReport(LoadReportInputs(MakeStore(dir)));
+    EXPECT_TRUE(r.grasp_region_is_region.empty());  // cut's grasp region is the handle
+    EXPECT_EQ(SummaryMarkdown(r).find("without a separate grasp region"), std::string::npos);
+  }
+  // As a 3DAP import labels it: one region per word, so cut's grasp region is the blade.
+  ResultsStore store(MakeStore(dir), ResultsStore::Mode::kReadWrite);
+  AffordanceMapRecord cut{"knife_1",    "cut", AffordanceKind::kFunction,
+                          {0, 0, 1, 1}, {},    {0, 0, 1, 0},
+                          {0, 0, 1, 0}, {},    {}};
+  store.PutAffordanceMap(store.FindRun("").id, cut);
+  const Report r = ComputeReport(LoadReportInputs(dir / "results.sqlite"));
+  EXPECT_EQ(r.grasp_region_is_region, std::set<std::string>{"cut"});
+  const nlohmann::json j = nlohmann::json::parse(ReportJson(r));
+  EXPECT_EQ(j["affordances"][0]["text"], "cut");
+  EXPECT_EQ(j["affordances"][0]["grasp_region_is_region"], true);
+  EXPECT_EQ(j["affordances"][1]["grasp_region_is_region"], false);
+  for (const std::string& text : {SummaryMarkdown(r), ReportHtml(r, {})}) {
+    EXPECT_NE(text.find("without a separate grasp region in their labels (cut;"),
+              std::string::npos);
+  }
+}
+
 TEST(Report, WritesJsonCsvMarkdownAndHtmlWithARowPerAffordance) {
   TempDir dir;
   const Report r = ComputeReport(LoadReportInputs(MakeStore(dir)));

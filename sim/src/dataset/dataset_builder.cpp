@@ -260,6 +260,7 @@ DatasetStats ComputeDatasetStats(const DatasetManifest& manifest) {
   stats.objects = static_cast<int>(manifest.objects.size());
   stats.affordances = static_cast<int>(manifest.affordances.size());
   stats.points_per_cloud = manifest.points_per_cloud;
+  stats.gripper = manifest.gripper;
   for (const auto& entry : manifest.objects) {
     ++stats.split_objects[entry.split];
     CategoryStats& c = stats.by_category[entry.category];

@@ -151,7 +151,7 @@ class Importer {
     Eigen::Isometry3d X_OG = Eigen::Isometry3d::Identity();
     X_OG.linear() = q.toRotationMatrix();
     X_OG.translation() = Eigen::Vector3d(m[3], m[7], m[11]);
-    return XyzwXyzFromPose(X_OG);
+    return XyzwXyzFromPose(options_.keep_franka_poses ? X_OG : FrankaToRobotiq2f85(X_OG));
   }
 
   Parsed ParseEntry(const Value& entry, size_t index) {
@@ -415,6 +415,8 @@ class Importer {
     DatasetManifest manifest;
     manifest.seed = options_.seed;
     manifest.source = "3dap-import";
+    manifest.gripper = options_.keep_franka_poses ? kGripperFrankaHand : kGripperRobotiq2f85;
+    report_.gripper = manifest.gripper;
     manifest.points_per_cloud = static_cast<int>(objects[0].cloud.size());
     std::set<std::string> vocabulary, categories;
     for (size_t i = 0; i < objects.size(); ++i) {
@@ -521,7 +523,7 @@ class Importer {
 
     nlohmann::json j;
     j["format"] = "affordbench-3dap-import-report";
-    j["version"] = 1;
+    j["version"] = 2;  // 2: poses converted to the 2F-85 by default, "gripper" added
     j["source_file"] = fs::path(pkl_).filename().string();
     j["seed"] = options_.seed;
     j["split_method"] = split_method;
@@ -537,9 +539,18 @@ class Importer {
     j["pose_conversion"] =
         "4x4 X_OG -> [qx,qy,qz,qw,tx,ty,tz], quaternion scalar-last with qw >= 0; rotations "
         "checked (max |R^T R - I| and |det R - 1| <= " +
-        std::to_string(options_.rotation_tolerance) +
-        ") and re-orthonormalised; frame and gripper convention unchanged (Franka hand)";
-    j["grasp_region"] = "3DAP has one region per affordance; grasp_region = region";
+        std::to_string(options_.rotation_tolerance) + ") and re-orthonormalised; " +
+        (options_.keep_franka_poses
+             ? std::string("kept for the Franka hand (gripper franka-hand: not trainable or "
+                           "executable as 2F-85 poses)")
+             : std::string("converted from the Franka hand (TCP 0.1034 m along +z of G) to the "
+                           "2F-85 base (open pad centre 0.1303 m along +z): same orientation, "
+                           "base 0.0269 m further back along the approach"));
+    j["gripper"] = report_.gripper;
+    j["grasp_region"] =
+        "3DAP has one region per affordance; grasp_region = region, so for function words "
+        "(cut, pour, contain, ...) affordance-consistent success means both pads on the word's "
+        "own region, not on a part held to use it";
     j["binarised_labels"] = report_.binarised_labels;
     j["notes"] = report_.notes;
     nlohmann::json originals = nlohmann::json::object();

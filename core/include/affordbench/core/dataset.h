@@ -19,7 +19,15 @@
 namespace affordbench {
 
 inline constexpr const char* kDatasetFormat = "affordbench-dataset";
-inline constexpr int kDatasetFormatVersion = 1;
+// Version 2 added `gripper`. A version-1 manifest is still read: its poses are for the 2F-85,
+// except those of a 3DAP import (source "3dap-import"), which version 1 kept for the Franka hand.
+inline constexpr int kDatasetFormatVersion = 2;
+
+// The gripper a dataset's poses X_OG place (docs/design.md §3). AffordBench executes every pose
+// with the 2F-85; Franka-hand poses (the official 3DAP release's) put the 2F-85 base 26.9 mm
+// too far forward along the approach unless converted (FrankaToRobotiq2f85, core/pose.h).
+inline constexpr const char* kGripperRobotiq2f85 = "robotiq-2f85";
+inline constexpr const char* kGripperFrankaHand = "franka-hand";
 
 struct DatasetObjectEntry {
   std::string id;          // unique, file-name safe
@@ -40,6 +48,7 @@ struct DatasetManifest {
   std::map<std::string, std::vector<std::string>> heldout_phrasings;
   std::vector<std::string> heldout_categories;
   int points_per_cloud = 2048;
+  std::string gripper = kGripperRobotiq2f85;  // kGripperRobotiq2f85 or kGripperFrankaHand
 };
 
 // What the engine trains on: one object's cloud and its verified poses per affordance text.
@@ -85,6 +94,11 @@ ObjectGrasps ReadObjectGrasps(const std::string& path);
 // Reads and validates manifest.json. Throws InputError naming the file and field.
 DatasetManifest LoadDatasetManifest(const std::string& dir);
 void WriteDatasetManifest(const DatasetManifest& manifest);  // atomically, to manifest.dir
+
+// Throws InputError(manifest.json, "gripper", ...) unless the dataset's poses are for the 2F-85:
+// what the engine learns from them (train) or is scored against (evaluate) is executed by the
+// 2F-85, so poses of another gripper must not be mixed in.
+void RequireRobotiq2f85Poses(const DatasetManifest& manifest);
 
 // Loads the objects of one split ("train", "val", "test", "heldout_category" or "all").
 std::vector<DatasetSample> LoadDatasetSplit(const DatasetManifest& manifest,

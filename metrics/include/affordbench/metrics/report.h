@@ -3,6 +3,7 @@
 // the renderer lives in sim/ and the `affordbench report` command composes the two.
 #pragma once
 
+#include <set>
 #include <string>
 #include <vector>
 
@@ -46,6 +47,9 @@ struct Report {
   std::vector<GroupStats> by_object;
   AffordanceMetrics affordance;  // predicted vs GT region, over the stored maps
   PoseMetrics poses;             // GT vs sampled poses, over the stored maps
+  // Function words whose labels give no separate grasp region (grasp region = region, as a 3DAP
+  // import has): their consistent success means both pads on the word's own region.
+  std::set<std::string> grasp_region_is_region;
 };
 Report ComputeReport(ReportInputs inputs);
 

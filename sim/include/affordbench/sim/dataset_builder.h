@@ -102,6 +102,7 @@ struct DatasetStats {
   int affordances = 0;
   long poses = 0;
   int points_per_cloud = 0;
+  std::string gripper;                       // the gripper the poses are for
   std::map<std::string, int> split_objects;  // split -> objects
   std::map<std::string, CategoryStats> by_category;
   // (object id, affordance text) -> verified poses, for every affordance the object has.

@@ -7,13 +7,17 @@
 //   "affordance"      list of str: the affordances present (only these are imported)
 //   "full_shape"      {"coordinate": (N, 3) float array, O frame,
 //                      "label": {affordance: (N,) or (N, 1) array of exactly 0/1}}
-//   "pose"            {affordance: list of 4x4 arrays, or a (K, 4, 4) array}; X_OG, Franka
-//                     convention (approach +z of G, fingers along +-x)
+//   "pose"            {affordance: list of 4x4 arrays, or a (K, 4, 4) array}; X_OG of a Franka
+//                     hand (approach +z of G, fingers along +-x, TCP 0.1034 m along +z)
 // read with the restricted unpickler (core/pickle.h): nothing in the file is executed.
 //
-// Output: DIR/manifest.json (source "3dap-import"), DIR/objects/<id>.ply and
-// DIR/objects/<id>.grasps.json (poses as [qx,qy,qz,qw,tx,ty,tz], qw >= 0, outcome "imported",
-// protocol "none"), and DIR/import_report.json (original names, split method, notes). Everything
+// Output: DIR/manifest.json (source "3dap-import", gripper "robotiq-2f85"), DIR/objects/<id>.ply
+// and DIR/objects/<id>.grasps.json (poses as [qx,qy,qz,qw,tx,ty,tz], qw >= 0, outcome
+// "imported", protocol "none"), and DIR/import_report.json (original names, split method,
+// notes). The Franka-hand poses are converted to the 2F-85 base (FrankaToRobotiq2f85: the same
+// orientation, the base 26.9 mm further back along the approach, so both grippers' grasp
+// centres coincide) unless keep_franka_poses, which records gripper "franka-hand" instead (a
+// dataset train and evaluate refuse: the 2F-85 would execute those poses 26.9 mm off). Everything
 // is written into a temporary folder beside DIR and renamed into place at the end, so a failure
 // leaves no partial dataset.
 #pragma once
@@ -39,6 +43,9 @@ struct Import3dapOptions {
   // < 0: labels must be exactly 0 or 1 (the official code treats anything else as neither).
   // >= 0: binarise instead (label = value >= threshold), and say so in the report.
   double binarize_threshold = -1.0;
+  // Keep the release's Franka-hand poses as they are (manifest gripper "franka-hand") instead
+  // of converting them to the 2F-85.
+  bool keep_franka_poses = false;
   bool progress = true;  // progress bar on stderr while writing
 };
 
@@ -49,6 +56,7 @@ struct Import3dapReport {
   int affordances = 0;  // distinct normalised texts
   int64_t poses = 0;    // all imported (object, affordance) poses
   int points_per_cloud = 0;
+  std::string gripper;  // the gripper the written poses are for (manifest "gripper")
   std::map<std::string, int> split_objects;                // split -> objects
   std::map<std::string, std::string> renamed_affordances;  // original -> normalised text
   std::map<std::string, std::string> renamed_categories;   // original -> normalised
