@@ -1,12 +1,8 @@
 #include "affordbench/metrics/report.h"
 
-#include <sys/stat.h>
-
 #include <algorithm>
-#include <cerrno>
 #include <cmath>
 #include <cstdio>
-#include <cstring>
 #include <map>
 #include <memory>
 #include <nlohmann/json.hpp>
@@ -81,18 +77,12 @@ std::string MdEscape(const std::string& s) {
   return out;
 }
 
-// Colours shared by charts, legends and (by convention) the rendered pictures.
-const std::map<std::string, std::string>& OutcomeColours() {
-  static const std::map<std::string, std::string> colours = {{kOutcomeSuccess, "#2e9e44"},
-                                                             {kOutcomeSlipped, "#f0a020"},
-                                                             {kOutcomeEmpty, "#8a94a6"},
-                                                             {kOutcomeCollisionAtSpawn, "#d6423a"},
-                                                             {kOutcomeUnstable, "#8e44ad"}};
-  return colours;
-}
-std::string OutcomeColour(const std::string& outcome) {
-  auto it = OutcomeColours().find(outcome);
-  return it == OutcomeColours().end() ? "#444444" : it->second;
+// An outcome's colour (shared with the rendered pictures) as CSS.
+std::string OutcomeColourCss(const std::string& outcome) {
+  const Rgb8 c = OutcomeColour(outcome);
+  char buffer[8];
+  std::snprintf(buffer, sizeof(buffer), "#%02x%02x%02x", c.r, c.g, c.b);
+  return buffer;
 }
 
 // Horizontal bars: success rate with its Wilson interval, and affordance-consistent success.
@@ -149,7 +139,7 @@ std::string OutcomeChartSvg(const std::vector<GroupStats>& groups) {
     << height << "' viewBox='0 0 " << width << ' ' << height << "' role='img'>";
   double lx = label_w;
   for (const std::string& o : KnownOutcomes()) {
-    s << "<rect x='" << lx << "' y='6' width='12' height='10' fill='" << OutcomeColour(o)
+    s << "<rect x='" << lx << "' y='6' width='12' height='10' fill='" << OutcomeColourCss(o)
       << "'/><text x='" << lx + 16 << "' y='15' class='tick'>" << o << "</text>";
     lx += 30 + 7.0 * static_cast<double>(o.size());
   }
@@ -165,7 +155,7 @@ std::string OutcomeChartSvg(const std::vector<GroupStats>& groups) {
       if (count == 0 || g.trials == 0) continue;
       const double w = bar_w * static_cast<double>(count) / static_cast<double>(g.trials);
       s << "<rect x='" << x << "' y='" << y + 2 << "' width='" << w << "' height='15' fill='"
-        << OutcomeColour(outcome) << "'><title>" << HtmlEscape(g.name) << ": " << outcome << ' '
+        << OutcomeColourCss(outcome) << "'><title>" << HtmlEscape(g.name) << ": " << outcome << ' '
         << count << '/' << g.trials << "</title></rect>";
       x += w;
     }
@@ -194,7 +184,7 @@ std::string GroupTableHtml(const std::vector<GroupStats>& groups, const std::str
        "<th title='share of matched contacts where predicted and GT region agree'>agree</th>";
   for (const std::string& o : KnownOutcomes()) {
     auto it = kShort.find(o);
-    h << "<th class='o' title='" << o << "'><i class='sw' style='background:" << OutcomeColour(o)
+    h << "<th class='o' title='" << o << "'><i class='sw' style='background:" << OutcomeColourCss(o)
       << "'></i>" << (it == kShort.end() ? o : it->second) << "</th>";
   }
   h << "</tr></thead><tbody>";
@@ -362,8 +352,31 @@ Report ComputeReport(ReportInputs inputs) {
   }
   r.affordance = ComputeAffordanceMetrics(masks);
   r.poses = ComputePoseMetrics(poses);
+  std::map<std::string, bool> same_regions;  // function text -> every map has region == grasp
+  for (const AffordanceMapRecord& m : in.maps) {
+    if (m.kind != AffordanceKind::kFunction || m.gt_region.empty()) continue;
+    auto [it, fresh] = same_regions.emplace(m.text, true);
+    it->second = it->second && m.gt_grasp_region == m.gt_region;
+  }
+  for (const auto& [text, same] : same_regions) {
+    if (same) r.grasp_region_is_region.insert(text);
+  }
   return r;
 }
+
+namespace {
+
+// What consistent success means for function words without a separate grasp region.
+std::string GraspRegionNote(const Report& r) {
+  std::string texts;
+  for (const std::string& t : r.grasp_region_is_region) texts += (texts.empty() ? "" : ", ") + t;
+  return "Function words without a separate grasp region in their labels (" + texts +
+         "; grasp region = region, as in a 3DAP import): for them affordance-consistent success "
+         "means both pads on the word's own region (e.g. a knife's blade for cut), not on the "
+         "part one holds to use it.";
+}
+
+}  // namespace
 
 std::string ReportJson(const Report& r) {
   const RunInfo& run = r.inputs.run.info;
@@ -383,7 +396,11 @@ std::string ReportJson(const Report& r) {
               {"created_utc", run.created_utc}};
   j["overall"] = GroupJson(r.overall, "name");
   j["affordances"] = json::array();
-  for (const GroupStats& g : r.by_affordance) j["affordances"].push_back(GroupJson(g, "text"));
+  for (const GroupStats& g : r.by_affordance) {
+    json a = GroupJson(g, "text");
+    a["grasp_region_is_region"] = r.grasp_region_is_region.count(g.name) > 0;
+    j["affordances"].push_back(std::move(a));
+  }
   j["categories"] = json::array();
   for (const GroupStats& g : r.by_category) j["categories"].push_back(GroupJson(g, "category"));
   j["objects"] = json::array();
@@ -479,6 +496,9 @@ std::string SummaryMarkdown(const Report& r) {
   };
   s << "## Per affordance\n\n";
   table(r.by_affordance, "affordance");
+  if (!r.grasp_region_is_region.empty()) {
+    s << GraspRegionNote(r) << "\n\n";
+  }
   s << "## Per category\n\n";
   table(r.by_category, "category");
   s << "## Outcomes\n\n| outcome | count |\n|---|---:|\n";
@@ -533,7 +553,11 @@ std::string ReportHtml(const Report& r, const std::vector<Picture>& pictures) {
     << GroupTableHtml(r.by_affordance, "affordance", true)
     << "<p class='note'>kind: <i>grasp</i> words are a grasp (the text's region is where to "
        "hold); <i>function</i> words name what a part does, so contacts are expected in the GT "
-       "grasp region and <i>not</i> in the predicted function region.</p></section>";
+       "grasp region and <i>not</i> in the predicted function region.</p>";
+  if (!r.grasp_region_is_region.empty()) {
+    h << "<p class='note'>" << HtmlEscape(GraspRegionNote(r)) << "</p>";
+  }
+  h << "</section>";
   h << "<section id='categories'><h2>Per category</h2>" << RateChartSvg(r.by_category)
     << GroupTableHtml(r.by_category, "category", false) << "</section>";
 
@@ -621,15 +645,7 @@ std::string ReportHtml(const Report& r, const std::vector<Picture>& pictures) {
 
 void WriteReport(const Report& report, const std::vector<Picture>& pictures,
                  const std::string& out_dir) {
-  struct stat st {};
-  if (stat(out_dir.c_str(), &st) != 0) {
-    if (::mkdir(out_dir.c_str(), 0755) != 0 && errno != EEXIST) {
-      throw InputError(out_dir, "--out",
-                       std::string("cannot create folder: ") + std::strerror(errno));
-    }
-  } else if (!S_ISDIR(st.st_mode)) {
-    throw InputError(out_dir, "--out", "exists and is not a folder");
-  }
+  CreateDirectories(out_dir, "--out");
   // Render everything before writing anything, so an error leaves no partial report.
   const std::string j = ReportJson(report), csv = TrialsCsv(report), md = SummaryMarkdown(report),
                     html = ReportHtml(report, pictures);
