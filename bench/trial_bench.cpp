@@ -1,4 +1,4 @@
-// The 40 mm box trial (shake-v1 defaults) against the bare Bullet stepping of the same scene:
+// The 40 mm box trial (shake-v2 defaults) against the bare Bullet stepping of the same scene:
 // same world, bodies and number of steps, no protocol logic. Both are timed with the calling
 // thread's CPU clock (the reported "Time"; wall time on a shared machine mostly measures the
 // other processes). Run:

@@ -473,7 +473,7 @@ void AddCrosscheckCommand(CLI::App& app, int& exit_code) {
       "crosscheck",
       "Judge the same grasps with a second physics engine: our Bullet trial and a MuJoCo "
       "referee (a 2F-85 generated from the same URDF, the same collision hulls and masses, the "
-      "same shake-v1 timeline). Prints the outcome confusion matrix (rows Bullet, columns "
+      "same protocol timeline). Prints the outcome confusion matrix (rows Bullet, columns "
       "MuJoCo), the success/failure agreement with its Wilson 95 % interval, per-object "
       "figures and the disagreeing trials.\n"
       "Either replay a run (--store: Bullet's stored outcomes, or --rerun-bullet; the result "
@@ -505,7 +505,7 @@ void AddCrosscheckCommand(CLI::App& app, int& exit_code) {
   cmd->add_option("--candidates", opt->candidates,
                   "N antipodal candidates per object from the dataset sampler (pre-check "
                   "collisions dropped)");
-  cmd->add_option("--protocol", opt->protocol, "protocol YAML file (default: shake-v1 defaults)");
+  cmd->add_option("--protocol", opt->protocol, "protocol YAML file (default: the shake-v2 defaults)");
   cmd->add_option("--friction", opt->friction, "pad-object friction (default: the protocol's)");
   cmd->add_option("--mujoco", opt->mujoco,
                   "a MuJoCo setting KEY=VALUE (repeatable; keys in sim/src/crosscheck/README.md)");

@@ -92,7 +92,7 @@ void AddDatasetCommands(CLI::App& app, int& exit_code) {
   CLI::App* build = dataset->add_subcommand(
       "build",
       "Generate procedural objects, sample labelled 2048-point clouds and antipodal candidates, "
-      "verify them with shake-v1 trials, and keep per affordance the poses whose contacts on both "
+      "verify them with shake-v2 trials, and keep per affordance the poses whose contacts on both "
       "pads lie on its grasp region. Deterministic for a seed, whatever --threads.");
   build->add_option("--out", build_args->options.out_dir, "Output folder (created)")->required();
   build->add_option("--objects", build_args->options.objects, "Number of objects")
@@ -109,7 +109,7 @@ void AddDatasetCommands(CLI::App& app, int& exit_code) {
       ->capture_default_str();
   build
       ->add_option("--protocol", build_args->protocol_file,
-                   "Protocol YAML (default: shake-v1 built-in defaults)")
+                   "Protocol YAML (default: the built-in shake-v2 defaults)")
       ->check(CLI::ExistingFile);
   build->add_flag("--quiet", build_args->quiet, "No progress bar");
   build->callback([build_args, &exit_code] {

@@ -88,7 +88,7 @@ void AddTrialCommands(CLI::App& app, int& exit_code) {
       std::string csv =
           "t_s,phase,half_span_m,force_left_n,force_right_n,p_GCm_x_m,p_GCm_y_m,p_GCm_z_m,"
           "speed_m_s,angular_speed_rad_s,pad_contacts\n";
-      const char* phases[] = {"close", "settle", "disturb"};
+      const char* phases[] = {"close", "settle", "disturb", "function"};
       char line[512];
       for (const TrialTraceRow& t : trace) {
         std::snprintf(line, sizeof(line), "%.4f,%s,%.7g,%.6g,%.6g,%.7g,%.7g,%.7g,%.6g,%.6g,%d\n",

@@ -35,7 +35,8 @@ void ExpectInputError(F f, std::initializer_list<std::string> parts) {
 TEST(Protocol, DefaultsAreShakeV2) {
   const ProtocolParams p;
   EXPECT_EQ(p.name, "shake-v2");
-  EXPECT_DOUBLE_EQ(p.time_step_s, 0.001);
+  EXPECT_DOUBLE_EQ(p.time_step_s, 0.0008);
+  EXPECT_EQ(p.solver_iterations, 40);
   EXPECT_DOUBLE_EQ(p.shake_rotation_rad, 0.5);
   EXPECT_DOUBLE_EQ(p.friction, 1.0);
 }
@@ -108,6 +109,37 @@ TEST(Protocol, YamlRoundTrip) {
   EXPECT_DOUBLE_EQ(q.close_force_n, 33.0);
   EXPECT_EQ(q.shake_cycles, 4);
   EXPECT_DOUBLE_EQ(q.time_step_s, p.time_step_s);
+}
+
+TEST(Protocol, FunctionBlockIsOffByDefaultAndRoundTripsWhenEnabled) {
+  EXPECT_FALSE(ProtocolParams().function.enabled);
+  // A disabled functional test is not written: old runs keep their protocol text.
+  EXPECT_EQ(ProtocolToYaml(ProtocolParams()).find("function"), std::string::npos);
+  const ProtocolParams p = ParseProtocol(
+      YAML::Load("function: {name: function-v1, enabled: true, task_force_n: 1.5, "
+                 "contain_cycles: 3}"),
+      "scene.yaml");
+  EXPECT_TRUE(p.function.enabled);
+  EXPECT_DOUBLE_EQ(p.function.task_force_n, 1.5);
+  EXPECT_EQ(p.function.contain_cycles, 3);
+  const ProtocolParams q = ParseProtocol(YAML::Load(ProtocolToYaml(p)), "roundtrip");
+  EXPECT_TRUE(q.function.enabled);
+  EXPECT_DOUBLE_EQ(q.function.task_force_n, 1.5);
+  EXPECT_DOUBLE_EQ(q.function.pour_tilt_rad, p.function.pour_tilt_rad);
+  EXPECT_EQ(q.function.contain_cycles, 3);
+}
+
+TEST(Protocol, BadFunctionBlockNamesTheKeyPath) {
+  ExpectInputError([] { ParseProtocol(YAML::Load("function: {enabled: maybe}"), "s.yaml"); },
+                   {"s.yaml", "protocol.function.enabled", "true or false"});
+  ExpectInputError([] { ParseProtocol(YAML::Load("function: {tilt: 2}"), "s.yaml"); },
+                   {"protocol.function.tilt", "unknown functional-test key"});
+  ExpectInputError([] { ParseProtocol(YAML::Load("function: {name: function-v7}"), "s.yaml"); },
+                   {"protocol.function.name", "function-v1"});
+  ExpectInputError([] { ParseProtocol(YAML::Load("function: {task_force_n: -1}"), "s.yaml"); },
+                   {"protocol.function.task_force_n", ">= 0"});
+  ExpectInputError([] { ParseProtocol(YAML::Load("function: true"), "s.yaml"); },
+                   {"protocol.function", "mapping"});
 }
 
 }  // namespace

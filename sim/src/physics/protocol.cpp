@@ -59,6 +59,27 @@ const IntField kIntFields[] = {
     {"shake_cycles", &ProtocolParams::shake_cycles, 0},
 };
 
+struct FunctionDoubleField {
+  const char* key;
+  double FunctionProtocol::*member;
+  Range range;
+};
+const FunctionDoubleField kFunctionDoubleFields[] = {
+    {"opening_clearance_m", &FunctionProtocol::opening_clearance_m, Range::kNonNegative},
+    {"blade_clearance_m", &FunctionProtocol::blade_clearance_m, Range::kNonNegative},
+    {"pour_tilt_rad", &FunctionProtocol::pour_tilt_rad, Range::kNonNegative},
+    {"pour_tilt_s", &FunctionProtocol::pour_tilt_s, Range::kPositive},
+    {"pour_hold_s", &FunctionProtocol::pour_hold_s, Range::kNonNegative},
+    {"contain_acceleration_m_s2", &FunctionProtocol::contain_acceleration_m_s2,
+     Range::kNonNegative},
+    {"contain_frequency_hz", &FunctionProtocol::contain_frequency_hz, Range::kPositive},
+    {"task_force_n", &FunctionProtocol::task_force_n, Range::kNonNegative},
+    {"task_force_s", &FunctionProtocol::task_force_s, Range::kPositive},
+    {"pound_force_n", &FunctionProtocol::pound_force_n, Range::kNonNegative},
+    {"pound_duration_s", &FunctionProtocol::pound_duration_s, Range::kPositive},
+    {"settle_after_s", &FunctionProtocol::settle_after_s, Range::kNonNegative},
+};
+
 std::string Describe(const YAML::Node& node) {
   if (node.IsScalar()) return "'" + node.Scalar() + "'";
   if (node.IsSequence()) return "a list";
@@ -106,6 +127,9 @@ int ReadInt(const YAML::Node& node, const std::string& source, const std::string
   }
   return value;
 }
+
+FunctionProtocol ParseFunctionProtocol(const YAML::Node& node, const std::string& source,
+                                       const std::string& prefix);
 
 }  // namespace
 
@@ -157,6 +181,10 @@ ProtocolParams ParseProtocol(const YAML::Node& node, const std::string& source,
     const YAML::Node& value = entry.second;
     bool known = false;
     if (key == "name") known = true;  // handled above
+    if (key == "function") {
+      params.function = ParseFunctionProtocol(value, source, path);
+      known = true;
+    }
     if (key == "physics_version") {
       // Written by ProtocolToYaml into records; a protocol from another physics version would
       // not give the verdicts it was recorded with.
@@ -182,7 +210,7 @@ ProtocolParams ParseProtocol(const YAML::Node& node, const std::string& source,
       }
     }
     if (!known) {
-      std::string keys = "name, physics_version";
+      std::string keys = "name, physics_version, function";
       for (const DoubleField& f : kDoubleFields) keys += std::string(", ") + f.key;
       for (const IntField& f : kIntFields) keys += std::string(", ") + f.key;
       throw InputError(source, path, "unknown protocol key; known keys: " + keys);
@@ -193,6 +221,61 @@ ProtocolParams ParseProtocol(const YAML::Node& node, const std::string& source,
   }
   return params;
 }
+
+namespace {
+
+FunctionProtocol ParseFunctionProtocol(const YAML::Node& node, const std::string& source,
+                                       const std::string& prefix) {
+  FunctionProtocol function;
+  if (!node.IsMap()) {
+    throw InputError(source, prefix,
+                     "expected a mapping of functional-test parameters (e.g. {enabled: true})");
+  }
+  for (const auto& entry : node) {
+    const std::string key = entry.first.IsScalar() ? entry.first.Scalar() : "?";
+    const std::string path = prefix + "." + key;
+    const YAML::Node& value = entry.second;
+    bool known = false;
+    if (key == "name") {
+      if (!value.IsScalar() || value.Scalar() != "function-v1") {
+        throw InputError(source, path,
+                         "unknown functional test " + Describe(value) + "; expected 'function-v1'");
+      }
+      known = true;
+    } else if (key == "enabled") {
+      bool enabled = false;
+      if (!value.IsScalar() || !YAML::convert<bool>::decode(value, enabled)) {
+        throw InputError(source, path, "expected true or false, got " + Describe(value));
+      }
+      function.enabled = enabled;
+      known = true;
+    } else if (key == "contain_cycles") {
+      function.contain_cycles = ReadInt(value, source, path, 0);
+      known = true;
+    }
+    for (const FunctionDoubleField& f : kFunctionDoubleFields) {
+      if (key == f.key) {
+        function.*(f.member) = ReadDouble(value, source, path, f.range);
+        known = true;
+      }
+    }
+    if (!known) {
+      std::string keys = "name, enabled, contain_cycles";
+      for (const FunctionDoubleField& f : kFunctionDoubleFields) keys += std::string(", ") + f.key;
+      throw InputError(source, path, "unknown functional-test key; known keys: " + keys);
+    }
+  }
+  return function;
+}
+
+std::string ShortestText(double value) {
+  // Shortest text that reads back to the same double (0.1, not 0.10000000000000001).
+  char number[32];
+  const auto end = std::to_chars(number, number + sizeof(number), value).ptr;
+  return std::string(number, end);
+}
+
+}  // namespace
 
 ProtocolParams LoadProtocolFile(const std::string& path) {
   const std::string text = ReadFileOrThrow(path);
@@ -213,12 +296,19 @@ std::string ProtocolToYaml(const ProtocolParams& protocol) {
   out << "name: " << protocol.name << "\n";
   out << "physics_version: " << kPhysicsVersion << "\n";
   for (const DoubleField& f : kDoubleFields) {
-    // Shortest text that reads back to the same double (0.1, not 0.10000000000000001).
-    char number[32];
-    const auto end = std::to_chars(number, number + sizeof(number), protocol.*(f.member)).ptr;
-    out << f.key << ": " << std::string(number, end) << "\n";
+    out << f.key << ": " << ShortestText(protocol.*(f.member)) << "\n";
   }
   for (const IntField& f : kIntFields) out << f.key << ": " << protocol.*(f.member) << "\n";
+  // Only an enabled functional test is written: a run without one keeps the protocol text
+  // (and so the scenario hash) it had before function-v1 existed.
+  if (protocol.function.enabled) {
+    const FunctionProtocol& f = protocol.function;
+    out << "function:\n  name: " << f.name << "\n  enabled: true\n";
+    for (const FunctionDoubleField& field : kFunctionDoubleFields) {
+      out << "  " << field.key << ": " << ShortestText(f.*(field.member)) << "\n";
+    }
+    out << "  contain_cycles: " << f.contain_cycles << "\n";
+  }
   return out.str();
 }
 

@@ -1,11 +1,14 @@
-// The shake-v1 trial: spawn check, close, settle, contacts, lift, shake, hold, decide.
+// The shake-v2 trial: spawn check, close, settle, contacts, lift, shake, hold, decide.
 #include "affordbench/sim/trial.h"
 
 #include <time.h>
 
+#include <Eigen/Eigenvalues>
 #include <chrono>
 #include <cmath>
+#include <functional>
 
+#include "affordbench/core/error.h"
 #include "affordbench/sim/gripper.h"
 #include "trial_world.h"
 
@@ -47,16 +50,210 @@ bool Unstable(const TrialWorld& world, const ProtocolParams& protocol) {
   return false;
 }
 
+// Rotation by `angle` about the world-frame line through p_W along unit `axis`.
+Eigen::Isometry3d RotationAboutLine(const Eigen::Vector3d& p_W, const Eigen::Vector3d& axis,
+                                    double angle) {
+  return Eigen::Translation3d(p_W) * Eigen::AngleAxisd(angle, axis) * Eigen::Translation3d(-p_W);
+}
+
+// The region's centroid and principal axes in O (columns by decreasing spread).
+void RegionFrame(const std::vector<Eigen::Vector3d>& points_O, Eigen::Vector3d* centroid_O,
+                 Eigen::Matrix3d* axes_O) {
+  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+  for (const Eigen::Vector3d& p : points_O) mean += p;
+  mean /= static_cast<double>(points_O.size());
+  Eigen::Matrix3d covariance = Eigen::Matrix3d::Zero();
+  for (const Eigen::Vector3d& p : points_O) covariance += (p - mean) * (p - mean).transpose();
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> solver(covariance);
+  *centroid_O = mean;
+  axes_O->col(0) = solver.eigenvectors().col(2);
+  axes_O->col(1) = solver.eigenvectors().col(1);
+  axes_O->col(2) = solver.eigenvectors().col(0);
+}
+
+// function-v1 after a held grasp (physics README, "Functional test"). `step` advances the
+// world one step and returns false on a numerical blow-up.
+FunctionalOutcome RunFunctionTest(TrialWorld& world, const ObjectAsset& object,
+                                  const ProtocolParams& protocol, const FunctionTask& task,
+                                  const std::function<bool()>& step, double* clearance_m) {
+  const FunctionProtocol& f = protocol.function;
+  const double dt = protocol.time_step_s;
+  std::vector<Eigen::Vector3d> region_W;
+  region_W.reserve(task.region_points_O.size());
+  const Eigen::Isometry3d X_WO0 = world.X_WO();
+  for (const Eigen::Vector3d& p_O : task.region_points_O) region_W.push_back(X_WO0 * p_O);
+  *clearance_m = world.GripperDistance(region_W);
+  const bool opening = task.kind == FunctionKind::kPour || task.kind == FunctionKind::kContain;
+  const bool blade = task.kind == FunctionKind::kCut || task.kind == FunctionKind::kStab;
+  if ((opening && *clearance_m < f.opening_clearance_m) ||
+      (blade && *clearance_m < f.blade_clearance_m)) {
+    return FunctionalOutcome::kFailObstructed;
+  }
+
+  const Eigen::Isometry3d X_WG0 = world.X_WG();
+  const Eigen::Isometry3d X_GO_start = X_WG0.inverse() * X_WO0;
+  const Eigen::Vector3d p_WT = X_WG0 * Eigen::Vector3d(0.0, 0.0, world.Depth());
+  Eigen::Vector3d centroid_O;
+  Eigen::Matrix3d axes_O;
+  RegionFrame(task.region_points_O, &centroid_O, &axes_O);
+  const Eigen::Vector3d centroid_W0 = X_WO0 * centroid_O;
+  auto run_for = [&](double duration_s, const std::function<void(double)>& each) {
+    const long steps = static_cast<long>(std::llround(duration_s / dt));
+    for (long i = 1; i <= steps; ++i) {
+      each(i * dt);
+      if (!step()) return false;
+    }
+    return true;
+  };
+  bool stable = true;
+  switch (task.kind) {
+    case FunctionKind::kPour: {
+      // About the horizontal axis that tips the region away from the grasp, through the
+      // pads' centre: a mug held by its handle pours over the far rim.
+      Eigen::Vector3d away = centroid_W0 - p_WT;
+      away.z() = 0.0;
+      if (away.norm() < 1e-3) away = X_WG0.linear().col(0);
+      away.z() = 0.0;
+      if (away.norm() < 1e-6) away = Eigen::Vector3d::UnitX();
+      const Eigen::Vector3d axis = Eigen::Vector3d::UnitZ().cross(away.normalized()).normalized();
+      stable = run_for(f.pour_tilt_s, [&](double t) {
+        const double angle = f.pour_tilt_rad * SmoothStep(t / f.pour_tilt_s);
+        world.SetBaseTarget(RotationAboutLine(p_WT, axis, angle) * X_WG0);
+      });
+      const Eigen::Isometry3d X_WG_tilted = world.X_WG();
+      stable = stable && run_for(f.pour_hold_s, [&](double) { world.SetBaseTarget(X_WG_tilted); });
+      break;
+    }
+    case FunctionKind::kContain: {
+      // Along world x, upright: displacement amplitude a / (2 pi f)^2 gives peak acceleration a.
+      const double w = 2.0 * kPi * f.contain_frequency_hz;
+      const double amplitude = f.contain_acceleration_m_s2 / (w * w);
+      stable = run_for(f.contain_cycles / f.contain_frequency_hz, [&](double t) {
+        const double x = amplitude * WindowedSine(t, f.contain_frequency_hz, f.contain_cycles);
+        world.SetBaseTarget(Eigen::Translation3d(x, 0.0, 0.0) * X_WG0);
+      });
+      break;
+    }
+    case FunctionKind::kCut:
+    case FunctionKind::kStab:
+    case FunctionKind::kPound: {
+      // Directions fixed in O at the start. cut: across the blade (its middle axis), pushing
+      // it up as the material does under a downward cut; stab: along the blade towards the
+      // grasp; pound: along the head's long axis, pushing it up as a nail does.
+      Eigen::Vector3d direction_O = task.kind == FunctionKind::kCut ? axes_O.col(1) : axes_O.col(0);
+      const Eigen::Vector3d direction_W = X_WO0.linear() * direction_O;
+      const bool flip = task.kind == FunctionKind::kStab
+                            ? direction_W.dot(p_WT - centroid_W0) < 0.0
+                            : direction_W.z() < 0.0;
+      if (flip) direction_O = -direction_O;
+      const bool pound = task.kind == FunctionKind::kPound;
+      const double duration = pound ? f.pound_duration_s : f.task_force_s;
+      const double magnitude = pound ? f.pound_force_n : f.task_force_n;
+      stable = run_for(duration, [&](double t) {
+        // The task force ramps over its first fifth (a pound is a flat pulse).
+        const double ramp = pound ? 1.0 : SmoothStep(t / (0.2 * duration));
+        const Eigen::Isometry3d X_WO = world.X_WO();
+        world.ApplyObjectForce(X_WO.linear() * direction_O * (magnitude * ramp), X_WO * centroid_O);
+      });
+      break;
+    }
+    default:
+      return FunctionalOutcome::kNotTested;
+  }
+  const Eigen::Isometry3d X_WG_end = world.X_WG();
+  stable = stable && run_for(f.settle_after_s, [&](double) { world.SetBaseTarget(X_WG_end); });
+  // A blow-up during the function is counted as a drop: the grasp did not carry the task.
+  if (!stable) return FunctionalOutcome::kFailDropped;
+  const Eigen::Isometry3d X_GO_end = world.X_WG().inverse() * world.X_WO();
+  const double translation =
+      (X_GO_end * object.p_OCm - X_GO_start * object.p_OCm).norm();
+  const double rotation = RotationAngle(X_GO_start.linear().transpose() * X_GO_end.linear());
+  const std::array<bool, 2> holding = world.PadsTouching();
+  return DecideHeldOutcome(protocol, holding[0], holding[1], translation, rotation) ==
+                 Outcome::kSuccess
+             ? FunctionalOutcome::kPass
+             : FunctionalOutcome::kFailDropped;
+}
+
 }  // namespace
+
+FunctionKind FunctionKindOf(const std::string& affordance) {
+  // The one table of functional tests (physics README). Grasp-type words need no test.
+  static const std::pair<const char*, FunctionKind> kTable[] = {
+      {"pour", FunctionKind::kPour},          {"pour out", FunctionKind::kPour},
+      {"contain", FunctionKind::kContain},    {"store", FunctionKind::kContain},
+      {"cut", FunctionKind::kCut},            {"slice", FunctionKind::kCut},
+      {"stab", FunctionKind::kStab},          {"pound", FunctionKind::kPound},
+      {"strike", FunctionKind::kPound},       {"grasp", FunctionKind::kGraspType},
+      {"grip", FunctionKind::kGraspType},     {"wrap grasp", FunctionKind::kGraspType},
+      {"open", FunctionKind::kGraspType},     {"hold the handle", FunctionKind::kGraspType},
+      {"lift", FunctionKind::kGraspType},     {"hold", FunctionKind::kGraspType},
+      {"grasp to cut", FunctionKind::kGraspType},
+  };
+  for (const auto& [word, kind] : kTable) {
+    if (affordance == word) return kind;
+  }
+  return FunctionKind::kUnknown;
+}
+
+const char* FunctionKindName(FunctionKind kind) {
+  switch (kind) {
+    case FunctionKind::kGraspType:
+      return "grasp-type";
+    case FunctionKind::kUnknown:
+      return "unknown";
+    case FunctionKind::kPour:
+      return "pour";
+    case FunctionKind::kContain:
+      return "contain";
+    case FunctionKind::kCut:
+      return "cut";
+    case FunctionKind::kStab:
+      return "stab";
+    case FunctionKind::kPound:
+      return "pound";
+  }
+  return "unknown";
+}
+
+const char* FunctionalOutcomeName(FunctionalOutcome outcome) {
+  switch (outcome) {
+    case FunctionalOutcome::kNotTested:
+      return "not_tested";
+    case FunctionalOutcome::kPass:
+      return "pass";
+    case FunctionalOutcome::kFailDropped:
+      return "fail_dropped";
+    case FunctionalOutcome::kFailObstructed:
+      return "fail_obstructed";
+  }
+  return "not_tested";
+}
+
+FunctionalOutcome ParseFunctionalOutcome(const std::string& text, const std::string& source) {
+  for (FunctionalOutcome o : {FunctionalOutcome::kNotTested, FunctionalOutcome::kPass,
+                              FunctionalOutcome::kFailDropped, FunctionalOutcome::kFailObstructed}) {
+    if (text == FunctionalOutcomeName(o)) return o;
+  }
+  throw InputError(source, "functional_outcome",
+                   "'" + text + "' is not a functional outcome; expected not_tested, pass, "
+                   "fail_dropped or fail_obstructed");
+}
 
 TrialResult RunTrial(const GripperModel& gripper, const ObjectAsset& object,
                      const Eigen::Isometry3d& X_OG, const ProtocolParams& protocol) {
-  return RunTrial(gripper, object, X_OG, protocol, nullptr);
+  return RunTrial(gripper, object, X_OG, protocol, nullptr, nullptr);
 }
 
 TrialResult RunTrial(const GripperModel& gripper, const ObjectAsset& object,
                      const Eigen::Isometry3d& X_OG, const ProtocolParams& protocol,
                      std::vector<TrialTraceRow>* trace) {
+  return RunTrial(gripper, object, X_OG, protocol, trace, nullptr);
+}
+
+TrialResult RunTrial(const GripperModel& gripper, const ObjectAsset& object,
+                     const Eigen::Isometry3d& X_OG, const ProtocolParams& protocol,
+                     std::vector<TrialTraceRow>* trace, const FunctionTask* function) {
   const auto start = std::chrono::steady_clock::now();
   TrialResult result;
   // The object sits at the world origin: W = O at spawn.
@@ -143,8 +340,19 @@ TrialResult RunTrial(const GripperModel& gripper, const ObjectAsset& object,
   result.object_translation_m = (p_G_end - p_G_start).norm();
   result.object_rotation_rad = RotationAngle(X_GO_start.linear().transpose() * X_GO_end.linear());
   const std::array<bool, 2> holding = world.PadsTouching();
-  return finish(DecideHeldOutcome(protocol, holding[0], holding[1], result.object_translation_m,
-                                  result.object_rotation_rad));
+  const Outcome held = DecideHeldOutcome(protocol, holding[0], holding[1],
+                                         result.object_translation_m, result.object_rotation_rad);
+
+  // 5. The functional test (function-v1), on a grasp that held; the verdict above stands.
+  const bool testable = function && !function->region_points_O.empty() &&
+                        function->kind != FunctionKind::kGraspType &&
+                        function->kind != FunctionKind::kUnknown;
+  if (protocol.function.enabled && held == Outcome::kSuccess && testable) {
+    phase = TrialPhase::kFunction;
+    result.functional_outcome = RunFunctionTest(world, object, protocol, *function, step,
+                                                &result.function_clearance_m);
+  }
+  return finish(held);
 }
 
 Eigen::Isometry3d DisturbedBasePose(const ProtocolParams& protocol, const Eigen::Isometry3d& X_WG0,

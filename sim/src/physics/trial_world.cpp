@@ -8,6 +8,7 @@
 #include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <map>
 #include <memory>
 #include <vector>
@@ -304,28 +305,37 @@ void TrialWorld::UpdateDrive() {
     const bool squeezing = finger_touching_[0] && finger_touching_[1];
     squeeze_steps_ = squeezing ? squeeze_steps_ + 1 : 0;
     const double force = GripForce();
-    // The secant of the squeeze: how much force the last drive step changed, per metre.
-    if (squeezing && std::abs(last_closure_step_) > 1e-9) {
-      const double secant = (force - last_force_) / last_closure_step_;
-      if (secant > 0.0) stiffness_estimate_ = secant;
-    }
     double step = max_step;
     if (squeezing) {
-      // The force target rises over the ramp (a real gripper's force builds up too), and the
-      // closure needed to reach it comes from the measured stiffness: half the estimated
-      // distance per step, so the force approaches the target without ringing. Where the
-      // drive may open (the close and settle) it also backs off an overshoot, as a
-      // force-controlled drive does; otherwise it holds (not backdrivable).
+      // The force target rises over the ramp (a real gripper's force builds up too). The force
+      // a closure step produces is mostly the contacts' damping while the pads move (Bullet's
+      // soft contact reads k*depth + (c + k*dt)*speed, and c >> k*dt at these masses), so
+      // neither the static stiffness nor the secant of the last step predicts it: a secant
+      // once read 10^7 N/m and stalled the squeeze at 0 N, and a 4x-bounded one made the
+      // drive ring between 0 and 12 N every other step. Instead the gain in metres per newton
+      // of force error adapts: it halves whenever the error changes sign (ringing) and grows
+      // by a quarter while the error keeps its sign, starting from the contacts' one-step
+      // stiffness. Where the drive may open (the close and settle) it also backs off an
+      // overshoot, as a force-controlled drive does; otherwise it holds (not backdrivable).
       const double ramp_s = protocol_.squeeze_ramp_s;
       const double ramp = ramp_s > 0.0 ? std::min(1.0, squeeze_steps_ * dt_ / ramp_s) : 1.0;
       const double target = drive_force_ * ramp;
-      const double stiffness = std::max(stiffness_estimate_, contact_stiffness_);
-      const double wanted = 0.5 * (target - force) / stiffness;
-      step = std::min(max_step, std::max(drive_may_open_ ? -max_step : 0.0, wanted));
-      if (std::abs(target - force) < 0.01 * drive_force_) step = 0.0;  // within 1 %: hold
+      const double error = target - force;
+      const double contacts = std::max(1.0, 0.5 * (finger_contacts_[0] + finger_contacts_[1]));
+      const double initial_gain =
+          0.5 / (contacts * (contact_stiffness_ + contact_damping_ / dt_ + contact_stiffness_));
+      if (squeeze_steps_ == 1 || drive_gain_ <= 0.0) {
+        drive_gain_ = initial_gain;
+      } else if (error * last_force_error_ < 0.0) {
+        drive_gain_ *= 0.5;
+      } else {
+        drive_gain_ *= 1.25;
+      }
+      drive_gain_ = std::clamp(drive_gain_, 1e-3 * initial_gain, 1e3 * initial_gain);
+      last_force_error_ = error;
+      step = std::min(max_step, std::max(drive_may_open_ ? -max_step : 0.0, drive_gain_ * error));
+      if (std::abs(error) < 0.01 * drive_force_) step = 0.0;  // within 1 %: hold
     }
-    last_closure_step_ = step;
-    last_force_ = force;
     q_next = q - step;
   }
   half_span_ = std::min(max_half_span_, std::max(min_half_span_, q_next));
@@ -354,6 +364,7 @@ int TrialWorld::SideOf(const btCollisionObject* body, bool* pad) const {
 void TrialWorld::MeasureFingerForces() {
   finger_force_ = {0.0, 0.0};
   finger_touching_ = {false, false};
+  finger_contacts_ = {0, 0};
   if (!object_body_) return;
   for (int i = 0; i < dispatcher_->getNumManifolds(); ++i) {
     const btPersistentManifold* m = dispatcher_->getManifoldByIndexInternal(i);
@@ -368,6 +379,7 @@ void TrialWorld::MeasureFingerForces() {
       finger_force_[side] += pt.getAppliedImpulse() / dt_;
       if (pt.getDistance() <= touch_distance_m_ || pt.getAppliedImpulse() > 0.0) {
         finger_touching_[side] = true;
+        ++finger_contacts_[side];
       }
     }
   }
@@ -386,6 +398,25 @@ void TrialWorld::StepBare() {
   PlaceGripper(X_WG_now_, theta_);
   world_->stepSimulation(dt_, 0, dt_);
   MeasureFingerForces();
+}
+
+void TrialWorld::ApplyObjectForce(const Eigen::Vector3d& f_W, const Eigen::Vector3d& p_W) {
+  const Eigen::Vector3d p_WCm = ToEigen(object_body_->getCenterOfMassPosition());
+  object_body_->applyForce(ToBullet(f_W), ToBullet(p_W - p_WCm));
+}
+
+double TrialWorld::GripperDistance(const std::vector<Eigen::Vector3d>& points_W) const {
+  double nearest = std::numeric_limits<double>::infinity();
+  for (const auto& [X_GB, size_m] : gripper_.CollisionBoxesInG(theta_)) {
+    const Eigen::Isometry3d X_BW = (X_WG_now_ * X_GB).inverse();
+    const Eigen::Vector3d half = 0.5 * size_m;
+    for (const Eigen::Vector3d& p_W : points_W) {
+      const Eigen::Vector3d p_B = X_BW * p_W;
+      const Eigen::Vector3d outside = (p_B.cwiseAbs() - half).cwiseMax(0.0);
+      nearest = std::min(nearest, outside.norm());
+    }
+  }
+  return nearest;
 }
 
 Eigen::Isometry3d TrialWorld::X_WPad(int side) const {

@@ -80,6 +80,12 @@ class TrialWorld {
   Eigen::Vector3d ObjectLinearVelocity() const;
   Eigen::Vector3d ObjectAngularVelocity() const;
   void SetObjectGravity(double g_m_s2);  // along world -z
+  // An external force on the object (world frame, N) at the point p_W, applied through the
+  // next Step() only (Bullet clears forces after each step).
+  void ApplyObjectForce(const Eigen::Vector3d& f_W, const Eigen::Vector3d& p_W);
+  // The smallest distance (m) from any of the points (world frame) to any gripper box at the
+  // current pose and drive angle; 0 for a point inside a box.
+  double GripperDistance(const std::vector<Eigen::Vector3d>& points_W) const;
 
   // Pad-object contacts of the last step closer than `touch_distance_m`, in O.
   std::vector<Contact> PadContacts() const;
@@ -128,10 +134,11 @@ class TrialWorld {
   double drive_force_ = 0.0;             // grip force target (N)
   double target_half_span_ = -1.0;       // CommandHalfSpan target, < 0 when force-driven
   long squeeze_steps_ = 0;               // consecutive steps with both pads touching
-  double stiffness_estimate_ = 0.0;      // dF/d(closure) of the squeeze, N/m per pad (secant)
-  double last_closure_step_ = 0.0, last_force_ = 0.0;
+  double drive_gain_ = 0.0;        // closure per newton of force error, m/N (adaptive)
+  double last_force_error_ = 0.0;  // target - grip force at the last drive update, N
   std::array<double, 2> finger_force_{};
   std::array<bool, 2> finger_touching_{};
+  std::array<int, 2> finger_contacts_{};  // touching contact points per side, this step
   bool drive_may_open_ = false;
 
   std::unique_ptr<btRigidBody> object_body_;

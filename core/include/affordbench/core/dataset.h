@@ -79,7 +79,7 @@ struct GraspCandidateRecord {
 struct ObjectGrasps {
   std::string object_id;
   std::string category;
-  std::string protocol;  // "shake-v1", or "none" for imported poses
+  std::string protocol;  // "shake-v2" (or the superseded "shake-v1"), or "none" for imported poses
   std::vector<GraspCandidateRecord> candidates;
   std::map<std::string, std::vector<int>> affordance_poses;  // text -> candidate indices
 };

@@ -1,5 +1,5 @@
 // `affordbench dataset build`: procedural objects -> labelled clouds -> antipodal candidates ->
-// geometric pre-check -> shake-v1 trials -> per affordance the verified poses whose contacts on
+// geometric pre-check -> shake-v2 trials -> per affordance the verified poses whose contacts on
 // both pads lie on the affordance's grasp region. Output layout: core/README.md (dataset.h).
 //
 // Determinism: object i gets category ProceduralCategories()[i % n] and seed
@@ -36,7 +36,7 @@ struct DatasetBuildOptions {
   double contact_tolerance_m = 0.005;
   std::vector<std::string> heldout_categories = {"kettle"};
   std::map<std::string, std::vector<std::string>> heldout_phrasings = DefaultHeldoutPhrasings();
-  ProtocolParams protocol;  // shake-v1 defaults
+  ProtocolParams protocol;  // shake-v2 defaults
   AntipodalOptions antipodal;
   bool progress = true;
 };

@@ -1,10 +1,11 @@
 // The grasp trial: a floating Robotiq 2F-85 and one object in a Bullet world, run through a
-// protocol (default shake-v1, docs/design.md §4). Inputs are immutable and shared; each call builds
+// protocol (default shake-v2, docs/design.md §4). Inputs are immutable and shared; each call builds
 // its own world, so trials run in parallel threads and are deterministic.
 #pragma once
 
 #include <Eigen/Geometry>
 #include <array>
+#include <limits>
 #include <memory>
 #include <string>
 #include <vector>
@@ -26,6 +27,37 @@ class GripperModel;  // gripper.h
 //      mass, friction anchors, force-regulated drive (sim/src/physics/README.md).
 constexpr int kPhysicsVersion = 2;
 
+// The functional test run after a held grasp (protocol extension `function-v1`, off unless
+// enabled; physics README "Functional test"). Each affordance word maps to one kind
+// (FunctionKindOf); every parameter is a YAML key of the protocol's `function:` block.
+struct FunctionProtocol {
+  std::string name = "function-v1";
+  bool enabled = false;
+  // Region points closer than this to any gripper box obstruct the function (pour, contain).
+  double opening_clearance_m = 0.005;
+  // cut / stab: the blade region must stay this far from every gripper box.
+  double blade_clearance_m = 0.010;
+  // pour: tilt about the horizontal axis that turns the region away from the grasp, through
+  // the pads' centre, to this angle over the tilt time, then hold.
+  double pour_tilt_rad = 2.0943951023931953;  // 120 degrees
+  double pour_tilt_s = 0.6;
+  double pour_hold_s = 1.0;
+  // contain: a Hann-windowed horizontal shake of this peak acceleration, upright.
+  double contain_acceleration_m_s2 = 5.0;
+  double contain_frequency_hz = 2.0;
+  int contain_cycles = 2;
+  // cut / stab: a task force at the region's centroid (cut: across the blade, pushing it up;
+  // stab: along the blade towards the grasp), ramped up and held. Small because the
+  // procedural knives weigh about 5 g at the default density: 1 N already drops them in
+  // Bullet while a 50 g knife holds 3 N (physics README, open problems).
+  double task_force_n = 0.3;
+  double task_force_s = 0.5;
+  // pound: a force pulse at the head region's centroid along the head's long axis.
+  double pound_force_n = 2.0;
+  double pound_duration_s = 0.02;
+  double settle_after_s = 0.2;  // still, after the task, before the held check
+};
+
 // Every parameter of the protocol, with the documented defaults (physics README). The YAML
 // keys are the member names. Timeline: spawn check, close (gravity off), settle, record
 // contacts, gravity on, lift, shake along the approach, shake about the closing axis, hold,
@@ -33,8 +65,8 @@ constexpr int kPhysicsVersion = 2;
 // `shake-v1` values (a protocol block naming it starts from those).
 struct ProtocolParams {
   std::string name = "shake-v2";
-  double time_step_s = 0.001;
-  int solver_iterations = 20;
+  double time_step_s = 0.0008;
+  int solver_iterations = 40;
   double gravity_m_s2 = 9.81;  // world -z; applies to the object
   double friction = 1.0;       // pad-object Coulomb friction (pads carry 1.0)
   double spawn_penetration_tolerance_m = 0.001;
@@ -65,6 +97,7 @@ struct ProtocolParams {
   // The pads' torsional friction coefficient (m: largest torque about the contact normal per
   // newton of normal force); 0 = none beyond what the contact patch's points give.
   double torsional_friction_m = 0.0;
+  FunctionProtocol function;  // the functional test (off by default)
 
   // The superseded shake-v1 values (physics version 1's time step and solver, the weaker
   // rotation shake it could run).
@@ -92,6 +125,26 @@ struct Contact {
   double impulse = 0.0;                           // normal impulse over the last step (N s)
 };
 
+// What the functional test exercises for an affordance word (one table: FunctionKindOf).
+//   kGraspType: the word is a grasp (grasp, wrap grasp, open, ...): no extra test, functional
+//               success is affordance-consistent success.
+//   kUnknown:   a word the table does not know: reported as not tested, never guessed.
+enum class FunctionKind { kGraspType, kUnknown, kPour, kContain, kCut, kStab, kPound };
+FunctionKind FunctionKindOf(const std::string& affordance);
+const char* FunctionKindName(FunctionKind kind);  // "grasp-type", "unknown", "pour", ...
+
+enum class FunctionalOutcome { kNotTested, kPass, kFailDropped, kFailObstructed };
+const char* FunctionalOutcomeName(FunctionalOutcome outcome);  // "not_tested", "pass", ...
+// The inverse; throws InputError naming `source` for other text.
+FunctionalOutcome ParseFunctionalOutcome(const std::string& text, const std::string& source);
+
+// The input of the functional test: the kind and the points of the word's region (the ground
+// truth: the rim for pour, the blade for cut) in the object frame O.
+struct FunctionTask {
+  FunctionKind kind = FunctionKind::kUnknown;
+  std::vector<Eigen::Vector3d> region_points_O;
+};
+
 struct TrialResult {
   Outcome outcome = Outcome::kEmpty;
   double spawn_penetration_m = 0.0;    // deepest gripper-object penetration at spawn
@@ -103,6 +156,11 @@ struct TrialResult {
   double sim_time_s = 0.0;
   double wall_time_s = 0.0;
   long steps = 0;
+  // The functional test (run only when enabled, the grasp held and the kind has a test):
+  // its outcome, and the smallest distance between the region's points and the gripper's
+  // boxes (m; NaN when not measured).
+  FunctionalOutcome functional_outcome = FunctionalOutcome::kNotTested;
+  double function_clearance_m = std::numeric_limits<double>::quiet_NaN();
 };
 
 // The disturbance timeline, shared by every engine that runs the protocol (Bullet here, the
@@ -127,7 +185,7 @@ TrialResult RunTrial(const GripperModel& gripper, const ObjectAsset& object,
                      const Eigen::Isometry3d& X_OG, const ProtocolParams& protocol);
 
 // The state after every step, for diagnosing a trial (`affordbench trial --trace`).
-enum class TrialPhase { kClose, kSettle, kDisturb };
+enum class TrialPhase { kClose, kSettle, kDisturb, kFunction };
 struct TrialTraceRow {
   double t_s = 0.0;  // simulated time at the end of the step
   TrialPhase phase = TrialPhase::kClose;
@@ -142,6 +200,11 @@ struct TrialTraceRow {
 TrialResult RunTrial(const GripperModel& gripper, const ObjectAsset& object,
                      const Eigen::Isometry3d& X_OG, const ProtocolParams& protocol,
                      std::vector<TrialTraceRow>* trace);
+// The same trial followed, when `protocol.function.enabled`, the grasp held and `function`
+// (may be null) names a testable kind with region points, by the functional test.
+TrialResult RunTrial(const GripperModel& gripper, const ObjectAsset& object,
+                     const Eigen::Isometry3d& X_OG, const ProtocolParams& protocol,
+                     std::vector<TrialTraceRow>* trace, const FunctionTask* function);
 
 // A solid box centred on O with edges along O's axes (full sizes in m), one convex part and
 // analytic mass properties: the benchmark object and a test fixture.
