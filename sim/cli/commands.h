@@ -12,6 +12,7 @@ class App;
 namespace affordbench::cli {
 
 void AddTrialCommands(CLI::App& app, int& exit_code);  // trial, bench-trial
+void AddObjectCommand(CLI::App& app, int& exit_code);  // object (cmd_object.cpp)
 // dataset build, dataset stats. Creates the `dataset` subcommand if it does not exist yet (find
 // it with app.get_subcommand("dataset") after this call to add more, e.g. import-3dap).
 void AddDatasetCommands(CLI::App& app, int& exit_code);

@@ -24,6 +24,7 @@ int main(int argc, char** argv) {
 
   int exit_code = affordbench::kExitOk;
   affordbench::cli::AddTrialCommands(app, exit_code);
+  affordbench::cli::AddObjectCommand(app, exit_code);
   affordbench::cli::AddDatasetCommands(app, exit_code);
   affordbench::cli::AddImport3dapCommand(*app.get_subcommand("dataset"), exit_code);
   affordbench::cli::AddReportCommands(app, exit_code);

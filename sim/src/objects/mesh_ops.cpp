@@ -173,6 +173,20 @@ int OrientConsistently(TriangleMesh& mesh) {
   return total_flipped;
 }
 
+EdgeCounts CountEdges(const TriangleMesh& mesh) {
+  std::unordered_map<uint64_t, int> uses;
+  uses.reserve(mesh.triangles.size() * 2);
+  for (const Eigen::Vector3i& t : mesh.triangles) {
+    for (int k = 0; k < 3; ++k) ++uses[EdgeKey(t[k], t[(k + 1) % 3])];
+  }
+  EdgeCounts counts;
+  for (const auto& [edge, n] : uses) {
+    if (n == 1) ++counts.boundary;
+    if (n > 2) ++counts.nonmanifold;
+  }
+  return counts;
+}
+
 double SurfaceArea(const TriangleMesh& mesh) {
   double area = 0.0;
   for (const auto& t : mesh.triangles) {

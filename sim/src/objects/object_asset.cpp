@@ -55,6 +55,7 @@ struct PreparedPart {
   VolumeIntegrals surface;
   bool surface_valid = false;
   bool concave = false;
+  EdgeCounts edges;
 };
 
 }  // namespace
@@ -113,6 +114,7 @@ ObjectAsset BuildAsset(const std::string& name, std::vector<PartMesh> parts,
     if (p.mesh.triangles.empty()) continue;
     OrientConsistently(p.mesh);
     PreparedPart pp;
+    pp.edges = CountEdges(p.mesh);
     pp.index = static_cast<int>(index);
     pp.full_hull = ComputeHull(p.mesh.vertices);
     double closure_error = 0.0;
@@ -139,6 +141,8 @@ ObjectAsset BuildAsset(const std::string& name, std::vector<PartMesh> parts,
   for (size_t i = 0; i < prepared.size(); ++i) {
     const TriangleMesh& m = prepared[i].part.mesh;
     area += SurfaceArea(m);
+    asset.boundary_edges += prepared[i].edges.boundary;
+    asset.nonmanifold_edges += prepared[i].edges.nonmanifold;
     const int offset = static_cast<int>(asset.mesh.vertices.size());
     asset.mesh.vertices.insert(asset.mesh.vertices.end(), m.vertices.begin(), m.vertices.end());
     for (const auto& t : m.triangles) {

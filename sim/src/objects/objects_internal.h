@@ -3,6 +3,8 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -29,6 +31,12 @@ int CleanMesh(TriangleMesh& mesh, double weld_tolerance_m);
 // component keeps the orientation of the majority of its faces) and flips the whole mesh if
 // its signed volume is negative. Returns the number of triangles flipped.
 int OrientConsistently(TriangleMesh& mesh);
+
+struct EdgeCounts {
+  int boundary = 0;     // edges used by one triangle
+  int nonmanifold = 0;  // edges used by more than two
+};
+EdgeCounts CountEdges(const TriangleMesh& mesh);
 
 double SurfaceArea(const TriangleMesh& mesh);
 
@@ -87,6 +95,36 @@ std::vector<ConvexHull> DecomposeConcave(const TriangleMesh& mesh,
 // Greedily merges the pair of hulls whose merged hull adds the least volume until at most
 // max_hulls remain.
 void MergeHullsToCap(std::vector<ConvexHull>& hulls, int max_hulls, int max_hull_vertices);
+
+// Distances from points to one convex polytope (a hull's closed triangle mesh).
+class PolytopeQuery {
+ public:
+  explicit PolytopeQuery(const ConvexHull& hull);
+  // max over face planes of n.p - d: <= 0 inside (then minus the exact depth below the
+  // surface), > 0 outside (a lower bound of the distance; exact only in front of a face).
+  double SignedPlaneDistance(const Eigen::Vector3d& p) const;
+  // Exact signed distance: minus the depth inside, the point-to-polytope distance outside.
+  double SignedDistance(const Eigen::Vector3d& p) const;
+  // Distance to the polytope's bounding box (0 inside it): a lower bound of SignedDistance.
+  double BoxDistance(const Eigen::Vector3d& p) const;
+  const Eigen::AlignedBox3d& box() const { return box_; }
+
+ private:
+  TriangleMesh mesh_;
+  std::vector<Eigen::Vector3d> normals_;  // unit outward normal per (non-degenerate) triangle
+  std::vector<double> offsets_;
+  Eigen::AlignedBox3d box_;
+};
+
+Eigen::Vector3d ClosestPointOnTriangle(const Eigen::Vector3d& p, const Eigen::Vector3d& a,
+                                       const Eigen::Vector3d& b, const Eigen::Vector3d& c);
+
+struct SurfaceSample {
+  Eigen::Vector3d p;
+  int triangle = 0;
+};
+// `n` area-weighted samples on the mesh (deterministic for a seed).
+std::vector<SurfaceSample> SampleSurface(const TriangleMesh& mesh, int n, uint64_t seed);
 
 // Shared by LoadObjectMesh and ObjectFromParts. `mode` is "auto", "hull", "decompose" or
 // "parts" (one hull per part; decompose concave parts when `decompose_concave`).

@@ -48,6 +48,8 @@ struct ObjectAsset {
   // Diagnostics (how the numbers above were obtained).
   double hull_volume_m3 = 0.0;       // volume of the convex hull of the whole surface
   double collision_volume_m3 = 0.0;  // sum of the collision hulls' volumes
+  int boundary_edges = 0;            // edges with one triangle (openings of the surface)
+  int nonmanifold_edges = 0;         // edges with more than two triangles
   // "surface": every part's volume from its closed surface (divergence theorem);
   // "hulls": every part from its collision hulls; "mixed": some of each (see README).
   std::string volume_method;
@@ -67,6 +69,10 @@ struct ObjectLoadOptions {
   int max_hull_vertices = 64;  // cap on vertices per hull (farthest-point subset)
   double collision_margin_m = 0.001;
 };
+
+// A length unit or factor for `scale`: "m" (1), "cm" (0.01), "mm" (0.001), "in" (0.0254), or a
+// positive finite number ("0.001", "2.5"). Throws InputError(where, "scale", ...) otherwise.
+double ParseScale(const std::string& text, const std::string& where);
 
 // Loads OBJ, STL (ascii/binary), PLY (own reader), GLB/GLTF and the rest of assimp's
 // formats. No unit conversion: a file in millimetres needs scale 0.001. Throws InputError
