@@ -8,6 +8,7 @@
 #include "affordbench/core/error.h"
 #include "affordbench/core/random.h"
 #include "affordbench/sim/grasp_sampler.h"
+#include "affordbench/sim/object_check.h"
 
 namespace affordbench {
 namespace {
@@ -147,6 +148,21 @@ TEST(LabelledCloud, SurfaceSamplesSkipFacesInsideThePartUnion) {
   for (size_t i = 0; i < s.p_O.size(); ++i) {
     // Moving a little along the outward normal must leave the solid.
     EXPECT_FALSE(solid.pieces().InsideOther(s.p_O[i] + 1e-3 * s.n_O[i], -1, 0.0));
+  }
+}
+
+// The collision hulls of every category fit its surface (the hull-fit goal of
+// sim/object_check.h).
+TEST(Procedural, EveryCategorysHullsMeetTheHullFitGoal) {
+  for (const std::string& category : ProceduralCategories()) {
+    const ProceduralObject object = GenerateProceduralObject(category, 7, category + "_7");
+    const ObjectAsset asset = ObjectFromParts(category, object.AllPieces());
+    const ObjectCheck check = CheckObject(asset);
+    EXPECT_TRUE(check.fit.MeetsGoal())
+        << category << ": outside " << check.fit.outside_share << ", buried "
+        << check.fit.buried_share << ", overhang " << check.fit.overhang_share;
+    EXPECT_GT(check.fit.samples, 5000) << category;
+    EXPECT_EQ(check.Warnings(), 0) << check.WarningText();
   }
 }
 

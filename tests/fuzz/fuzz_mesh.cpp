@@ -22,7 +22,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
       std::string("mesh.") + kExtensions[data[0] & 3], data + 1, size - 1);
   affordbench::ObjectLoadOptions options;
   options.decomposition = kModes[(data[0] >> 2) & 3];
-  // Bounded work per input: decomposing into the default 32 hulls takes over 10 s under the
+  // Bounded work per input: decomposing into the default 1024 hulls takes over 10 s under the
   // sanitizers even for a 9-vertex concave mesh (its cost depends on the caps, not the input).
   options.max_hulls = 4;
   options.max_hull_vertices = 16;

@@ -117,11 +117,15 @@ TEST_F(ObjectErrors, ZeroAreaMeshIsRejected) {
   ExpectInputError(Path("flat.obj"), "zero area");
 }
 
-TEST_F(ObjectErrors, ZeroVolumeMeshIsRejected) {
-  // A single square sheet has area but encloses nothing.
+TEST_F(ObjectErrors, ZeroVolumeMeshIsRejectedForADensity) {
+  // A single square sheet under one hull (no shell behind it) encloses nothing for a density
+  // to fill (its default areal mass and shell hulls are tested in object_load_test).
   fixtures::WriteText(Path("sheet.obj"),
                       "v 0 0 0\nv 0.04 0 0\nv 0.04 0.04 0\nv 0 0.04 0\nf 1 2 3\nf 1 3 4\n");
-  ExpectInputError(Path("sheet.obj"), "no volume");
+  ObjectLoadOptions solid;
+  solid.density_kg_m3 = 1000.0;
+  solid.decomposition = "hull";
+  ExpectInputError(Path("sheet.obj"), "no volume", solid);
 }
 
 TEST_F(ObjectErrors, HeaderPromisingTenMillionFacesDoesNotAllocateOrCrash) {
@@ -172,6 +176,12 @@ TEST_F(ObjectErrors, BadDensityAndUnknownDecompositionAreRejected) {
   ObjectLoadOptions mode;
   mode.decomposition = "vhacd";
   ExpectInputError(path, "decomposition", mode);
+  ObjectLoadOptions mass;
+  mass.mass_kg = std::nan("");
+  ExpectInputError(path, "mass_kg", mass);
+  ObjectLoadOptions up;
+  up.up = "sideways";
+  ExpectInputError(path, "up", up);
 }
 
 // Truncated and bit-flipped versions of valid files: each either loads or is an InputError
@@ -207,7 +217,9 @@ TEST_F(ObjectErrors, DamagedFilesLoadOrFailCleanly) {
       const std::string path = Path("damaged" + std::to_string(trial) + ext);
       fixtures::WriteText(path, damaged);
       try {
-        const ObjectAsset a = LoadObjectMesh(path);
+        ObjectLoadOptions one_hull;       // the subject is the parser: a byte flip can make a spike
+        one_hull.decomposition = "hull";  // that costs the decomposition seconds to follow
+        const ObjectAsset a = LoadObjectMesh(path, one_hull);
         EXPECT_TRUE(std::isfinite(a.mass_kg) && a.mass_kg > 0) << path;
         ++loaded;
       } catch (const InputError& e) {

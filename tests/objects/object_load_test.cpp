@@ -22,14 +22,17 @@ class ObjectLoad : public ::testing::Test {
   std::string dir_;
 };
 
-// A 40 mm cube at 150 kg/m^3 weighs 9.6 g.
+// A 40 mm cube: by default 3 kg/m^2 over its 9600 mm^2 of surface, 28.8 g; a solid of
+// 150 kg/m^3, 9.6 g.
 constexpr double kCube = 0.040;
 constexpr double kCubeVolume = kCube * kCube * kCube;
 constexpr double kCubeMass = 150.0 * kCubeVolume;
+constexpr double kCubeArealMass = kDefaultArealDensity_kg_m2 * 6 * kCube * kCube;
 
 void ExpectCubeAt(const ObjectAsset& a, const Eigen::Vector3d& centre) {
   EXPECT_NEAR(a.volume_m3, kCubeVolume, 1e-6 * kCubeVolume);
-  EXPECT_NEAR(a.mass_kg, 0.0096, 1e-8);
+  EXPECT_NEAR(a.mass_kg, kCubeArealMass, 1e-7 * kCubeArealMass);
+  EXPECT_EQ(a.mass_model, "areal");
   EXPECT_NEAR((a.p_OCm - centre).norm(), 0.0, 1e-7);
   EXPECT_EQ(a.volume_method, "surface");
   ASSERT_EQ(a.parts.size(), 1u);
@@ -113,15 +116,19 @@ TEST_F(ObjectLoad, ScaleMultipliesCoordinatesAndMassGoesWithVolume) {
       LoadObjectMesh(fixtures::WriteObj(Path("mm.obj"), Box({40, 40, 40}, c_mm)), options);
   EXPECT_NEAR(a.volume_m3, kCubeVolume, 1e-6 * kCubeVolume);
   EXPECT_NEAR(a.mass_kg, 2 * kCubeMass, 1e-8);
+  EXPECT_DOUBLE_EQ(a.density_kg_m3, 300.0);
   EXPECT_NEAR((a.p_OCm - 0.001 * c_mm).norm(), 0.0, 1e-9);
   EXPECT_NEAR(a.bounds_O.max().z(), 0.050, 1e-9);
   EXPECT_DOUBLE_EQ(a.scale, 0.001);
 }
 
-TEST_F(ObjectLoad, BoxInertiaMatchesAnalytic) {
+TEST_F(ObjectLoad, SolidBoxInertiaMatchesAnalytic) {
   const double x = 0.02, y = 0.04, z = 0.10;
+  ObjectLoadOptions solid;
+  solid.density_kg_m3 = 150.0;
   const ObjectAsset a = LoadObjectMesh(
-      fixtures::WriteObj(Path("bar.obj"), Box({x, y, z}, Eigen::Vector3d(0.3, 0.2, 0.1))));
+      fixtures::WriteObj(Path("bar.obj"), Box({x, y, z}, Eigen::Vector3d(0.3, 0.2, 0.1))), solid);
+  EXPECT_EQ(a.mass_model, "density");
   const double m = 150.0 * x * y * z;
   // assimp reads coordinates in single precision: ~1e-7 relative.
   EXPECT_NEAR(a.mass_kg, m, 1e-6 * m);
@@ -131,6 +138,39 @@ TEST_F(ObjectLoad, BoxInertiaMatchesAnalytic) {
   EXPECT_NEAR(a.I_Cm_O(0, 1), 0.0, 1e-12);
   EXPECT_NEAR(a.I_Cm_O(0, 2), 0.0, 1e-12);
   EXPECT_NEAR(a.I_Cm_O(1, 2), 0.0, 1e-12);
+}
+
+TEST_F(ObjectLoad, DefaultMassIsAShellOverTheSurfaceWithShellInertia) {
+  // A hollow cube of side a and mass m: I = 5/18 m a^2 about each axis through its centre.
+  const Eigen::Vector3d c(0.1, 0.0, 0.05);
+  const ObjectAsset a =
+      LoadObjectMesh(fixtures::WriteObj(Path("cube.obj"), Box({kCube, kCube, kCube}, c)));
+  EXPECT_NEAR(a.mass_kg, kCubeArealMass, 1e-7 * kCubeArealMass);
+  EXPECT_NEAR((a.p_OCm - c).norm(), 0.0, 1e-7);
+  const double I = 5.0 / 18.0 * kCubeArealMass * kCube * kCube;
+  for (int k = 0; k < 3; ++k) EXPECT_NEAR(a.I_Cm_O(k, k), I, 1e-6 * I);
+  EXPECT_NEAR(a.I_Cm_O(0, 1), 0.0, 1e-12);
+  EXPECT_NEAR(a.density_kg_m3, kCubeArealMass / kCubeVolume, 1e-3);  // effective
+}
+
+TEST_F(ObjectLoad, GivenMassScalesTheDistributionOfEitherModel) {
+  const std::string path =
+      fixtures::WriteObj(Path("cube.obj"), Box({kCube, kCube, kCube}, Eigen::Vector3d::Zero()));
+  const ObjectAsset areal = LoadObjectMesh(path);
+  ObjectLoadOptions given;
+  given.mass_kg = 0.250;
+  const ObjectAsset a = LoadObjectMesh(path, given);
+  EXPECT_DOUBLE_EQ(a.mass_kg, 0.250);
+  EXPECT_EQ(a.mass_model, "areal, mass_kg");
+  EXPECT_NEAR((a.I_Cm_O - areal.I_Cm_O * (0.250 / areal.mass_kg)).norm(), 0.0,
+              1e-12 * a.I_Cm_O.norm());
+  given.density_kg_m3 = 150.0;  // the mass still wins; the distribution is the solid's
+  const ObjectAsset b = LoadObjectMesh(path, given);
+  EXPECT_DOUBLE_EQ(b.mass_kg, 0.250);
+  EXPECT_EQ(b.mass_model, "density, mass_kg");
+  const double I_solid = 0.250 * kCube * kCube / 6.0;
+  EXPECT_NEAR(b.I_Cm_O(2, 2), I_solid, 1e-6 * I_solid);
+  EXPECT_NEAR(b.density_kg_m3, 0.250 / kCubeVolume, 1e-3);
 }
 
 TEST_F(ObjectLoad, ShiftedOriginIsPreservedInO) {
@@ -245,15 +285,27 @@ TEST_F(ObjectLoad, HullModeGivesOneHullForAConcaveShape) {
   EXPECT_NEAR(a.collision_volume_m3, a.hull_volume_m3, 1e-9);
 }
 
-TEST_F(ObjectLoad, ConvexMeshGetsItsHullWithCappedVertexCount) {
-  const TriangleMesh sphere = fixtures::Sphere(
-      40, 40, [](double, double) { return 0.05; }, Eigen::Vector3d::Zero());
-  const ObjectAsset a = LoadObjectMesh(fixtures::WriteObj(Path("ball.obj"), sphere));
-  ASSERT_EQ(a.parts.size(), 1u);
-  EXPECT_LE(a.parts[0].hull_vertices.size(), 64u);
-  EXPECT_GE(a.parts[0].hull_vertices.size(), 32u);
+TEST_F(ObjectLoad, ConvexMeshGetsOneCappedHullWhileThatFitsAndMoreWhenNot) {
+  // 64 vertices of a 15 mm sphere stay within 0.8 mm of its surface: one hull. Of a 50 mm
+  // sphere they would not (the chords sag ~1.2 mm), so it is cut until each piece fits.
   const double pi = std::acos(-1.0);
-  EXPECT_NEAR(a.volume_m3, 4.0 / 3.0 * pi * 0.05 * 0.05 * 0.05, 0.01 * a.volume_m3);
+  for (const double r : {0.015, 0.05}) {
+    const TriangleMesh sphere = fixtures::Sphere(
+        40, 40, [r](double, double) { return r; }, Eigen::Vector3d::Zero());
+    const ObjectAsset a = LoadObjectMesh(fixtures::WriteObj(Path("ball.obj"), sphere));
+    if (r == 0.015) {
+      ASSERT_EQ(a.parts.size(), 1u);
+      EXPECT_EQ(a.parts[0].hull_vertices.size(), 64u);
+    } else {
+      EXPECT_GT(a.parts.size(), 1u);
+      EXPECT_LT(a.parts.size(), 40u);
+    }
+    for (const auto& p : a.parts) EXPECT_LE(p.hull_vertices.size(), 64u);
+    EXPECT_NEAR(a.volume_m3, 4.0 / 3.0 * pi * r * r * r, 0.01 * a.volume_m3);
+    // The hulls lie inside the sphere (an inner approximation) and fill it.
+    EXPECT_LE(a.collision_volume_m3, a.volume_m3 * (1 + 1e-9));
+    EXPECT_GT(a.collision_volume_m3, 0.9 * a.volume_m3);
+  }
 }
 
 TEST_F(ObjectLoad, ScannedLikeBlobLoadsWithSaneProperties) {
@@ -261,17 +313,22 @@ TEST_F(ObjectLoad, ScannedLikeBlobLoadsWithSaneProperties) {
   const TriangleMesh clean = fixtures::ScannedBlob(centre, false);
   const TriangleMesh scan = fixtures::ScannedBlob(centre, true);
   ASSERT_GE(scan.triangles.size(), 16000u);
-  const ObjectAsset reference = LoadObjectMesh(fixtures::WriteObj(Path("clean.obj"), clean));
+  // The subject is mass properties and clean-up: one hull keeps the test fast (the noise, up
+  // to 1.3 mm, takes hundreds of hulls to follow; the coverage tests cover that).
+  ObjectLoadOptions options;
+  options.decomposition = "hull";
+  options.density_kg_m3 = 150.0;
+  const ObjectAsset reference =
+      LoadObjectMesh(fixtures::WriteObj(Path("clean.obj"), clean), options);
   for (const std::string& path : {fixtures::WriteObj(Path("scan.obj"), scan),
                                   fixtures::WritePly(Path("scan.ply"), scan, true)}) {
-    const ObjectAsset a = LoadObjectMesh(path);
+    const ObjectAsset a = LoadObjectMesh(path, options);
     EXPECT_NEAR(a.volume_m3 / reference.volume_m3, 1.0, 0.01) << path;
     EXPECT_NEAR((a.p_OCm - reference.p_OCm).norm(), 0.0, 0.001) << path;
     EXPECT_NEAR((a.p_OCm - centre).norm(), 0.0, 0.01) << path;
     EXPECT_GT(a.mass_kg, 0.05);  // ~ 4/3 pi 60 45 45 mm^3 * 150 = 0.076 kg, minus dents
     EXPECT_LT(a.mass_kg, 0.08);
-    EXPECT_GE(a.parts.size(), 1u);
-    EXPECT_LE(a.parts.size(), 32u);
+    ASSERT_EQ(a.parts.size(), 1u);
     for (const auto& p : a.parts) EXPECT_LE(p.hull_vertices.size(), 64u);
     EXPECT_LT(a.mesh.triangles.size(), scan.triangles.size());  // defects removed
     // Inertia: symmetric positive definite, largest about the short axes (elongated in x).
@@ -285,35 +342,53 @@ TEST_F(ObjectLoad, ScanWithAFewMissingFacesKeepsItsSurfaceVolume) {
   const TriangleMesh clean = fixtures::ScannedBlob(centre, false);
   TriangleMesh holed = clean;
   holed.triangles.erase(holed.triangles.begin() + 5000, holed.triangles.begin() + 1003 * 5);
-  const ObjectAsset reference = LoadObjectMesh(fixtures::WriteObj(Path("c.obj"), clean));
-  const ObjectAsset a = LoadObjectMesh(fixtures::WritePly(Path("h.ply"), holed, true));
+  ObjectLoadOptions one_hull;  // the subject is the volume (see above)
+  one_hull.decomposition = "hull";
+  const ObjectAsset reference = LoadObjectMesh(fixtures::WriteObj(Path("c.obj"), clean), one_hull);
+  const ObjectAsset a = LoadObjectMesh(fixtures::WritePly(Path("h.ply"), holed, true), one_hull);
   EXPECT_EQ(a.volume_method, "surface");
   EXPECT_NEAR(a.volume_m3 / reference.volume_m3, 1.0, 0.01);
 }
 
-TEST_F(ObjectLoad, ScanWithABigHoleFallsBackToItsHullVolume) {
-  const Eigen::Vector3d centre(0.0, 0.0, 0.05);
-  TriangleMesh open = fixtures::ScannedBlob(centre, false);
-  // Remove the bottom cap (every face below 20 mm above the lowest point): a scan of an
-  // object standing on a table.
-  const double z_cut = centre.z() - 0.045 + 0.02;
+TEST_F(ObjectLoad, OpenScanIsAShellNotASolid) {
+  // A 20 mm ball scanned standing on a table: everything below 7 mm above its lowest point
+  // is missing. Its hulls are a shell behind the surface (the inside stays empty) and its
+  // mass is the areal default over the surface that is there.
+  TriangleMesh open = fixtures::Sphere(
+      24, 24, [](double, double) { return 0.02; }, Eigen::Vector3d(0, 0, 0.02));
   std::vector<Eigen::Vector3i> kept;
   for (const auto& t : open.triangles) {
-    if (open.vertices[t[0]].z() > z_cut || open.vertices[t[1]].z() > z_cut ||
-        open.vertices[t[2]].z() > z_cut) {
+    if (open.vertices[t[0]].z() > 0.007 || open.vertices[t[1]].z() > 0.007 ||
+        open.vertices[t[2]].z() > 0.007) {
       kept.push_back(t);
     }
   }
-  ASSERT_LT(kept.size(), open.triangles.size() * 9 / 10);
   open.triangles = kept;
   const ObjectAsset a = LoadObjectMesh(fixtures::WriteObj(Path("open.obj"), open));
   EXPECT_EQ(a.volume_method, "hulls");
-  ASSERT_EQ(a.parts.size(), 1u);
-  EXPECT_NEAR(a.volume_m3, a.collision_volume_m3, 1e-12);
-  EXPECT_GT(a.mass_kg, 0.0);
+  EXPECT_GT(a.boundary_edges, 20);
+  EXPECT_GT(a.parts.size(), 1u);
+  const double pi = std::acos(-1.0);
+  const double ball = 4.0 / 3.0 * pi * 0.02 * 0.02 * 0.02;
+  EXPECT_LT(a.collision_volume_m3, 0.35 * ball);  // a 1.5 mm shell (~0.2 of it), not the ball
+  EXPECT_NEAR(a.shell_thickness_m, 0.0015, 1e-12);
+  EXPECT_NEAR(a.mass_kg, kDefaultArealDensity_kg_m2 * a.surface_area_m2, 1e-12);
+  EXPECT_EQ(a.mass_model, "areal");
 }
 
-TEST(ShippedAsset, DemoBoxIsA40MillimetreCubeOf9Point6Grams) {
+TEST_F(ObjectLoad, FlatSheetLoadsAsAShell) {
+  fixtures::WriteText(Path("sheet.obj"),
+                      "v 0 0 0\nv 0.04 0 0\nv 0.04 0.04 0\nv 0 0.04 0\nf 1 2 3\nf 1 3 4\n");
+  const ObjectAsset a = LoadObjectMesh(Path("sheet.obj"));
+  ASSERT_EQ(a.parts.size(), 1u);
+  EXPECT_NEAR(a.mass_kg, kDefaultArealDensity_kg_m2 * 0.0016, 1e-9);  // float coordinates
+  // The hull is the sheet thickened 1.5 mm behind its (upward) face.
+  Eigen::AlignedBox3d hull;
+  for (const auto& v : a.parts[0].hull_vertices) hull.extend(v);
+  EXPECT_NEAR(hull.sizes().z(), 0.0015, 1e-9);
+}
+
+TEST(ShippedAsset, DemoBoxIsA40MillimetreCubeOf28Point8Grams) {
   const ObjectAsset a =
       LoadObjectMesh(std::string(AFFORDBENCH_SOURCE_DIR) + "/assets/objects/box_40mm.obj");
   ExpectCubeAt(a, Eigen::Vector3d::Zero());

@@ -15,12 +15,6 @@ namespace affordbench {
 namespace objects_internal {
 namespace {
 
-struct CellHash {
-  size_t operator()(const std::array<int64_t, 3>& k) const {
-    return static_cast<size_t>(k[0] * 73856093LL ^ k[1] * 19349663LL ^ k[2] * 83492791LL);
-  }
-};
-
 ConvexHull HullOf(const std::vector<Eigen::Vector3d>& points) {
   ConvexHull hull;
   if (points.size() < 3) {
@@ -30,45 +24,14 @@ ConvexHull HullOf(const std::vector<Eigen::Vector3d>& points) {
   btConvexHullComputer computer;
   computer.compute(points[0].data(), static_cast<int>(sizeof(Eigen::Vector3d)),
                    static_cast<int>(points.size()), 0.0, 0.0);
-  // The computer works on quantised (and, here, single-precision) coordinates: snap each hull
-  // vertex back to the input point it came from.
-  Eigen::AlignedBox3d input_box;
-  for (const auto& p : points) input_box.extend(p);
-  const double cell = std::max(1e-4 * input_box.diagonal().norm(), 1e-15);
-  auto key_of = [&](const Eigen::Vector3d& p) {
-    std::array<int64_t, 3> k;
-    for (int a = 0; a < 3; ++a) k[a] = static_cast<int64_t>(std::floor(p[a] / cell));
-    return k;
-  };
-  std::unordered_map<std::array<int64_t, 3>, std::vector<int>, CellHash> grid;
+  // The computer works on quantised coordinates: take each hull vertex from the input point it
+  // came from.
   hull.vertices.reserve(computer.vertices.size());
   for (int i = 0; i < computer.vertices.size(); ++i) {
-    const btVector3& v = computer.vertices[i];
-    const Eigen::Vector3d q(v.x(), v.y(), v.z());
-    if (grid.empty()) {
-      for (size_t n = 0; n < points.size(); ++n) grid[key_of(points[n])].push_back(int(n));
-    }
-    const std::array<int64_t, 3> k = key_of(q);
-    double best = std::numeric_limits<double>::infinity();
-    Eigen::Vector3d snapped = q;
-    for (int dx = -1; dx <= 1; ++dx) {
-      for (int dy = -1; dy <= 1; ++dy) {
-        for (int dz = -1; dz <= 1; ++dz) {
-          const auto it = grid.find({k[0] + dx, k[1] + dy, k[2] + dz});
-          if (it == grid.end()) continue;
-          for (int n : it->second) {
-            const double d = (points[n] - q).squaredNorm();
-            if (d < best) {
-              best = d;
-              snapped = points[n];
-            }
-          }
-        }
-      }
-    }
-    hull.vertices.push_back(snapped);
+    hull.vertices.push_back(points[computer.original_vertex_index[i]]);
   }
   hull.mesh.vertices = hull.vertices;
+  std::vector<std::vector<int>> polygons;
   for (int f = 0; f < computer.faces.size(); ++f) {
     const btConvexHullComputer::Edge* start = &computer.edges[computer.faces[f]];
     std::vector<int> polygon;
@@ -80,6 +43,7 @@ ConvexHull HullOf(const std::vector<Eigen::Vector3d>& points) {
     for (size_t k = 1; k + 1 < polygon.size(); ++k) {
       hull.mesh.triangles.emplace_back(polygon[0], polygon[k], polygon[k + 1]);
     }
+    polygons.push_back(std::move(polygon));
   }
   double closure = 0.0;
   const double volume = SurfaceIntegrals(hull.mesh, &closure).volume;
@@ -95,35 +59,30 @@ ConvexHull HullOf(const std::vector<Eigen::Vector3d>& points) {
   }();
   const double diag = box.diagonal().norm();
   if (hull.volume <= 1e-9 * diag * diag * diag) hull.volume = 0.0;
-  return hull;
-}
-
-// Farthest-point subset of `points` of size `count`, starting from the point farthest from the
-// centroid. Deterministic (ties go to the lowest index).
-std::vector<Eigen::Vector3d> FarthestPointSubset(const std::vector<Eigen::Vector3d>& points,
-                                                 int count) {
-  Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
-  for (const auto& p : points) centroid += p;
-  centroid /= static_cast<double>(points.size());
-  std::vector<double> min_distance(points.size());
-  size_t next = 0;
-  for (size_t i = 0; i < points.size(); ++i) {
-    min_distance[i] = (points[i] - centroid).squaredNorm();
-    if (min_distance[i] > min_distance[next]) next = i;
-  }
-  std::fill(min_distance.begin(), min_distance.end(), std::numeric_limits<double>::infinity());
-  std::vector<Eigen::Vector3d> subset;
-  subset.reserve(count);
-  for (int k = 0; k < count; ++k) {
-    subset.push_back(points[next]);
-    size_t best = 0;
-    for (size_t i = 0; i < points.size(); ++i) {
-      min_distance[i] = std::min(min_distance[i], (points[i] - points[next]).squaredNorm());
-      if (min_distance[i] > min_distance[best]) best = i;
+  // Face planes from whole faces (Newell's normal), not from their fan triangles: a sliver
+  // triangle's normal points anywhere. The offset is the largest over the face's vertices; a
+  // face too small for its normal to be trusted takes it over all vertices, so that it stays
+  // a supporting plane of the hull (at worst a redundant one).
+  for (const std::vector<int>& polygon : polygons) {
+    Eigen::Vector3d n = Eigen::Vector3d::Zero();
+    for (size_t k = 0; k < polygon.size(); ++k) {
+      const Eigen::Vector3d& a = hull.vertices[polygon[k]];
+      const Eigen::Vector3d& b = hull.vertices[polygon[(k + 1) % polygon.size()]];
+      n += a.cross(b);
     }
-    next = best;
+    if (volume < 0) n = -n;
+    const double twice_area = n.norm();
+    if (!(twice_area > 1e-12 * diag * diag)) continue;
+    n /= twice_area;
+    double offset = -std::numeric_limits<double>::infinity();
+    if (twice_area > 1e-6 * diag * diag) {
+      for (int i : polygon) offset = std::max(offset, n.dot(hull.vertices[i]));
+    } else {
+      for (const auto& v : hull.vertices) offset = std::max(offset, n.dot(v));
+    }
+    hull.planes.emplace_back(n.x(), n.y(), n.z(), offset);
   }
-  return subset;
+  return hull;
 }
 
 Eigen::Vector3d Centroid(const std::vector<Eigen::Vector3d>& points) {
@@ -139,20 +98,76 @@ ConvexHull ComputeHull(const std::vector<Eigen::Vector3d>& points, int max_verti
 }
 
 ConvexHull CapHull(ConvexHull hull, int max_vertices) {
-  if (max_vertices > 0 && static_cast<int>(hull.vertices.size()) > max_vertices) {
-    const double full_volume = hull.volume;
-    hull = HullOf(FarthestPointSubset(hull.vertices, max_vertices));
-    // The subset's hull lies inside the full one; inflate it about its centroid to the full
-    // volume so the collision surface errs both ways (a few 0.1 mm) instead of only inwards.
-    if (hull.volume > 0.0 && full_volume > hull.volume) {
-      const double s = std::min(std::cbrt(full_volume / hull.volume), 1.1);
-      const VolumeIntegrals integrals = SurfaceIntegrals(hull.mesh, nullptr);
-      for (auto& v : hull.vertices) v = integrals.centroid + s * (v - integrals.centroid);
-      hull.mesh.vertices = hull.vertices;
-      hull.volume *= s * s * s;
+  const int n = static_cast<int>(hull.vertices.size());
+  if (max_vertices <= 0 || n <= max_vertices) return hull;
+  // Inner approximation by quickhull-like rounds: start from the extreme vertices along the
+  // axes, then add, per face of the current hull, the vertex farthest outside it (farthest
+  // first when the cap cuts a round short). Every kept vertex is a hull vertex, so the result
+  // lies inside the hull and misses at most the largest distance still outside it.
+  std::vector<bool> kept(n, false);
+  std::vector<int> subset;
+  auto keep = [&](int i) {
+    if (!kept[i]) {
+      kept[i] = true;
+      subset.push_back(i);
     }
+  };
+  for (int a = 0; a < 3; ++a) {
+    int lo = 0, hi = 0;
+    for (int i = 1; i < n; ++i) {
+      if (hull.vertices[i][a] < hull.vertices[lo][a]) lo = i;
+      if (hull.vertices[i][a] > hull.vertices[hi][a]) hi = i;
+    }
+    keep(lo);
+    keep(hi);
   }
-  return hull;
+  auto points_of = [&] {
+    std::vector<Eigen::Vector3d> points;
+    for (int i : subset) points.push_back(hull.vertices[i]);
+    return points;
+  };
+  ConvexHull inner = HullOf(points_of());
+  const double box_diagonal = [&] {
+    Eigen::AlignedBox3d box;
+    for (const auto& v : hull.vertices) box.extend(v);
+    return box.diagonal().norm();
+  }();
+  const double enough = 1e-6 * box_diagonal;  // nothing visible is left outside
+  while (static_cast<int>(subset.size()) < max_vertices) {
+    // Per face of `inner`, the farthest vertex outside it.
+    std::vector<Eigen::Vector3d> normals;
+    std::vector<double> offsets;
+    for (const Eigen::Vector4d& plane : inner.planes) {
+      normals.push_back(plane.head<3>());
+      offsets.push_back(plane.w());
+    }
+    std::vector<std::pair<double, int>> farthest(normals.size(), {enough, -1});
+    for (int i = 0; i < n; ++i) {
+      if (kept[i]) continue;
+      int face = -1;
+      double best = -std::numeric_limits<double>::infinity();
+      for (size_t f = 0; f < normals.size(); ++f) {
+        const double d = normals[f].dot(hull.vertices[i]) - offsets[f];
+        if (d > best) {
+          best = d;
+          face = static_cast<int>(f);
+        }
+      }
+      if (face >= 0 && best > farthest[face].first) farthest[face] = {best, i};
+    }
+    std::vector<std::pair<double, int>> candidates;
+    for (const auto& [d, i] : farthest) {
+      if (i >= 0) candidates.push_back({-d, i});
+    }
+    if (candidates.empty()) break;
+    std::sort(candidates.begin(), candidates.end());
+    for (const auto& [minus_d, i] : candidates) {
+      if (static_cast<int>(subset.size()) >= max_vertices) break;
+      keep(i);
+    }
+    inner = HullOf(points_of());
+  }
+  return inner;
 }
 
 VolumeIntegrals HullIntegrals(const ConvexHull& hull) {

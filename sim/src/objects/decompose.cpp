@@ -1,13 +1,20 @@
-// Approximate convex decomposition by recursive axis-aligned bisection (see objects_internal.h
-// and README.md). Why not HACD (libbullet-extras-dev): measured on a 40 mm L (exact answer:
-// two boxes) subdivided to 320 / 1280 triangles, HACD needed 0.2-0.4 s / 1.6-7.4 s and its
-// hulls overshot the L's volume by 8-38 % (often as much as the plain hull); this method
-// gives the two boxes at any tessellation and is deterministic by construction.
+// Convex decomposition driven by the hull fit (see objects_internal.h and README.md): recursive
+// axis-aligned bisection of the part's bounding box, each piece's hull computed exactly from
+// the surface clipped to the piece's box (plus the box corners inside the solid, for a closed
+// surface; plus the clipped surface moved inward by a shell thickness, for an open one), and
+// a piece split again while any of its surface samples lies farther than the tolerance from its
+// (vertex-capped) hull. Why not HACD (libbullet-extras-dev): measured on a 40 mm L (exact
+// answer: two boxes) subdivided to 320 / 1280 triangles, HACD needed 0.2-0.4 s / 1.6-7.4 s and
+// its hulls overshot the L's volume by 8-38 %; V-HACD and CoACD are not packaged in Debian 12.
 #include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <map>
+#include <memory>
+#include <set>
+#include <tuple>
 
 #include "objects_internal.h"
 
@@ -15,124 +22,7 @@ namespace affordbench {
 namespace objects_internal {
 namespace {
 
-using Index3 = std::array<int, 3>;
-
-// Solid occupancy on a regular grid, from z-ray winding numbers.
-class Voxels {
- public:
-  Voxels(const TriangleMesh& mesh, int voxels_along_longest_side) : mesh_(mesh) {
-    Eigen::AlignedBox3d box;
-    for (const auto& v : mesh.vertices) box.extend(v);
-    const Eigen::Vector3d size = box.sizes();
-    h_ = std::max(size.maxCoeff() / voxels_along_longest_side, 1e-12);
-    for (int a = 0; a < 3; ++a) {
-      n_[a] = std::max(1, static_cast<int>(std::ceil(size[a] / h_ - 1e-9)));
-    }
-    // Centre the grid on the box so that boundary voxels are cut symmetrically.
-    const Eigen::Vector3d extent(n_[0] * h_, n_[1] * h_, n_[2] * h_);
-    origin_ = box.center() - 0.5 * extent;
-    occupied_.assign(static_cast<size_t>(n_[0]) * n_[1] * n_[2], 0);
-    Fill();
-  }
-
-  const Index3& dims() const { return n_; }
-  double h() const { return h_; }
-  const Eigen::Vector3d& origin() const { return origin_; }
-  bool at(int i, int j, int k) const { return occupied_[Flat(i, j, k)] != 0; }
-  Eigen::Vector3d Centre(int i, int j, int k) const {
-    return origin_ + h_ * Eigen::Vector3d(i + 0.5, j + 0.5, k + 0.5);
-  }
-
-  // Winding number of the surface around p (> 0 inside), by a vertical ray.
-  bool Inside(const Eigen::Vector3d& p) const {
-    const Eigen::Vector2d q = Jittered(p.x(), p.y());
-    int winding = 0;
-    for (const auto& t : mesh_.triangles) {
-      double z = 0.0;
-      int w = 0;
-      if (Crossing(t, q, &z, &w) && z < p.z()) winding += w;
-    }
-    return winding > 0;
-  }
-
- private:
-  size_t Flat(int i, int j, int k) const {
-    return (static_cast<size_t>(k) * n_[1] + j) * n_[0] + i;
-  }
-
-  // Rays avoid passing exactly through mesh vertices and edges of grid-aligned (CAD) meshes.
-  Eigen::Vector2d Jittered(double x, double y) const {
-    return {x + 1.3e-4 * h_ * std::acos(-1.0), y + 1.7e-4 * h_ * std::exp(1.0)};
-  }
-
-  // Does the vertical line through q cross triangle t? Then z of the crossing and w = +1 if
-  // the ray enters the solid going up (outward normal pointing down), else -1.
-  bool Crossing(const Eigen::Vector3i& t, const Eigen::Vector2d& q, double* z, int* w) const {
-    const Eigen::Vector3d& a = mesh_.vertices[t[0]];
-    const Eigen::Vector3d& b = mesh_.vertices[t[1]];
-    const Eigen::Vector3d& c = mesh_.vertices[t[2]];
-    const double d = (b.x() - a.x()) * (c.y() - a.y()) - (c.x() - a.x()) * (b.y() - a.y());
-    if (d == 0.0) return false;  // vertical triangle
-    const double u = ((b.x() - q.x()) * (c.y() - q.y()) - (c.x() - q.x()) * (b.y() - q.y())) / d;
-    const double v = ((c.x() - q.x()) * (a.y() - q.y()) - (a.x() - q.x()) * (c.y() - q.y())) / d;
-    const double s = 1.0 - u - v;
-    if (u < 0 || v < 0 || s < 0) return false;
-    *z = u * a.z() + v * b.z() + s * c.z();
-    *w = d < 0 ? 1 : -1;  // d is twice the projected area: its sign is the normal's z sign
-    return true;
-  }
-
-  void Fill() {
-    std::vector<std::vector<std::pair<double, int>>> columns(static_cast<size_t>(n_[0]) * n_[1]);
-    for (const auto& t : mesh_.triangles) {
-      Eigen::AlignedBox2d tb;
-      for (int k = 0; k < 3; ++k) tb.extend(mesh_.vertices[t[k]].head<2>());
-      const int i0 = std::max(0, int(std::floor((tb.min().x() - origin_.x()) / h_ - 0.5)));
-      const int i1 = std::min(n_[0] - 1, int(std::ceil((tb.max().x() - origin_.x()) / h_)));
-      const int j0 = std::max(0, int(std::floor((tb.min().y() - origin_.y()) / h_ - 0.5)));
-      const int j1 = std::min(n_[1] - 1, int(std::ceil((tb.max().y() - origin_.y()) / h_)));
-      for (int j = j0; j <= j1; ++j) {
-        for (int i = i0; i <= i1; ++i) {
-          const Eigen::Vector3d c = Centre(i, j, 0);
-          double z = 0.0;
-          int w = 0;
-          if (Crossing(t, Jittered(c.x(), c.y()), &z, &w)) {
-            columns[static_cast<size_t>(j) * n_[0] + i].emplace_back(z, w);
-          }
-        }
-      }
-    }
-    for (int j = 0; j < n_[1]; ++j) {
-      for (int i = 0; i < n_[0]; ++i) {
-        auto& crossings = columns[static_cast<size_t>(j) * n_[0] + i];
-        std::sort(crossings.begin(), crossings.end());
-        size_t next = 0;
-        int winding = 0;
-        for (int k = 0; k < n_[2]; ++k) {
-          const double z = Centre(i, j, k).z();
-          while (next < crossings.size() && crossings[next].first < z) {
-            winding += crossings[next++].second;
-          }
-          occupied_[Flat(i, j, k)] = winding > 0 ? 1 : 0;
-        }
-      }
-    }
-  }
-
-  const TriangleMesh& mesh_;
-  double h_ = 0.0;
-  Index3 n_{1, 1, 1};
-  Eigen::Vector3d origin_;
-  std::vector<uint8_t> occupied_;
-};
-
-// A piece: the solid inside the voxel-aligned box [lo, hi).
-struct Piece {
-  Index3 lo, hi;
-  int voxel_count = 0;
-  ConvexHull hull;      // exact hull of solid ∩ box (uncapped)
-  double excess = 0.0;  // hull volume minus the solid's (voxel) volume in the box
-};
+constexpr double kInf = std::numeric_limits<double>::infinity();
 
 // Sutherland-Hodgman clip of a polygon against one axis-aligned half-space.
 std::vector<Eigen::Vector3d> Clip(const std::vector<Eigen::Vector3d>& polygon, int axis,
@@ -155,90 +45,291 @@ std::vector<Eigen::Vector3d> Clip(const std::vector<Eigen::Vector3d>& polygon, i
   return out;
 }
 
+// A piece: the part of the object inside an axis-aligned box (outer faces at infinity), or
+// after merging, inside a union of such boxes.
+struct Piece {
+  std::vector<Eigen::AlignedBox3d> boxes;  // one until merged
+  std::vector<int> triangles;              // those whose bounds meet the box (until merged)
+  std::vector<int> samples;                // evaluation samples inside the box(es)
+  std::vector<Eigen::Vector3d> exact;      // vertices of the piece's exact (uncapped) hull
+  ConvexHull hull;                         // of the piece, vertex-capped
+  // Area (m^2) of the piece's surface farther than the tolerance from its hull, plus the area
+  // of its hull's surface off the object.
+  double misfit_area = 0.0;
+  bool final = false;  // cannot be split further
+  bool alive = true;   // not merged into another piece
+};
+
+bool Touch(const Eigen::AlignedBox3d& a, const Eigen::AlignedBox3d& b) {
+  for (int k = 0; k < 3; ++k) {
+    if (a.max()[k] != b.min()[k] && a.min()[k] != b.max()[k]) continue;
+    bool overlap = true;
+    for (int m = 0; m < 3 && overlap; ++m) {
+      if (m == k) continue;
+      overlap = std::min(a.max()[m], b.max()[m]) > std::max(a.min()[m], b.min()[m]);
+    }
+    if (overlap) return true;
+  }
+  return false;
+}
+
+bool Adjacent(const Piece& a, const Piece& b) {
+  for (const auto& x : a.boxes) {
+    for (const auto& y : b.boxes) {
+      if (Touch(x, y)) return true;
+    }
+  }
+  return false;
+}
+
 class Decomposer {
  public:
-  Decomposer(const TriangleMesh& mesh, const DecompositionParams& params)
-      : mesh_(mesh), params_(params), voxels_(mesh, params.voxels_along_longest_side) {
-    double closure = 0.0;
-    total_volume_ = SurfaceIntegrals(mesh, &closure).volume;
+  Decomposer(const TriangleMesh& mesh, bool closed, const DecompositionParams& params)
+      : mesh_(mesh), closed_(closed), params_(params), surface_(mesh) {
+    for (const auto& v : mesh.vertices) bounds_.extend(v);
     for (const auto& t : mesh.triangles) {
       Eigen::AlignedBox3d b;
       for (int k = 0; k < 3; ++k) b.extend(mesh.vertices[t[k]]);
       triangle_boxes_.push_back(b);
+      const Eigen::Vector3d n = (mesh.vertices[t[1]] - mesh.vertices[t[0]])
+                                    .cross(mesh.vertices[t[2]] - mesh.vertices[t[0]]);
+      normals_.push_back(n.norm() > 0 ? Eigen::Vector3d(n.normalized()) : Eigen::Vector3d::Zero());
     }
+    for (const SurfaceSample& s : SampleSurface(mesh, params.samples, 0x5eedf17ull)) {
+      samples_.push_back(s.p);
+      sample_triangles_.push_back(s.triangle);
+    }
+    area_ = SurfaceArea(mesh);
+    sample_area_ = area_ / std::max<size_t>(1, samples_.size());
+    if (closed_) winding_ = std::make_unique<WindingIndex>(mesh);
+    if (!closed_) {
+      // Per triangle, how far its shell reaches behind it: the shell thickness, or less where
+      // another sheet of the surface is near (the other side of a thin wall), so that the
+      // shell does not poke through it.
+      for (size_t t = 0; t < mesh.triangles.size(); ++t) {
+        const Eigen::Vector3d c =
+            (mesh.vertices[mesh.triangles[t][0]] + mesh.vertices[mesh.triangles[t][1]] +
+             mesh.vertices[mesh.triangles[t][2]]) /
+            3.0;
+        double thickness = params.shell_thickness_m;
+        while (thickness > 0.2 * params.shell_thickness_m &&
+               surface_.Distance(c - thickness * normals_[t], thickness) < 0.5 * thickness) {
+          thickness *= 0.7;
+        }
+        shell_offsets_.push_back(thickness * normals_[t]);
+      }
+    }
+    // Far beyond graspable sizes (a millimetre file read as metres) a millimetre means nothing:
+    // the tolerances grow with the object.
+    const double diagonal = bounds_.diagonal().norm();
+    tolerance_m_ = std::max(params_.tolerance_m, 1e-3 * diagonal);
+    min_piece_size_m_ = std::max(params_.min_piece_size_m, 2e-3 * diagonal);
+    // An open surface's hulls reach the shell thickness inward by construction.
+    overhang_tolerance_m_ = closed_ ? tolerance_m_ : params_.shell_thickness_m + tolerance_m_;
   }
 
   std::vector<ConvexHull> Run() {
     std::vector<Piece> pieces;
-    pieces.push_back(MakePiece({0, 0, 0}, voxels_.dims()));
-    std::vector<bool> final(1, false);
-    const double tolerance = params_.max_excess_fraction * total_volume_;
-    while (static_cast<int>(pieces.size()) < params_.max_hulls) {
+    {
+      Piece root;
+      root.boxes = {
+          Eigen::AlignedBox3d(Eigen::Vector3d::Constant(-kInf), Eigen::Vector3d::Constant(kInf))};
+      for (int t = 0; t < static_cast<int>(mesh_.triangles.size()); ++t)
+        root.triangles.push_back(t);
+      for (int s = 0; s < static_cast<int>(samples_.size()); ++s) root.samples.push_back(s);
+      Finish(root);
+      pieces.push_back(std::move(root));
+    }
+    // Misfits are cut away worst first until what remains is within the budget (a few scan
+    // pits or burrs are not worth a hull each) or the hull cap is reached.
+    // Surfaces that no affordable number of hulls fits (noise beyond the tolerance) stop when
+    // the misfit no longer shrinks: less than 5 % over the last 128 cuts.
+    const double budget = params_.misfit_budget * area_;
+    std::vector<double> history;
+    while (static_cast<int>(pieces.size()) < params_.max_split_pieces) {
+      double total = 0.0;
       int worst = -1;
-      for (size_t p = 0; p < pieces.size(); ++p) {
-        if (final[p] || pieces[p].excess <= tolerance) continue;
-        if (worst < 0 || pieces[p].excess > pieces[worst].excess) worst = static_cast<int>(p);
+      for (int p = 0; p < static_cast<int>(pieces.size()); ++p) {
+        total += pieces[p].misfit_area;
+        if (pieces[p].final || pieces[p].misfit_area == 0.0) continue;
+        if (worst < 0 || pieces[p].misfit_area > pieces[worst].misfit_area) worst = p;
       }
-      if (worst < 0) break;
+      if (worst < 0 || total <= budget) break;
+      history.push_back(total);
+      constexpr size_t kStallWindow = 128;
+      if (history.size() > 2 * kStallWindow &&
+          total > 0.95 * history[history.size() - 1 - kStallWindow]) {
+        break;
+      }
       Piece left, right;
       if (!Split(pieces[worst], &left, &right)) {
-        final[worst] = true;
+        pieces[worst].final = true;
         continue;
       }
-      pieces[worst] = std::move(left);
-      final[worst] = false;
-      if (right.hull.volume > 0.0 || right.voxel_count > 0) {
-        pieces.push_back(std::move(right));
-        final.push_back(false);
+      const bool keep_left = left.hull.volume > 0.0, keep_right = right.hull.volume > 0.0;
+      if (!keep_left && !keep_right) {
+        pieces[worst].final = true;
+        continue;
       }
-      if (pieces[worst].hull.volume <= 0.0 && pieces[worst].voxel_count == 0) {
-        pieces.erase(pieces.begin() + worst);
-        final.erase(final.begin() + worst);
-      }
+      pieces[worst] = std::move(keep_left ? left : right);
+      if (keep_left && keep_right) pieces.push_back(std::move(right));
     }
+    MergeWhileFit(pieces);
     std::vector<ConvexHull> hulls;
-    for (const Piece& p : pieces) {
-      if (p.hull.volume <= 0.0) continue;
-      hulls.push_back(ComputeHull(p.hull.vertices, params_.max_hull_vertices));
+    for (Piece& p : pieces) {
+      if (p.alive && p.hull.volume > 0.0) hulls.push_back(std::move(p.hull));
     }
     return hulls;
   }
 
  private:
-  Piece MakePiece(const Index3& lo, const Index3& hi) const {
-    Piece piece;
-    piece.lo = lo;
-    piece.hi = hi;
-    for (int k = lo[2]; k < hi[2]; ++k) {
-      for (int j = lo[1]; j < hi[1]; ++j) {
-        for (int i = lo[0]; i < hi[0]; ++i) piece.voxel_count += voxels_.at(i, j, k);
+  // The piece's exact hull (capped) and how many of its samples it misses or buries, plus
+  // how many samples of its hull's surface lie outside the solid and off its surface (a hull
+  // spanning empty space).
+  void Finish(Piece& piece) const {
+    const ConvexHull exact = ComputeHull(PiecePoints(piece));
+    piece.exact = exact.vertices;
+    piece.hull = CapHull(exact, params_.max_hull_vertices);
+    piece.misfit_area = MisfitArea(piece.hull, piece.samples, piece.boxes);
+  }
+
+  // Stops counting once the area exceeds `limit`.
+  double MisfitArea(const ConvexHull& hull, const std::vector<int>& samples,
+                    const std::vector<Eigen::AlignedBox3d>& boxes, double limit = kInf) const {
+    if (hull.volume <= 0.0) return sample_area_ * static_cast<double>(samples.size());
+    const PolytopeQuery query(hull);
+    const double on_face = 1e-9 * bounds_.diagonal().norm();
+    int misfits = 0;
+    for (int s : samples) {
+      const Eigen::Vector3d& p = samples_[s];
+      const double d = query.SignedPlaneDistance(p);
+      if (d < -tolerance_m_) {
+        ++misfits;  // the hull bulges beyond the surface here
+      } else if (d > tolerance_m_) {
+        // Missed, unless the sample lies on a face of a box: the neighbour covers it then.
+        bool on_boundary = false;
+        for (const auto& box : boxes) {
+          for (int a = 0; a < 3; ++a) {
+            on_boundary = on_boundary || std::abs(p[a] - box.min()[a]) <= on_face ||
+                          std::abs(p[a] - box.max()[a]) <= on_face;
+          }
+        }
+        if (!on_boundary) ++misfits;
+      }
+      if (sample_area_ * misfits > limit) return sample_area_ * misfits;
+    }
+    // The hull's surface off the object: estimated from random samples and, so that a face
+    // bridging a small concavity is never missed, from every face's centroid (weighted by the
+    // face's area); the larger estimate counts.
+    const double surface_misfit = sample_area_ * misfits;
+    const double hull_sample_area = SurfaceArea(hull.mesh) / params_.hull_samples;
+    double random = 0.0, faces = 0.0;
+    for (const SurfaceSample& q : SampleSurface(hull.mesh, params_.hull_samples, 17)) {
+      if (Overhang(q.p, overhang_tolerance_m_) > 0.0) random += hull_sample_area;
+      if (surface_misfit + random > limit) return surface_misfit + random;
+    }
+    for (const Eigen::Vector3i& t : hull.mesh.triangles) {
+      const Eigen::Vector3d& a = hull.mesh.vertices[t[0]];
+      const Eigen::Vector3d& b = hull.mesh.vertices[t[1]];
+      const Eigen::Vector3d& c = hull.mesh.vertices[t[2]];
+      if (Overhang((a + b + c) / 3.0, overhang_tolerance_m_) > 0.0) {
+        faces += 0.5 * (b - a).cross(c - a).norm();
+        if (surface_misfit + faces > limit) return surface_misfit + faces;
       }
     }
-    piece.hull = ComputeHull(ClippedPoints(lo, hi));
-    const double h = voxels_.h();
-    piece.excess = piece.hull.volume - piece.voxel_count * h * h * h;
-    return piece;
+    return surface_misfit + std::max(random, faces);
   }
 
-  Eigen::AlignedBox3d GeometricBox(const Index3& lo, const Index3& hi) const {
-    const double h = voxels_.h();
-    const Eigen::Vector3d o = voxels_.origin();
-    Eigen::Vector3d min = o + h * Eigen::Vector3d(lo[0], lo[1], lo[2]);
-    Eigen::Vector3d max = o + h * Eigen::Vector3d(hi[0], hi[1], hi[2]);
-    // The outermost faces of the grid enclose the whole surface.
-    for (int a = 0; a < 3; ++a) {
-      if (lo[a] == 0) min[a] = -std::numeric_limits<double>::infinity();
-      if (hi[a] == voxels_.dims()[a]) max[a] = std::numeric_limits<double>::infinity();
+  // Greedy merging of adjacent pieces whose merged hull fits as well as the two did (the
+  // bisection cuts whole pieces, so it splits regions that fitted already): the pair adding
+  // the least hull volume first.
+  void MergeWhileFit(std::vector<Piece>& pieces) const {
+    struct Candidate {
+      double added_volume;
+      int a, b;
+      bool operator<(const Candidate& o) const {
+        return std::tie(added_volume, a, b) < std::tie(o.added_volume, o.a, o.b);
+      }
+    };
+    const int n = static_cast<int>(pieces.size());
+    std::vector<std::vector<int>> neighbours(n);
+    for (int a = 0; a < n; ++a) {
+      for (int b = a + 1; b < n; ++b) {
+        if (pieces[a].hull.volume > 0.0 && pieces[b].hull.volume > 0.0 &&
+            Adjacent(pieces[a], pieces[b])) {
+          neighbours[a].push_back(b);
+          neighbours[b].push_back(a);
+        }
+      }
     }
-    return Eigen::AlignedBox3d(min, max);
+    std::set<Candidate> queue;
+    std::map<std::pair<int, int>, Piece> merged;
+    auto consider = [&](int a, int b) {
+      if (a > b) std::swap(a, b);
+      Piece m;
+      m.boxes = pieces[a].boxes;
+      m.boxes.insert(m.boxes.end(), pieces[b].boxes.begin(), pieces[b].boxes.end());
+      m.samples = pieces[a].samples;
+      m.samples.insert(m.samples.end(), pieces[b].samples.begin(), pieces[b].samples.end());
+      std::vector<Eigen::Vector3d> points = pieces[a].exact;
+      points.insert(points.end(), pieces[b].exact.begin(), pieces[b].exact.end());
+      const ConvexHull exact = ComputeHull(points);
+      m.exact = exact.vertices;
+      m.hull = CapHull(exact, params_.max_hull_vertices);
+      const double allowed = pieces[a].misfit_area + pieces[b].misfit_area;
+      m.misfit_area = MisfitArea(m.hull, m.samples, m.boxes, allowed);
+      if (m.misfit_area > allowed) return;
+      queue.insert({exact.volume - pieces[a].hull.volume - pieces[b].hull.volume, a, b});
+      merged[{a, b}] = std::move(m);
+    };
+    for (int a = 0; a < n; ++a) {
+      for (int b : neighbours[a]) {
+        if (a < b) consider(a, b);
+      }
+    }
+    while (!queue.empty()) {
+      const Candidate best = *queue.begin();
+      queue.erase(queue.begin());
+      const auto found = merged.find({best.a, best.b});
+      if (found == merged.end()) continue;
+      const int a = best.a, b = best.b;
+      pieces[a] = std::move(found->second);
+      pieces[b].alive = false;
+      // Drop every candidate of a or b; a's neighbours become those of both.
+      for (auto it = merged.begin(); it != merged.end();) {
+        const bool stale = it->first.first == a || it->first.second == a || it->first.first == b ||
+                           it->first.second == b;
+        it = stale ? merged.erase(it) : std::next(it);
+      }
+      std::set<int> around(neighbours[a].begin(), neighbours[a].end());
+      around.insert(neighbours[b].begin(), neighbours[b].end());
+      around.erase(a);
+      around.erase(b);
+      neighbours[a].assign(around.begin(), around.end());
+      for (int c : around) {
+        auto& list = neighbours[c];
+        list.erase(std::remove(list.begin(), list.end(), b), list.end());
+        if (std::find(list.begin(), list.end(), a) == list.end()) list.push_back(a);
+        consider(a, c);
+      }
+    }
   }
 
-  // Vertices of conv(solid ∩ box): the surface clipped to the box, plus box corners inside.
-  std::vector<Eigen::Vector3d> ClippedPoints(const Index3& lo, const Index3& hi) const {
-    const Eigen::AlignedBox3d box = GeometricBox(lo, hi);
+  // How far beyond `threshold` a point of a hull's surface lies off the object (0 if inside
+  // the solid or close to its surface).
+  double Overhang(const Eigen::Vector3d& p, double threshold) const {
+    if (closed_ && winding_->Inside(p)) return 0.0;
+    return std::max(0.0, surface_.Distance(p, threshold + tolerance_m_) - threshold);
+  }
+
+  // Vertices of conv(piece): the surface clipped to the box; for a closed surface, the box
+  // corners inside the solid; for an open one, the clipped surface moved inward by the shell
+  // thickness.
+  std::vector<Eigen::Vector3d> PiecePoints(const Piece& piece) const {
+    const Eigen::AlignedBox3d& box = piece.boxes.front();
     std::vector<Eigen::Vector3d> points;
-    for (size_t t = 0; t < mesh_.triangles.size(); ++t) {
-      if (!box.intersects(triangle_boxes_[t])) continue;
+    const double scale = bounds_.diagonal().norm();
+    for (int t : piece.triangles) {
       std::vector<Eigen::Vector3d> polygon;
       for (int k = 0; k < 3; ++k) polygon.push_back(mesh_.vertices[mesh_.triangles[t][k]]);
       if (!FacesIntoBox(polygon, box)) continue;
@@ -250,25 +341,28 @@ class Decomposer {
           }
         }
       }
-      // A triangle that only touches the box (along an edge or a vertex) adds nothing of the
-      // solid's interior: drop clipped polygons without area.
+      // A triangle that only touches the box (along an edge or at a vertex) adds nothing.
       if (polygon.size() < 3) continue;
       Eigen::Vector3d area = Eigen::Vector3d::Zero();
       for (size_t k = 1; k + 1 < polygon.size(); ++k) {
         area += (polygon[k] - polygon[0]).cross(polygon[k + 1] - polygon[0]);
       }
-      const double scale = voxels_.h() * voxels_.dims()[0];
       if (area.norm() <= 1e-12 * scale * scale) continue;
       points.insert(points.end(), polygon.begin(), polygon.end());
-    }
-    for (int c = 0; c < 8; ++c) {
-      Eigen::Vector3d corner;
-      bool finite = true;
-      for (int a = 0; a < 3; ++a) {
-        corner[a] = (c >> a) & 1 ? box.max()[a] : box.min()[a];
-        finite = finite && std::isfinite(corner[a]);
+      if (!closed_) {
+        for (const auto& p : polygon) points.push_back(p - shell_offsets_[t]);
       }
-      if (finite && voxels_.Inside(corner)) points.push_back(corner);
+    }
+    if (closed_) {
+      for (int c = 0; c < 8; ++c) {
+        Eigen::Vector3d corner;
+        bool finite = true;
+        for (int a = 0; a < 3; ++a) {
+          corner[a] = (c >> a) & 1 ? box.max()[a] : box.min()[a];
+          finite = finite && std::isfinite(corner[a]);
+        }
+        if (finite && winding_->Inside(corner)) points.push_back(corner);
+      }
     }
     return points;
   }
@@ -276,7 +370,7 @@ class Decomposer {
   // A triangle lying in one of the box's faces bounds the solid on one side only: it belongs
   // to the box only if the solid is inside (outward normal pointing out of the box).
   bool FacesIntoBox(const std::vector<Eigen::Vector3d>& tri, const Eigen::AlignedBox3d& box) const {
-    const double eps = 1e-9 * voxels_.h() * voxels_.dims()[0];
+    const double eps = 1e-9 * bounds_.diagonal().norm();
     const Eigen::Vector3d n = (tri[1] - tri[0]).cross(tri[2] - tri[0]);
     for (int a = 0; a < 3; ++a) {
       for (int side = 0; side < 2; ++side) {
@@ -290,104 +384,141 @@ class Decomposer {
     return true;
   }
 
-  // Hull volume of the occupied voxel centres in [lo, hi): per (i, j) column its lowest and
-  // highest occupied voxel span the same hull as the whole column.
-  double VoxelHullVolume(const Index3& lo, const Index3& hi) const {
-    std::vector<Eigen::Vector3d> points;
-    for (int j = lo[1]; j < hi[1]; ++j) {
-      for (int i = lo[0]; i < hi[0]; ++i) {
-        int k_min = -1, k_max = -1;
-        for (int k = lo[2]; k < hi[2]; ++k) {
-          if (!voxels_.at(i, j, k)) continue;
-          if (k_min < 0) k_min = k;
-          k_max = k;
-        }
-        if (k_min < 0) continue;
-        points.push_back(voxels_.Centre(i, j, k_min));
-        if (k_max != k_min) points.push_back(voxels_.Centre(i, j, k_max));
+  // Estimated misfit of splitting `samples` at `plane` along `axis`: for each side, the hull
+  // of that side's samples, how far its samples lie inside it and how far its surface lies off
+  // the object, beyond a fraction of the tolerance, weighted by area (the exact hulls are
+  // computed only for the chosen cut).
+  double SplitCost(const std::vector<int>& samples, double sample_area, int axis,
+                   double plane) const {
+    double cost = 0.0;
+    const double slack = 0.25 * tolerance_m_;
+    for (int side = 0; side < 2; ++side) {
+      std::vector<Eigen::Vector3d> points;
+      for (int s : samples) {
+        if ((samples_[s][axis] < plane) == (side == 0)) points.push_back(samples_[s]);
       }
-    }
-    return points.size() < 4 ? 0.0 : ComputeHull(points).volume;
-  }
-
-  bool Split(const Piece& piece, Piece* left, Piece* right) const {
-    // Occupied extent of the piece (candidate planes cut through it).
-    Index3 olo = piece.hi, ohi = piece.lo;
-    for (int k = piece.lo[2]; k < piece.hi[2]; ++k) {
-      for (int j = piece.lo[1]; j < piece.hi[1]; ++j) {
-        for (int i = piece.lo[0]; i < piece.hi[0]; ++i) {
-          if (!voxels_.at(i, j, k)) continue;
-          const Index3 v{i, j, k};
-          for (int a = 0; a < 3; ++a) {
-            olo[a] = std::min(olo[a], v[a]);
-            ohi[a] = std::max(ohi[a], v[a] + 1);
+      const size_t n_surface = points.size();
+      if (n_surface < 4) continue;
+      if (!closed_) {  // the shell behind an open surface, as the piece's hull will have it
+        for (int s : samples) {
+          if ((samples_[s][axis] < plane) == (side == 0)) {
+            points.push_back(samples_[s] - shell_offsets_[sample_triangles_[s]]);
           }
         }
       }
+      const ConvexHull hull = ComputeHull(points);
+      if (hull.volume <= 0.0) continue;
+      const PolytopeQuery query(hull);
+      for (size_t k = 0; k < n_surface; ++k) {
+        cost += sample_area * std::max(0.0, -query.SignedPlaneDistance(points[k]) - slack);
+      }
+      const int n = params_.split_hull_samples;
+      const double hull_sample_area = SurfaceArea(hull.mesh) / n;
+      const double threshold = overhang_tolerance_m_ - tolerance_m_ + slack;
+      for (const SurfaceSample& q : SampleSurface(hull.mesh, n, 29)) {
+        cost += hull_sample_area * Overhang(q.p, threshold);
+      }
     }
-    double best_cost = std::numeric_limits<double>::infinity();
-    int best_axis = -1, best_plane = 0;
+    return cost;
+  }
+
+  bool Split(const Piece& piece, Piece* left, Piece* right) const {
+    // The piece's samples, thinned for the candidate evaluation.
+    std::vector<int> subset;
+    const size_t stride =
+        std::max<size_t>(1, piece.samples.size() / static_cast<size_t>(params_.split_samples));
+    for (size_t i = 0; i < piece.samples.size(); i += stride) subset.push_back(piece.samples[i]);
+    const double subset_area = sample_area_ * static_cast<double>(stride);
+    Eigen::AlignedBox3d extent;
+    for (int s : piece.samples) extent.extend(samples_[s]);
+    for (int t : piece.triangles) {
+      // Clip the surface's extent to the box: the cut must fall inside the material.
+      Eigen::AlignedBox3d b = triangle_boxes_[t].intersection(piece.boxes.front());
+      if (!b.isEmpty()) extent.extend(b);
+    }
+    extent = extent.intersection(piece.boxes.front());
+    // The deepest misfitting sample marks the concavity: a cut through it is often the right
+    // one (the reflex edge of an L).
+    Eigen::Vector3d deepest = extent.center();
+    {
+      const PolytopeQuery query(piece.hull);
+      double worst = 0.0;
+      for (int s : piece.samples) {
+        const double d = std::abs(query.SignedPlaneDistance(samples_[s]));
+        if (d > worst) {
+          worst = d;
+          deepest = samples_[s];
+        }
+      }
+    }
+    double best_cost = kInf;
+    int best_axis = -1;
+    double best_plane = 0.0;
     for (int a = 0; a < 3; ++a) {
-      const int span = ohi[a] - olo[a];
-      if (span < 2) continue;
-      const int count = std::min(span - 1, params_.max_candidate_planes_per_axis);
-      int previous = -1;
-      for (int m = 1; m <= count; ++m) {
-        const int plane = olo[a] + static_cast<int>(std::lround(double(span) * m / (count + 1)));
-        if (plane == previous || plane <= olo[a] || plane >= ohi[a]) continue;
-        previous = plane;
-        Index3 left_hi = ohi, right_lo = olo;
-        left_hi[a] = plane;
-        right_lo[a] = plane;
-        const double cost = VoxelHullVolume(olo, left_hi) + VoxelHullVolume(right_lo, ohi);
-        if (cost < best_cost) {
-          best_cost = cost;
+      const double lo = extent.min()[a], hi = extent.max()[a];
+      if (!(hi - lo > min_piece_size_m_)) continue;
+      const double margin = 0.5 * min_piece_size_m_;
+      // The middle, and the deepest misfit when it is inside (12 candidates instead of these
+      // 6 gave 5-15 % fewer hulls on the dev scans for ~1.5x the load time).
+      std::vector<double> planes = {lo + 0.5 * (hi - lo)};
+      if (deepest[a] > lo + margin && deepest[a] < hi - margin) planes.push_back(deepest[a]);
+      for (double plane : planes) {
+        const double cost = SplitCost(subset, subset_area, a, plane);
+        // Ties (e.g. no misfit estimated on either side) go to the longest axis's middle.
+        const double tie_break = 1e-12 * (hi - lo);
+        if (cost - tie_break < best_cost) {
+          best_cost = cost - tie_break;
           best_axis = a;
           best_plane = plane;
         }
       }
     }
     if (best_axis < 0) return false;
-    // Refine: every plane between the neighbours of the best coarse candidate (the concave
-    // corner of a CAD shape rarely falls on the coarse spacing).
-    {
-      const int a = best_axis;
-      const int step = (ohi[a] - olo[a]) / (params_.max_candidate_planes_per_axis + 1) + 1;
-      const int coarse = best_plane;
-      for (int plane = std::max(olo[a] + 1, coarse - step);
-           plane <= std::min(ohi[a] - 1, coarse + step); ++plane) {
-        if (plane == coarse) continue;
-        Index3 left_hi = ohi, right_lo = olo;
-        left_hi[a] = plane;
-        right_lo[a] = plane;
-        const double cost = VoxelHullVolume(olo, left_hi) + VoxelHullVolume(right_lo, ohi);
-        if (cost < best_cost) {
-          best_cost = cost;
-          best_plane = plane;
-        }
+    left->boxes = piece.boxes;
+    right->boxes = piece.boxes;
+    left->boxes.front().max()[best_axis] = best_plane;
+    right->boxes.front().min()[best_axis] = best_plane;
+    for (Piece* child : {left, right}) {
+      for (int t : piece.triangles) {
+        if (child->boxes.front().intersects(triangle_boxes_[t])) child->triangles.push_back(t);
       }
     }
-    Index3 left_hi = piece.hi, right_lo = piece.lo;
-    left_hi[best_axis] = best_plane;
-    right_lo[best_axis] = best_plane;
-    *left = MakePiece(piece.lo, left_hi);
-    *right = MakePiece(right_lo, piece.hi);
+    // A sample in the cut plane belongs to both sides (its face may be the boundary of either).
+    const double on_plane = 1e-9 * bounds_.diagonal().norm();
+    for (int s : piece.samples) {
+      const double x = samples_[s][best_axis];
+      if (x < best_plane + on_plane) left->samples.push_back(s);
+      if (x > best_plane - on_plane) right->samples.push_back(s);
+    }
+    Finish(*left);
+    Finish(*right);
     return true;
   }
 
   const TriangleMesh& mesh_;
-  DecompositionParams params_;
-  Voxels voxels_;
-  double total_volume_ = 0.0;
+  const bool closed_;
+  const DecompositionParams params_;
+  Eigen::AlignedBox3d bounds_;
   std::vector<Eigen::AlignedBox3d> triangle_boxes_;
+  std::vector<Eigen::Vector3d> normals_;
+  std::vector<Eigen::Vector3d> shell_offsets_;  // open surfaces: per triangle, inward
+  std::vector<Eigen::Vector3d> samples_;
+  std::vector<int> sample_triangles_;
+  std::unique_ptr<WindingIndex> winding_;
+  SurfaceDistance surface_;
+  double area_ = 0.0;
+  double sample_area_ = 0.0;
+  double overhang_tolerance_m_ = 0.0;
+  double tolerance_m_ = 0.0;
+  double min_piece_size_m_ = 0.0;
 };
 
 }  // namespace
 
-std::vector<ConvexHull> DecomposeConcave(const TriangleMesh& mesh,
-                                         const DecompositionParams& params) {
+std::vector<ConvexHull> DecomposeToFit(const TriangleMesh& mesh, bool closed,
+                                       const DecompositionParams& params) {
   std::vector<ConvexHull> hulls;
-  if (mesh.triangles.size() >= 4) hulls = Decomposer(mesh, params).Run();
+  if (mesh.triangles.size() >= 2) hulls = Decomposer(mesh, closed, params).Run();
   if (hulls.empty()) hulls.push_back(ComputeHull(mesh.vertices, params.max_hull_vertices));
   MergeHullsToCap(hulls, params.max_hulls, params.max_hull_vertices);
   return hulls;

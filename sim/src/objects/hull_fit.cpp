@@ -1,8 +1,10 @@
 // Hull fit (surface samples against the collision hulls), plausibility checks, hull export.
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <limits>
+#include <memory>
 #include <sstream>
 
 #include "affordbench/core/error.h"
@@ -12,125 +14,10 @@
 #include "objects_internal.h"
 
 namespace affordbench {
-namespace objects_internal {
-
-Eigen::Vector3d ClosestPointOnTriangle(const Eigen::Vector3d& p, const Eigen::Vector3d& a,
-                                       const Eigen::Vector3d& b, const Eigen::Vector3d& c) {
-  // Ericson, Real-Time Collision Detection, 5.1.5: Voronoi regions of the triangle.
-  const Eigen::Vector3d ab = b - a, ac = c - a, ap = p - a;
-  const double d1 = ab.dot(ap), d2 = ac.dot(ap);
-  if (d1 <= 0 && d2 <= 0) return a;
-  const Eigen::Vector3d bp = p - b;
-  const double d3 = ab.dot(bp), d4 = ac.dot(bp);
-  if (d3 >= 0 && d4 <= d3) return b;
-  const double vc = d1 * d4 - d3 * d2;
-  if (vc <= 0 && d1 >= 0 && d3 <= 0) return a + (d1 / (d1 - d3)) * ab;
-  const Eigen::Vector3d cp = p - c;
-  const double d5 = ab.dot(cp), d6 = ac.dot(cp);
-  if (d6 >= 0 && d5 <= d6) return c;
-  const double vb = d5 * d2 - d1 * d6;
-  if (vb <= 0 && d2 >= 0 && d6 <= 0) return a + (d2 / (d2 - d6)) * ac;
-  const double va = d3 * d6 - d5 * d4;
-  if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0) {
-    return b + ((d4 - d3) / ((d4 - d3) + (d5 - d6))) * (c - b);
-  }
-  const double denom = 1.0 / (va + vb + vc);
-  return a + ab * (vb * denom) + ac * (vc * denom);
-}
-
-PolytopeQuery::PolytopeQuery(const ConvexHull& hull) : mesh_(hull.mesh) {
-  for (const auto& v : mesh_.vertices) box_.extend(v);
-  for (const auto& t : mesh_.triangles) {
-    const Eigen::Vector3d& a = mesh_.vertices[t[0]];
-    Eigen::Vector3d n = (mesh_.vertices[t[1]] - a).cross(mesh_.vertices[t[2]] - a);
-    const double norm = n.norm();
-    if (!(norm > 0)) continue;
-    n /= norm;
-    normals_.push_back(n);
-    offsets_.push_back(n.dot(a));
-  }
-}
-
-double PolytopeQuery::SignedPlaneDistance(const Eigen::Vector3d& p) const {
-  double s = -std::numeric_limits<double>::infinity();
-  for (size_t f = 0; f < normals_.size(); ++f) s = std::max(s, normals_[f].dot(p) - offsets_[f]);
-  return s;
-}
-
-double PolytopeQuery::SignedDistance(const Eigen::Vector3d& p) const {
-  const double s = SignedPlaneDistance(p);
-  if (s <= 0.0) return s;  // inside: the nearest face plane is the exact depth
-  double best = std::numeric_limits<double>::infinity();
-  for (const auto& t : mesh_.triangles) {
-    const Eigen::Vector3d q =
-        ClosestPointOnTriangle(p, mesh_.vertices[t[0]], mesh_.vertices[t[1]], mesh_.vertices[t[2]]);
-    best = std::min(best, (q - p).squaredNorm());
-  }
-  return std::sqrt(best);
-}
-
-double PolytopeQuery::BoxDistance(const Eigen::Vector3d& p) const {
-  return (p - p.cwiseMax(box_.min()).cwiseMin(box_.max())).norm();
-}
-
-std::vector<SurfaceSample> SampleSurface(const TriangleMesh& mesh, int n, uint64_t seed) {
-  std::vector<double> cumulative;
-  cumulative.reserve(mesh.triangles.size());
-  double total = 0.0;
-  for (const Eigen::Vector3i& t : mesh.triangles) {
-    const Eigen::Vector3d& a = mesh.vertices[t[0]];
-    total += 0.5 * (mesh.vertices[t[1]] - a).cross(mesh.vertices[t[2]] - a).norm();
-    cumulative.push_back(total);
-  }
-  std::vector<SurfaceSample> samples;
-  if (!(total > 0.0) || n <= 0) return samples;
-  Rng rng(seed);
-  samples.reserve(n);
-  for (int i = 0; i < n; ++i) {
-    const double pick = rng.Uniform() * total;
-    const int tri = static_cast<int>(std::min<size_t>(
-        std::lower_bound(cumulative.begin(), cumulative.end(), pick) - cumulative.begin(),
-        cumulative.size() - 1));
-    const Eigen::Vector3i& t = mesh.triangles[tri];
-    double u = rng.Uniform(), v = rng.Uniform();
-    if (u + v > 1.0) {
-      u = 1.0 - u;
-      v = 1.0 - v;
-    }
-    const Eigen::Vector3d& a = mesh.vertices[t[0]];
-    samples.push_back({a + u * (mesh.vertices[t[1]] - a) + v * (mesh.vertices[t[2]] - a), tri});
-  }
-  return samples;
-}
-
-namespace {
-
-// Winding number test by a ray along +z (jittered off grid-aligned edges), over a subset of
-// the mesh's triangles (one part). > 0 inside.
-int Winding(const TriangleMesh& mesh, const std::vector<int>& triangles, const Eigen::Vector3d& p) {
-  const double qx = p.x() + 1.234567e-9, qy = p.y() + 2.345678e-9;
-  int winding = 0;
-  for (int t : triangles) {
-    const Eigen::Vector3d& a = mesh.vertices[mesh.triangles[t][0]];
-    const Eigen::Vector3d& b = mesh.vertices[mesh.triangles[t][1]];
-    const Eigen::Vector3d& c = mesh.vertices[mesh.triangles[t][2]];
-    const double d = (b.x() - a.x()) * (c.y() - a.y()) - (c.x() - a.x()) * (b.y() - a.y());
-    if (d == 0.0) continue;
-    const double u = ((b.x() - qx) * (c.y() - qy) - (c.x() - qx) * (b.y() - qy)) / d;
-    const double v = ((c.x() - qx) * (a.y() - qy) - (a.x() - qx) * (c.y() - qy)) / d;
-    const double s = 1.0 - u - v;
-    if (u < 0 || v < 0 || s < 0) continue;
-    const double z = u * a.z() + v * b.z() + s * c.z();
-    if (z > p.z()) winding += d > 0 ? 1 : -1;  // crossing an outward-up face going up: leaving
-  }
-  return winding;
-}
-
-}  // namespace
-}  // namespace objects_internal
 
 using objects_internal::ConvexHull;
 using objects_internal::PolytopeQuery;
+using objects_internal::WindingIndex;
 
 HullFit MeasureHullFit(const ObjectAsset& asset, const HullFitOptions& options) {
   HullFit fit;
@@ -143,43 +30,59 @@ HullFit MeasureHullFit(const ObjectAsset& asset, const HullFitOptions& options) 
   }
   for (const ConvexHull& h : hulls) queries.emplace_back(h);
 
-  // Parts whose closed surface can tell inside from outside (for the interior samples).
-  const int n_parts = static_cast<int>(asset.part_names.size());
-  std::vector<std::vector<int>> part_triangles(std::max(n_parts, 1));
-  std::vector<Eigen::AlignedBox3d> part_boxes(part_triangles.size());
+  // Per source part: its triangles, and an inside test if it is closed.
+  const int n_parts = std::max<int>(1, static_cast<int>(asset.part_names.size()));
+  std::vector<TriangleMesh> part_meshes(n_parts);
+  for (auto& m : part_meshes) m.vertices = asset.mesh.vertices;
   for (size_t t = 0; t < asset.mesh.triangles.size(); ++t) {
     const int part = t < asset.triangle_part.size() ? asset.triangle_part[t] : 0;
-    part_triangles[part].push_back(static_cast<int>(t));
-    for (int k = 0; k < 3; ++k)
-      part_boxes[part].extend(asset.mesh.vertices[asset.mesh.triangles[t][k]]);
+    part_meshes[std::clamp(part, 0, n_parts - 1)].triangles.push_back(asset.mesh.triangles[t]);
   }
-  const bool several_parts =
-      std::count_if(part_triangles.begin(), part_triangles.end(),
-                    [](const std::vector<int>& t) { return !t.empty(); }) > 1;
+  std::vector<std::unique_ptr<WindingIndex>> solids(n_parts);
+  std::vector<Eigen::AlignedBox3d> part_boxes(n_parts);
+  int non_empty = 0;
+  for (int part = 0; part < n_parts; ++part) {
+    const TriangleMesh& m = part_meshes[part];
+    if (m.triangles.empty()) continue;
+    ++non_empty;
+    std::vector<Eigen::Vector3d> used;
+    for (const auto& t : m.triangles) {
+      for (int k = 0; k < 3; ++k) {
+        used.push_back(m.vertices[t[k]]);
+        part_boxes[part].extend(m.vertices[t[k]]);
+      }
+    }
+    double closure = 0.0;
+    const double volume = objects_internal::SurfaceIntegrals(m, &closure).volume;
+    if (objects_internal::ClosedEnough(closure, volume,
+                                       objects_internal::ComputeHull(used).volume)) {
+      solids[part] = std::make_unique<WindingIndex>(m);
+    }
+  }
+  auto inside_solid = [&](const Eigen::Vector3d& p, int except_part) {
+    for (int part = 0; part < n_parts; ++part) {
+      if (part == except_part || !solids[part] || !part_boxes[part].contains(p)) continue;
+      if (solids[part]->Inside(p)) return true;
+    }
+    return false;
+  };
 
-  const std::vector<objects_internal::SurfaceSample> samples =
-      objects_internal::SampleSurface(asset.mesh, options.samples, options.seed);
+  // Surface samples: missed (outside every hull) and buried (deep inside one).
   int outside = 0, buried = 0;
   std::vector<std::pair<double, size_t>> order(queries.size());
-  for (const auto& sample : samples) {
+  for (const auto& sample :
+       objects_internal::SampleSurface(asset.mesh, options.samples, options.seed)) {
     const Eigen::Vector3d& p = sample.p;
-    if (several_parts) {
+    if (non_empty > 1) {
       const int own = sample.triangle < static_cast<int>(asset.triangle_part.size())
                           ? asset.triangle_part[sample.triangle]
                           : 0;
-      bool interior = false;
-      for (int part = 0; part < static_cast<int>(part_triangles.size()) && !interior; ++part) {
-        if (part == own || part_triangles[part].empty()) continue;
-        if (!part_boxes[part].contains(p)) continue;
-        interior = objects_internal::Winding(asset.mesh, part_triangles[part], p) > 0;
-      }
-      if (interior) {
+      if (inside_solid(p, own)) {
         ++fit.samples_interior;
         continue;
       }
     }
     ++fit.samples;
-    // Deepest containing hull, and the distance to the nearest hull when in none.
     double depth = 0.0;
     bool inside = false;
     for (size_t h = 0; h < queries.size(); ++h) {
@@ -206,6 +109,60 @@ HullFit MeasureHullFit(const ObjectAsset& asset, const HullFitOptions& options) 
   if (fit.samples > 0) {
     fit.outside_share = double(outside) / fit.samples;
     fit.buried_share = double(buried) / fit.samples;
+  }
+
+  // Collision-surface samples: hull faces that bound the collision geometry (not inside the
+  // object, not inside another hull), and how far they are from the object's surface.
+  {
+    TriangleMesh all_hulls;
+    std::vector<int> triangle_hull;
+    for (size_t h = 0; h < hulls.size(); ++h) {
+      const int offset = static_cast<int>(all_hulls.vertices.size());
+      all_hulls.vertices.insert(all_hulls.vertices.end(), hulls[h].mesh.vertices.begin(),
+                                hulls[h].mesh.vertices.end());
+      for (const auto& t : hulls[h].mesh.triangles) {
+        all_hulls.triangles.push_back(t + Eigen::Vector3i::Constant(offset));
+        triangle_hull.push_back(static_cast<int>(h));
+      }
+    }
+    const objects_internal::SurfaceDistance surface(asset.mesh);
+    const double inside_margin = 1e-6 * asset.bounds_O.diagonal().norm();
+    constexpr double kOverhangLimit_m = 0.05;
+    int overhang = 0;
+    // Most of the hulls' area may be cuts inside the object: draw batches until enough samples
+    // land on the collision surface (or 20 batches are spent).
+    std::vector<objects_internal::SurfaceSample> batch;
+    for (int round = 0; round < 20 && fit.collision_samples < options.samples; ++round) {
+      batch = objects_internal::SampleSurface(all_hulls, options.samples,
+                                              DeriveSeed(options.seed, {uint64_t(round)}));
+      for (const auto& sample : batch) {
+        if (fit.collision_samples >= options.samples) break;
+        const Eigen::Vector3d& p = sample.p;
+        const int own = triangle_hull[sample.triangle];
+        bool covered = false;
+        for (size_t h = 0; h < queries.size() && !covered; ++h) {
+          if (static_cast<int>(h) == own || queries[h].BoxDistance(p) > 0.0) continue;
+          covered = queries[h].SignedPlaneDistance(p) < -inside_margin;
+        }
+        if (covered) continue;  // a face between hulls
+        if (inside_solid(p, -1)) {
+          // Inside the material: a cut between hulls if it is away from the surface, else
+          // the collision surface just beneath the object's (a hull's face chords the surface).
+          if (surface.Distance(p, options.tolerance_m) < options.tolerance_m) {
+            ++fit.collision_samples;
+          }
+          continue;
+        }
+        ++fit.collision_samples;
+        const double d = surface.Distance(p, kOverhangLimit_m);
+        // An open surface has no inside: its hulls reach the shell thickness behind it.
+        const int source = std::clamp(asset.parts[own].source_part, 0, n_parts - 1);
+        const double allowance = solids[source] ? 0.0 : asset.shell_thickness_m;
+        if (d > options.tolerance_m + allowance) ++overhang;
+        fit.max_overhang_m = std::max(fit.max_overhang_m, d);
+      }
+    }
+    if (fit.collision_samples > 0) fit.overhang_share = double(overhang) / fit.collision_samples;
   }
 
   if (options.union_volume && !hulls.empty()) {
@@ -338,12 +295,17 @@ ObjectCheck CheckObject(const ObjectAsset& asset, const HullFitOptions& options)
             Mass(kPlausibleMaxMass_kg) + "): check the scale, or give the real mass with " +
             "--mass KG or `mass_kg:`");
   }
-  if (!check.fit.MeetsGoal()) {
+  const bool plausible_size = extent >= kPlausibleMinExtent_m && extent <= kPlausibleMaxExtent_m;
+  if (!plausible_size) {
+    add(Level::kInfo, "hull_fit", "hull fit not judged at this size (fix the scale first)");
+  } else if (!check.fit.MeetsGoal()) {
     add(Level::kWarning, "hull_fit",
-        "collision hulls miss " + Format("%.1f", 100 * check.fit.outside_share) +
-            " % and overshoot " + Format("%.1f", 100 * check.fit.buried_share) +
-            " % of the surface by more than " + Format("%g", 1000 * check.fit.tolerance_m) +
-            " mm (goal <= " + Format("%g", 100 * kHullFitGoalShare) +
+        "collision hulls miss " + Format("%.1f", 100 * check.fit.outside_share) + " % and bury " +
+            Format("%.1f", 100 * check.fit.buried_share) + " % of the surface by more than " +
+            Format("%g", 1000 * check.fit.tolerance_m) + " mm, and " +
+            Format("%.1f", 100 * check.fit.overhang_share) +
+            " % of the collision surface lies farther than that from it (goal <= " +
+            Format("%g", 100 * kHullFitGoalShare) +
             " % each): grasp outcomes near those parts are unreliable; look at the hulls with "
             "`affordbench object FILE --hulls-out hulls.obj`");
   }
@@ -361,6 +323,29 @@ ObjectCheck CheckObject(const ObjectAsset& asset, const HullFitOptions& options)
             " edges shared by more than two triangles)");
   }
   return check;
+}
+
+void ThrowIfWarnings(const ObjectCheck& check, const std::string& where) {
+  if (check.Warnings() == 0) return;
+  std::string lines;
+  for (const ObjectNote& n : check.notes) {
+    if (n.level == ObjectNote::Level::kWarning) lines += "\n  " + n.message;
+  }
+  throw InputError(where, "",
+                   "warnings are errors here; " + std::to_string(check.Warnings()) + " for " +
+                       check.name + ":" + lines);
+}
+
+CheckedObject LoadCheckedObject(const std::string& path, const ObjectLoadOptions& options,
+                                bool strict, const std::string& strict_where) {
+  CheckedObject out;
+  const auto start = std::chrono::steady_clock::now();
+  out.asset = LoadObjectMesh(path, options);
+  out.load_ms =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  out.check = CheckObject(out.asset);
+  if (strict) ThrowIfWarnings(out.check, strict_where);
+  return out;
 }
 
 void WriteHullsObj(const ObjectAsset& asset, const std::string& path) {

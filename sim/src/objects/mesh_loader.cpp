@@ -120,10 +120,11 @@ void CollectParts(const std::string& path, const aiScene* scene, const aiNode* n
 }  // namespace
 
 ObjectAsset LoadObjectMesh(const std::string& path, const ObjectLoadOptions& options) {
-  const std::string& mode = options.decomposition;
-  if (mode != "auto" && mode != "hull" && mode != "decompose") {
+  // "decompose" is the former name of "auto" (both decompose every part until it fits).
+  const std::string mode = options.decomposition == "decompose" ? "auto" : options.decomposition;
+  if (mode != "auto" && mode != "hull" && mode != "parts") {
     throw InputError(path, "decomposition",
-                     "unknown mode '" + mode + "'; expected auto, hull or decompose");
+                     "unknown mode '" + mode + "'; expected auto, hull or parts");
   }
   if (!(options.scale > 0.0) || !std::isfinite(options.scale)) {
     std::ostringstream s;

@@ -234,6 +234,42 @@ VolumeIntegrals SurfaceIntegrals(const TriangleMesh& mesh, double* closure_error
   return out;
 }
 
+VolumeIntegrals ShellIntegrals(const TriangleMesh& mesh) {
+  const Eigen::AlignedBox3d box = Bounds(mesh.vertices);
+  const Eigen::Vector3d r0 =
+      box.isEmpty() ? Eigen::Vector3d(Eigen::Vector3d::Zero()) : Eigen::Vector3d(box.center());
+  double area = 0.0;
+  Eigen::Vector3d first = Eigen::Vector3d::Zero();
+  Eigen::Matrix3d second = Eigen::Matrix3d::Zero();
+  for (const auto& t : mesh.triangles) {
+    const Eigen::Vector3d a = mesh.vertices[t[0]] - r0;
+    const Eigen::Vector3d b = mesh.vertices[t[1]] - r0;
+    const Eigen::Vector3d c = mesh.vertices[t[2]] - r0;
+    const double w = 0.5 * (b - a).cross(c - a).norm();
+    const Eigen::Vector3d s = a + b + c;
+    area += w;
+    first += w * s / 3.0;
+    // ∫ r r^T dA over a triangle = A/12 (a a^T + b b^T + c c^T + s s^T).
+    second += (w / 12.0) *
+              (a * a.transpose() + b * b.transpose() + c * c.transpose() + s * s.transpose());
+  }
+  VolumeIntegrals out;
+  out.volume = area;
+  out.centroid = r0;
+  if (area > 0.0) {
+    const Eigen::Vector3d d = first / area;
+    out.centroid = r0 + d;
+    out.second_moment = second - area * d * d.transpose();
+  }
+  return out;
+}
+
+VolumeIntegrals Scaled(VolumeIntegrals integrals, double factor) {
+  integrals.volume *= factor;
+  integrals.second_moment *= factor;
+  return integrals;
+}
+
 VolumeIntegrals Combine(const std::vector<VolumeIntegrals>& solids) {
   VolumeIntegrals out;
   Eigen::Vector3d first = Eigen::Vector3d::Zero();

@@ -30,10 +30,19 @@ void CheckOptions(const std::string& name, const ObjectLoadOptions& options) {
     throw InputError(name, "scale",
                      "expected a positive finite number, got " + Describe(options.scale));
   }
-  if (!(options.density_kg_m3 > 0.0) || !std::isfinite(options.density_kg_m3)) {
+  auto check_non_negative = [&](double value, const char* field, const char* unit) {
+    if (!(value >= 0.0) || !std::isfinite(value)) {
+      throw InputError(name, field,
+                       std::string("expected a finite number >= 0 (") + unit +
+                           "; 0 = not given), got " + Describe(value));
+    }
+  };
+  check_non_negative(options.density_kg_m3, "density", "kg/m^3");
+  check_non_negative(options.mass_kg, "mass_kg", "kg");
+  if (!(options.areal_density_kg_m2 > 0.0) || !std::isfinite(options.areal_density_kg_m2)) {
     throw InputError(
-        name, "density",
-        "expected a positive finite number (kg/m^3), got " + Describe(options.density_kg_m3));
+        name, "areal_density",
+        "expected a positive finite number (kg/m^2), got " + Describe(options.areal_density_kg_m2));
   }
   if (options.max_hulls < 1) {
     throw InputError(name, "max_hulls", "expected >= 1, got " + Describe(options.max_hulls));
@@ -66,10 +75,11 @@ ObjectAsset BuildAsset(const std::string& name, std::vector<PartMesh> parts,
   CheckOptions(name, options);
   size_t n_input_triangles = 0;
   Eigen::AlignedBox3d all_bounds;
+  const Eigen::Matrix3d R_OF = UpAxisRotation(options.up, name);
   for (auto& p : parts) {
     n_input_triangles += p.mesh.triangles.size();
     for (auto& v : p.mesh.vertices) {
-      v *= options.scale;
+      v = R_OF * (options.scale * v);
       if (!v.allFinite()) {
         throw InputError(
             name, "vertices",
@@ -132,7 +142,8 @@ ObjectAsset BuildAsset(const std::string& name, std::vector<PartMesh> parts,
   ObjectAsset asset;
   asset.name = name;
   asset.scale = options.scale;
-  asset.density_kg_m3 = options.density_kg_m3;
+  asset.up = options.up;
+  asset.R_OF = R_OF;
   asset.collision_margin_m = options.collision_margin_m;
 
   // Surface mesh: parts concatenated in order.
@@ -151,6 +162,7 @@ ObjectAsset BuildAsset(const std::string& name, std::vector<PartMesh> parts,
     }
   }
   for (const auto& v : asset.mesh.vertices) asset.bounds_O.extend(v);
+  asset.surface_area_m2 = area;
   if (!(area > 1e-12 * diag * diag)) {
     throw InputError(name, "", "the mesh has zero area");
   }
@@ -158,6 +170,10 @@ ObjectAsset BuildAsset(const std::string& name, std::vector<PartMesh> parts,
   // Collision hulls.
   DecompositionParams params;
   params.max_hulls = options.max_hulls;
+  params.max_split_pieces = 2 * options.max_hulls;
+  for (const auto& pp : prepared) {
+    if (!pp.surface_valid) asset.shell_thickness_m = params.shell_thickness_m;
+  }
   params.max_hull_vertices = options.max_hull_vertices;
   std::vector<std::vector<ConvexHull>> part_hulls(prepared.size());
   std::vector<ConvexHull> hulls;
@@ -180,16 +196,11 @@ ObjectAsset BuildAsset(const std::string& name, std::vector<PartMesh> parts,
   } else {
     for (size_t i = 0; i < prepared.size(); ++i) {
       const PreparedPart& pp = prepared[i];
-      bool decompose = false;
-      if (mode == "decompose") {
-        decompose = true;
-      } else if (mode == "auto") {
-        decompose = prepared.size() == 1 && pp.concave;
-      } else {  // "parts"
-        decompose = decompose_concave && pp.concave;
-      }
+      // "auto": every part decomposed until its hulls fit it (one hull if it is convex);
+      // "parts": one hull per part (procedural pieces are convex), unless asked otherwise.
+      const bool decompose = mode == "auto" || (mode == "parts" && decompose_concave && pp.concave);
       if (decompose) {
-        add(i, DecomposeConcave(pp.part.mesh, params));
+        add(i, DecomposeToFit(pp.part.mesh, pp.surface_valid, params));
       } else {
         add(i, {CapHull(pp.full_hull, options.max_hull_vertices)});
       }
@@ -237,11 +248,12 @@ ObjectAsset BuildAsset(const std::string& name, std::vector<PartMesh> parts,
     asset.hull_volume_m3 = ComputeHull(hull_points).volume;
   }
 
-  // Mass properties: per part from its closed surface, else from its hulls.
-  std::vector<VolumeIntegrals> solids;
+  // Mass properties. The solid: per part from its closed surface, else from its hulls.
+  std::vector<VolumeIntegrals> solids, shells;
   int n_surface = 0;
   for (size_t i = 0; i < prepared.size(); ++i) {
     const PreparedPart& pp = prepared[i];
+    shells.push_back(ShellIntegrals(pp.part.mesh));
     if (pp.surface_valid) {
       solids.push_back(pp.surface);
       ++n_surface;
@@ -256,19 +268,30 @@ ObjectAsset BuildAsset(const std::string& name, std::vector<PartMesh> parts,
     }
     solids.push_back(Combine(from_hulls));
   }
-  const VolumeIntegrals total = Combine(solids);
-  if (!(total.volume > 1e-9 * diag * diag * diag)) {
-    throw InputError(name, "",
-                     "the mesh encloses no volume (flat or open surface); expected "
-                     "a closed surface");
-  }
+  const VolumeIntegrals solid = Combine(solids);
   asset.volume_method = n_surface == static_cast<int>(prepared.size()) ? "surface"
                         : n_surface == 0                               ? "hulls"
                                                                        : "mixed";
-  asset.volume_m3 = total.volume;
-  asset.mass_kg = total.volume * options.density_kg_m3;
-  asset.p_OCm = total.centroid;
-  asset.I_Cm_O = InertiaFromSecondMoment(total.second_moment, options.density_kg_m3);
+  asset.volume_m3 = solid.volume;
+  // The mass distribution: a solid of the given density, or the default shell over the surface.
+  const bool solid_model = options.density_kg_m3 > 0.0;
+  if (solid_model && !(solid.volume > 1e-9 * diag * diag * diag)) {
+    throw InputError(name, "density",
+                     "the mesh encloses no volume (flat or open surface) for a density to fill; "
+                     "give the mass instead (mass_kg)");
+  }
+  VolumeIntegrals mass = solid_model ? Scaled(solid, options.density_kg_m3)
+                                     : Scaled(Combine(shells), options.areal_density_kg_m2);
+  asset.mass_model = solid_model ? "density" : "areal";
+  if (options.mass_kg > 0.0) {
+    mass = Scaled(mass, options.mass_kg / mass.volume);
+    asset.mass_model += ", mass_kg";
+  }
+  asset.mass_kg = mass.volume;
+  asset.density_kg_m3 = solid.volume > 0.0 ? asset.mass_kg / solid.volume : 0.0;
+  if (solid_model && options.mass_kg == 0.0) asset.density_kg_m3 = options.density_kg_m3;
+  asset.p_OCm = mass.centroid;
+  asset.I_Cm_O = InertiaFromSecondMoment(mass.second_moment, 1.0);
   return asset;
 }
 
@@ -277,7 +300,7 @@ ObjectAsset BuildAsset(const std::string& name, std::vector<PartMesh> parts,
 ObjectAsset ObjectFromParts(const std::string& name, const std::vector<TriangleMesh>& parts,
                             double density_kg_m3, bool decompose_concave) {
   ObjectLoadOptions options;
-  options.density_kg_m3 = density_kg_m3;
+  options.density_kg_m3 = density_kg_m3;  // a solid (procedural pieces are closed)
   return ObjectFromParts(name, parts, options, decompose_concave);
 }
 

@@ -4,6 +4,7 @@
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <array>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -52,6 +53,13 @@ struct VolumeIntegrals {
 // |Σ A_i n_i| · (half the bbox diagonal) / 3 / |V| (0 for a closed surface).
 VolumeIntegrals SurfaceIntegrals(const TriangleMesh& mesh, double* closure_error);
 
+// The same for a thin shell of unit areal density on the surface: `volume` is the area,
+// `second_moment` is ∫ r r^T dA about the centroid.
+VolumeIntegrals ShellIntegrals(const TriangleMesh& mesh);
+
+// Integrals of `factor` times the density (volume and second moment scaled).
+VolumeIntegrals Scaled(VolumeIntegrals integrals, double factor);
+
 // Sums solids (parallel-axis theorem).
 VolumeIntegrals Combine(const std::vector<VolumeIntegrals>& solids);
 
@@ -61,36 +69,50 @@ Eigen::Matrix3d InertiaFromSecondMoment(const Eigen::Matrix3d& second_moment, do
 struct ConvexHull {
   std::vector<Eigen::Vector3d> vertices;
   TriangleMesh mesh;  // closed, outward triangles over `vertices`
+  // One per face: unit outward normal n and offset d (n.v <= d for every vertex v).
+  std::vector<Eigen::Vector4d> planes;
   double volume = 0.0;
 };
 
 // Convex hull (Bullet's btConvexHullComputer). With max_vertices > 0 and more hull vertices
-// than that, keeps a farthest-point subset of the hull vertices and re-hulls. A flat or
+// than that, an inner approximation by at most max_vertices of them (CapHull). A flat or
 // degenerate input gives a hull with volume 0.
 ConvexHull ComputeHull(const std::vector<Eigen::Vector3d>& points, int max_vertices = 0);
 
-// The same cap applied to an already computed hull.
+// The same cap applied to an already computed hull: quickhull-like rounds over its vertices
+// (per face, the vertex farthest outside), so the capped hull misses as little as possible.
 ConvexHull CapHull(ConvexHull hull, int max_vertices);
 
 VolumeIntegrals HullIntegrals(const ConvexHull& hull);
 
 struct DecompositionParams {
-  int max_hulls = 32;
+  int max_hulls = 1024;
+  int max_split_pieces = 2048;  // the bisection's own cap, before merging back
   int max_hull_vertices = 64;
-  // Stop splitting when no piece's hull exceeds the solid inside it by more than this
-  // fraction of the whole solid's volume.
-  double max_excess_fraction = 0.02;
-  int voxels_along_longest_side = 40;  // guidance grid resolution
-  int max_candidate_planes_per_axis = 12;
+  // A piece is split again while any of its surface samples lies farther than this from its
+  // hull, inside or outside (below the 1 mm of the hull-fit goal, for margin), or its hull's
+  // surface farther than this off the object (plus the shell thickness, for an open surface).
+  // Objects over 0.8 m across get 1/1000 of their diagonal.
+  double tolerance_m = 0.0008;
+  // Splitting stops once the misfitting area (surface off its piece's hull, hull surface off
+  // the object) is at most this share of the surface.
+  double misfit_budget = 0.003;
+  int samples = 40000;                // evaluation samples over the part's surface
+  int split_samples = 256;            // of a piece's samples, used to rank candidate cuts
+  int hull_samples = 128;             // per piece hull, to find hull faces spanning empty space
+  int split_hull_samples = 32;        // the same per candidate half
+  double min_piece_size_m = 0.0015;   // no cut closer than this to a piece's material bounds
+  double shell_thickness_m = 0.0015;  // open surfaces: hulls extend this far inward
 };
 
-// Approximate convex decomposition of one closed, outward-oriented surface: recursive
-// axis-aligned bisection of its bounding box, the split planes chosen on a voxelisation of
-// the solid (the cut minimising the pieces' voxel-hull volumes), each piece's hull computed
-// exactly from the surface clipped to the piece's box (plus box corners inside the solid).
-// Always returns at least one hull and at most params.max_hulls. See README.
-std::vector<ConvexHull> DecomposeConcave(const TriangleMesh& mesh,
-                                         const DecompositionParams& params);
+// Convex decomposition of one outward-oriented surface, driven by the hull fit: recursive
+// axis-aligned bisection of its bounds; each piece's hull is exact (the surface clipped to the
+// piece's box plus, for a `closed` surface, the box corners inside the solid; for an open one,
+// the clipped surface moved inward by the shell thickness), vertex-capped; the piece with the
+// most misfitting samples is cut next (the candidate cut that the sample hulls of its halves
+// say fits best), until every piece fits or max_hulls is reached. Deterministic. See README.
+std::vector<ConvexHull> DecomposeToFit(const TriangleMesh& mesh, bool closed,
+                                       const DecompositionParams& params);
 
 // Greedily merges the pair of hulls whose merged hull adds the least volume until at most
 // max_hulls remain.
@@ -111,9 +133,52 @@ class PolytopeQuery {
 
  private:
   TriangleMesh mesh_;
-  std::vector<Eigen::Vector3d> normals_;  // unit outward normal per (non-degenerate) triangle
+  std::vector<Eigen::Vector3d> normals_;  // unit outward normal per face
   std::vector<double> offsets_;
   Eigen::AlignedBox3d box_;
+};
+
+// Inside/outside of a closed (or nearly closed) outward-oriented surface: winding numbers by
+// vertical rays, the triangles binned on an xy grid. Keeps a reference to `mesh`.
+class WindingIndex {
+ public:
+  explicit WindingIndex(const TriangleMesh& mesh);
+  bool Inside(const Eigen::Vector3d& p) const;
+
+ private:
+  std::array<int, 2> Cell(double x, double y) const;
+  const TriangleMesh& mesh_;
+  Eigen::AlignedBox2d box_;
+  double cell_ = 1.0;
+  int n_[2] = {1, 1};
+  std::vector<std::vector<int>> bins_;
+};
+
+// Distance from points to a triangle mesh, the triangles binned on a uniform grid. Keeps a
+// reference to `mesh`.
+class SurfaceDistance {
+ public:
+  explicit SurfaceDistance(const TriangleMesh& mesh);
+  // min(distance to the surface, limit_m). Costs grow with limit_m / 1.5 mm cubed.
+  double Distance(const Eigen::Vector3d& p, double limit_m) const;
+
+ private:
+  int CellIndex(double x, int axis) const;
+  // Calls f(flat cell index) for the cells [lo, hi] (range = lo x, y, z, hi x, y, z).
+  template <typename F>
+  void ForCells(const std::array<int, 6>& range, F&& f) const {
+    for (int k = range[2]; k <= range[5]; ++k) {
+      for (int j = range[1]; j <= range[4]; ++j) {
+        for (int i = range[0]; i <= range[3]; ++i) f((size_t(k) * n_[1] + j) * n_[0] + i);
+      }
+    }
+  }
+  const TriangleMesh& mesh_;
+  Eigen::AlignedBox3d box_;
+  double cell_ = 1.0;
+  int n_[3] = {1, 1, 1};
+  std::vector<int> offsets_;    // per cell, into triangles_ (one more entry than cells)
+  std::vector<int> triangles_;  // triangle indices, grouped by cell
 };
 
 Eigen::Vector3d ClosestPointOnTriangle(const Eigen::Vector3d& p, const Eigen::Vector3d& a,
@@ -125,6 +190,11 @@ struct SurfaceSample {
 };
 // `n` area-weighted samples on the mesh (deterministic for a seed).
 std::vector<SurfaceSample> SampleSurface(const TriangleMesh& mesh, int n, uint64_t seed);
+
+// The closure rule of the mass properties (README): openings change the enclosed volume by
+// less than 1 %, and 0 < volume <= 1.02 x its hull's. `closure_error` and `volume` as from
+// SurfaceIntegrals.
+bool ClosedEnough(double closure_error, double volume, double hull_volume);
 
 // Shared by LoadObjectMesh and ObjectFromParts. `mode` is "auto", "hull", "decompose" or
 // "parts" (one hull per part; decompose concave parts when `decompose_concave`).

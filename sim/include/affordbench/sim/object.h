@@ -36,9 +36,15 @@ struct ObjectAsset {
   std::vector<std::string> part_names;  // (n_source_parts) node/`o` names or "part<i>"
   std::vector<ConvexPart> parts;        // collision: one hull per part (or per decomposed piece)
   double scale = 1.0;                   // applied to the file's coordinates
-  double density_kg_m3 = 150.0;
+  std::string up = "z";                 // the file's axis that was rotated to +z (R_OF)
+  Eigen::Matrix3d R_OF = Eigen::Matrix3d::Identity();  // file frame F -> object frame O
   double volume_m3 = 0.0;  // enclosed volume (from the surface; see objects README)
-  double mass_kg = 0.0;    // density * volume
+  // Mass model (objects README, "Mass"): "areal" (default: areal_density x surface area, the
+  // mass spread over the surface), "density" (density x enclosed volume, a solid), either one
+  // scaled to a given mass ("areal, mass_kg" / "density, mass_kg").
+  std::string mass_model;
+  double mass_kg = 0.0;
+  double density_kg_m3 = 0.0;  // mass / volume_m3 (effective; the given one for "density")
   Eigen::Vector3d p_OCm = Eigen::Vector3d::Zero();       // centre of mass, in O
   Eigen::Matrix3d I_Cm_O = Eigen::Matrix3d::Identity();  // inertia about Cm, O axes (kg m^2)
   Eigen::AlignedBox3d bounds_O;                          // axis-aligned bounds of the mesh, O
@@ -48,6 +54,8 @@ struct ObjectAsset {
   // Diagnostics (how the numbers above were obtained).
   double hull_volume_m3 = 0.0;       // volume of the convex hull of the whole surface
   double collision_volume_m3 = 0.0;  // sum of the collision hulls' volumes
+  double surface_area_m2 = 0.0;      // of the cleaned surface mesh
+  double shell_thickness_m = 0.0;    // open parts' hulls reach this far behind their surface
   int boundary_edges = 0;            // edges with one triangle (openings of the surface)
   int nonmanifold_edges = 0;         // edges with more than two triangles
   // "surface": every part's volume from its closed surface (divergence theorem);
@@ -55,20 +63,39 @@ struct ObjectAsset {
   std::string volume_method;
 };
 
+// Mass defaults (objects README, "Mass", has the measurements behind them): household objects
+// weigh about 3 kg per m^2 of their surface, hollow or solid, far more consistently than per
+// m^3 of what their scan encloses.
+inline constexpr double kDefaultArealDensity_kg_m2 = 3.0;
+// Procedural objects and the dataset keep ACRONYM's solid density.
+inline constexpr double kProceduralDensity_kg_m3 = 150.0;
+
 struct ObjectLoadOptions {
-  double scale = 1.0;            // uniform, > 0 and finite
-  double density_kg_m3 = 150.0;  // > 0 and finite
-  // "auto": one hull per part (mesh node / `o` / `g` block) when the file has several, else
-  //         convex decomposition if the single closed mesh is concave (volume / hull volume
-  //         < 0.9; recursive axis-aligned bisection, see objects README),
-  //         else its hull.
+  double scale = 1.0;  // uniform, > 0 and finite (ParseScale reads unit names)
+  // Which axis of the file is up: "z" (default), "y", "x", "-x", "-y", "-z". The mesh is
+  // rotated by UpAxisRotation(up) (O = that rotation of the scaled file frame).
+  std::string up = "z";
+  // Mass: `mass_kg` > 0 sets it (the distribution of the model below, scaled); else
+  // `density_kg_m3` > 0 makes the object a solid of that density (its enclosed volume; an open
+  // surface: its collision hulls); else areal_density_kg_m2 x surface area, over the surface.
+  double mass_kg = 0.0;
+  double density_kg_m3 = 0.0;
+  double areal_density_kg_m2 = kDefaultArealDensity_kg_m2;
+  // "auto" (or "decompose"): every part (mesh node / `o` / `g` block) is decomposed until its
+  //         convex hulls fit its surface (see objects README; a convex part keeps one hull).
   // "hull": always one hull around everything.
-  // "decompose": decompose every part (concave or not).
+  // "parts": one hull per part (for files whose parts are convex already).
   std::string decomposition = "auto";
-  int max_hulls = 32;          // cap on collision hulls (merged greedily above it)
-  int max_hull_vertices = 64;  // cap on vertices per hull (farthest-point subset)
+  int max_hulls = 1024;        // cap on collision hulls (merged greedily above it)
+  int max_hull_vertices = 64;  // cap on vertices per hull (an inner approximation above it)
   double collision_margin_m = 0.001;
 };
+
+// The smallest rotation taking the file's `up` axis to +z (R_OF: file frame F to object frame
+// O): identity for "z"; 90 degrees about x for "y" (y -> z, z -> -y), about -x for "-y", about
+// -y for "x", about +y for "-x"; 180 degrees about x for "-z" (the smallest rotation is not
+// unique there: x stays, y -> -y). Throws InputError(where, "up", ...) for other values.
+Eigen::Matrix3d UpAxisRotation(const std::string& up, const std::string& where);
 
 // A length unit or factor for `scale`: "m" (1), "cm" (0.01), "mm" (0.001), "in" (0.0254), or a
 // positive finite number ("0.001", "2.5"). Throws InputError(where, "scale", ...) otherwise.
@@ -86,7 +113,8 @@ ObjectAsset LoadObjectMesh(const std::string& path, const ObjectLoadOptions& opt
 // the concatenation of the parts in order (triangle_part says which). Mass properties are the
 // sum over parts: overlapping parts count their overlap twice (keep overlaps small).
 ObjectAsset ObjectFromParts(const std::string& name, const std::vector<TriangleMesh>& parts,
-                            double density_kg_m3 = 150.0, bool decompose_concave = false);
+                            double density_kg_m3 = kProceduralDensity_kg_m3,
+                            bool decompose_concave = false);
 
 // Same with full options (options.scale is applied to the parts' coordinates;
 // options.decomposition is not used: the rule above applies).
