@@ -3,7 +3,7 @@
 // unstable share and throughput, so physics changes can be measured on real scans.
 //
 //   sweep_bench [--candidates N] [--threads T] [--protocol FILE] [--density D] [--mass KG]
-//               [--poses-out DIR] [--seed S]  ITEM...
+//               [--max-hulls H] [--poses-out DIR] [--seed S]  ITEM...
 //   ITEM: a mesh file, a folder of meshes (*.obj *.stl *.ply *.glb), `procedural:CATEGORY:K`
 //         (seeds 1..K), or `box:SX,SY,SZ` (metres).
 #include <dirent.h>
@@ -69,7 +69,7 @@ std::vector<Eigen::Isometry3d> Candidates(const ab::ObjectSolid& solid,
 }  // namespace
 
 int main(int argc, char** argv) {
-  int candidates = 60, threads = 2;
+  int candidates = 60, threads = 2, max_hulls = 0;
   bool verbose = false;
   uint64_t seed = 1;
   double density = -1.0, mass = -1.0;
@@ -94,6 +94,8 @@ int main(int argc, char** argv) {
       density = std::stod(next());
     else if (a == "--mass")
       mass = std::stod(next());
+    else if (a == "--max-hulls")
+      max_hulls = std::stoi(next());
     else if (a == "--protocol")
       protocol_file = next();
     else if (a == "--poses-out")
@@ -103,7 +105,9 @@ int main(int argc, char** argv) {
     else if (a == "--help" || a == "-h") {
       std::printf(
           "usage: sweep_bench [--candidates N] [--threads T] [--protocol FILE] "
-          "[--density D] [--mass KG] [--poses-out DIR] [--seed S] ITEM...\n"
+          "[--density D] [--mass KG] [--max-hulls H] [--poses-out DIR] [--seed S] ITEM...\n"
+          "--max-hulls: cap on a mesh's collision hulls (default: the loader's), to measure\n"
+          "  trial cost against hull count\n"
           "ITEM: mesh file | folder | procedural:CATEGORY:K | box:SX,SY,SZ\n");
       return 0;
     } else
@@ -150,6 +154,7 @@ int main(int argc, char** argv) {
         for (const std::string& file : ListMeshes(spec)) {
           ab::ObjectLoadOptions load;
           if (density > 0) load.density_kg_m3 = density;
+          if (max_hulls > 0) load.max_hulls = max_hulls;
           Item item{file.substr(file.find_last_of('/') + 1), ab::LoadObjectMesh(file, load), {}};
           const ab::ObjectSolid solid(item.name, "mesh", item.asset.mesh);
           item.poses = Candidates(solid, *gripper, candidates, seed);
@@ -193,8 +198,8 @@ int main(int argc, char** argv) {
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 
     const char* names[] = {"success", "slipped", "empty", "collision_at_spawn", "unstable"};
-    std::printf("%-28s %8s %7s %7s %7s %7s %7s %7s %9s\n", "object", "mass_g", "trials", "success",
-                "slipped", "empty", "spawn", "unstab", "cpu_ms");
+    std::printf("%-28s %6s %8s %7s %7s %7s %7s %7s %7s %9s\n", "object", "hulls", "mass_g",
+                "trials", "success", "slipped", "empty", "spawn", "unstab", "cpu_ms");
     std::map<int, long> total;
     size_t j = 0;
     for (size_t i = 0; i < items.size(); ++i) {
@@ -225,13 +230,13 @@ int main(int argc, char** argv) {
         }
       }
       const long n = static_cast<long>(items[i].poses.size());
-      std::printf("%-28s %8.1f %7ld %7ld %7ld %7ld %7ld %7ld %9.1f\n", items[i].name.c_str(),
-                  1000.0 * items[i].asset.mass_kg, n, counts[0], counts[1], counts[2], counts[3],
-                  counts[4], n ? cpu_ms / n : 0.0);
+      std::printf("%-28s %6zu %8.1f %7ld %7ld %7ld %7ld %7ld %7ld %9.1f\n", items[i].name.c_str(),
+                  items[i].asset.parts.size(), 1000.0 * items[i].asset.mass_kg, n, counts[0],
+                  counts[1], counts[2], counts[3], counts[4], n ? cpu_ms / n : 0.0);
     }
     const long n = static_cast<long>(jobs.size());
-    std::printf("%-28s %8s %7ld %7ld %7ld %7ld %7ld %7ld\n", "TOTAL", "", n, total[0], total[1],
-                total[2], total[3], total[4]);
+    std::printf("%-28s %6s %8s %7ld %7ld %7ld %7ld %7ld %7ld\n", "TOTAL", "", "", n, total[0],
+                total[1], total[2], total[3], total[4]);
     std::printf(
         "unstable %.2f %%, success %.1f %%; %.1f trials/s wall on %d threads (%.1f s), "
         "%.2f ms CPU per trial\n",

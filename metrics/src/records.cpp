@@ -30,4 +30,10 @@ AffordanceKind ParseAffordanceKind(const std::string& text, const std::string& s
                    "'" + text + "' is not an affordance kind; expected grasp or function");
 }
 
+int ObjectCheckRecord::warnings() const {
+  int n = 0;
+  for (const ObjectNoteRecord& note : notes) n += note.level == "warning";
+  return n;
+}
+
 }  // namespace affordbench::metrics

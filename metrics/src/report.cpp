@@ -206,6 +206,39 @@ std::string GroupTableHtml(const std::vector<GroupStats>& groups, const std::str
   return h.str();
 }
 
+json ObjectCheckJson(const ObjectCheckRecord& c) {
+  json notes = json::array();
+  for (const ObjectNoteRecord& n : c.notes) {
+    notes.push_back({{"level", n.level}, {"code", n.code}, {"message", n.message}});
+  }
+  return {{"object", c.object_id},
+          {"source", c.source},
+          {"scale", c.scale},
+          {"up", c.up},
+          {"extent_m", c.extent_m},
+          {"mass_kg", c.mass_kg},
+          {"mass_model", c.mass_model},
+          {"hulls", c.hulls},
+          {"samples", c.samples},
+          {"tolerance_m", c.tolerance_m},
+          {"outside_share", c.outside_share},
+          {"buried_share", c.buried_share},
+          {"overhang_share", c.overhang_share},
+          {"max_outside_m", c.max_outside_m},
+          {"max_buried_m", c.max_buried_m},
+          {"max_overhang_m", c.max_overhang_m},
+          {"meets_goal", c.meets_goal},
+          {"load_ms", c.load_ms},
+          {"notes", notes}};
+}
+
+int ObjectsWithWarnings(const std::vector<ObjectCheckRecord>& checks) {
+  return static_cast<int>(std::count_if(
+      checks.begin(), checks.end(), [](const ObjectCheckRecord& c) { return c.warnings() > 0; }));
+}
+
+std::string Share(double share) { return Fixed(100.0 * share, 2) + "%"; }
+
 constexpr const char* kCss = R"CSS(
 *{box-sizing:border-box}
 body{font:14px/1.45 system-ui,-apple-system,"Segoe UI",Roboto,"DejaVu Sans",sans-serif;color:#1d2330;background:#f4f6f9;margin:0}
@@ -242,6 +275,8 @@ figcaption{font-size:12px;color:#384255;margin-top:4px}
 figcaption b{display:block;color:#1d2330}
 .tag{display:inline-block;font-size:11px;border-radius:3px;padding:0 5px;margin-left:4px;background:#e7edf6;color:#1f3552}
 details summary{cursor:pointer;color:#1f3552;font-weight:600}
+tr.warn td{background:#fff4e5}
+ul.warnings li{margin:3px 0;font-size:12.5px}
 )CSS";
 
 }  // namespace
@@ -305,6 +340,7 @@ ReportInputs LoadReportInputs(const std::string& store_path, const std::string& 
   in.trials = store.LoadTrials(in.run.id);
   in.clouds = store.LoadObjectClouds(in.run.id);
   in.maps = store.LoadAffordanceMaps(in.run.id);
+  in.object_checks = store.LoadObjectChecks(in.run.id);
   return in;
 }
 
@@ -405,6 +441,18 @@ std::string ReportJson(const Report& r) {
   for (const GroupStats& g : r.by_category) j["categories"].push_back(GroupJson(g, "category"));
   j["objects"] = json::array();
   for (const GroupStats& g : r.by_object) j["objects"].push_back(GroupJson(g, "object"));
+  j["object_checks"] = json::array();
+  j["warnings"] = json::array();
+  for (const ObjectCheckRecord& c : r.inputs.object_checks) {
+    j["object_checks"].push_back(ObjectCheckJson(c));
+    for (const ObjectNoteRecord& n : c.notes) {
+      if (n.level == "warning") {
+        j["warnings"].push_back(
+            {{"object", c.object_id}, {"code", n.code}, {"message", n.message}});
+      }
+    }
+  }
+  j["objects_with_warnings"] = ObjectsWithWarnings(r.inputs.object_checks);
 
   json a = {{"pairs", r.affordance.pairs},
             {"acc", Opt(r.affordance.acc)},
@@ -501,6 +549,29 @@ std::string SummaryMarkdown(const Report& r) {
   }
   s << "## Per category\n\n";
   table(r.by_category, "category");
+  const std::vector<ObjectCheckRecord>& checks = r.inputs.object_checks;
+  if (!checks.empty()) {
+    s << "## Objects\n\nHull fit: share of surface samples more than "
+      << Fixed(1000 * checks.front().tolerance_m, 1)
+      << " mm outside every collision hull / inside one, and of the collision surface more "
+         "than that off the object (goal <= 1 % each).\n\n";
+    s << "| object | hulls | outside | buried | overhang | fit | mass | warnings |\n";
+    s << "|---|---:|---:|---:|---:|---|---:|---:|\n";
+    for (const ObjectCheckRecord& c : checks) {
+      s << "| " << MdEscape(c.object_id) << " | " << c.hulls << " | " << Share(c.outside_share)
+        << " | " << Share(c.buried_share) << " | " << Share(c.overhang_share) << " | "
+        << (c.meets_goal ? "ok" : "**below goal**") << " | " << Fixed(1000 * c.mass_kg, 1)
+        << " g | " << c.warnings() << " |\n";
+    }
+    s << "\n## Warnings\n\n";
+    if (ObjectsWithWarnings(checks) == 0) s << "None.\n";
+    for (const ObjectCheckRecord& c : checks) {
+      for (const ObjectNoteRecord& n : c.notes) {
+        if (n.level == "warning") s << "- " << MdEscape(n.message) << "\n";
+      }
+    }
+    s << "\n";
+  }
   s << "## Outcomes\n\n| outcome | count |\n|---|---:|\n";
   for (const auto& [outcome, count] : o.outcomes) s << "| " << outcome << " | " << count << " |\n";
   s << "\n## Affordance maps (binary per queried text)\n\n";
@@ -560,6 +631,58 @@ std::string ReportHtml(const Report& r, const std::vector<Picture>& pictures) {
   h << "</section>";
   h << "<section id='categories'><h2>Per category</h2>" << RateChartSvg(r.by_category)
     << GroupTableHtml(r.by_category, "category", false) << "</section>";
+
+  const std::vector<ObjectCheckRecord>& checks = r.inputs.object_checks;
+  if (!checks.empty()) {
+    const int warned = ObjectsWithWarnings(checks);
+    h << "<section id='warnings'><h2>Warnings</h2>";
+    if (warned == 0) h << "<p class='note'>No object had a plausibility warning.</p>";
+    h << "<ul class='warnings'>";
+    for (const ObjectCheckRecord& c : checks) {
+      for (const ObjectNoteRecord& n : c.notes) {
+        if (n.level == "warning") h << "<li>" << HtmlEscape(n.message) << "</li>";
+      }
+    }
+    h << "</ul>";
+    bool any_info = false;
+    for (const ObjectCheckRecord& c : checks) {
+      for (const ObjectNoteRecord& n : c.notes) any_info = any_info || n.level == "info";
+    }
+    if (any_info) {
+      h << "<details><summary>Information</summary><ul class='warnings'>";
+      for (const ObjectCheckRecord& c : checks) {
+        for (const ObjectNoteRecord& n : c.notes) {
+          if (n.level == "info") h << "<li>" << HtmlEscape(n.message) << "</li>";
+        }
+      }
+      h << "</ul></details>";
+    }
+    h << "</section>";
+    h << "<section id='objects-fit'><h2>Objects: collision geometry and mass</h2><div "
+         "class='scroll'><table><thead><tr><th>object</th><th class='l'>source</th><th>hulls</th>"
+         "<th title='surface samples farther than the tolerance outside every hull'>outside</th>"
+         "<th title='surface samples deeper than the tolerance inside a hull'>buried</th>"
+         "<th title='collision surface farther than the tolerance off the object'>overhang</th>"
+         "<th class='l'>hull fit</th><th>mass</th><th class='l'>mass model</th><th>scale</th>"
+         "<th>up</th><th>warnings</th></tr></thead><tbody>";
+    for (const ObjectCheckRecord& c : checks) {
+      h << "<tr" << (c.meets_goal ? "" : " class='warn'") << "><td class='name'>"
+        << HtmlEscape(c.object_id) << "</td><td class='name'>" << HtmlEscape(c.source)
+        << "</td><td>" << c.hulls << "</td><td>" << Share(c.outside_share) << "</td><td>"
+        << Share(c.buried_share) << "</td><td>" << Share(c.overhang_share)
+        << "</td><td class='name'>" << (c.meets_goal ? "ok" : "below the goal: outcomes unreliable")
+        << "</td><td>" << Fixed(1000 * c.mass_kg, 1) << " g</td><td class='name'>"
+        << HtmlEscape(c.mass_model) << "</td><td>" << c.scale << "</td><td>" << HtmlEscape(c.up)
+        << "</td><td>" << c.warnings() << "</td></tr>";
+    }
+    h << "</tbody></table></div><p class='note'>Hull fit (tolerance "
+      << Fixed(1000 * checks.front().tolerance_m, 1)
+      << " mm, goal &le; 1 % each): of area-weighted surface samples, the share outside every "
+         "collision hull (missed material) and deep inside one (phantom material); of samples "
+         "on the collision surface, the share off the object. Rows below the goal are "
+         "highlighted. "
+      << warned << " of " << checks.size() << " objects had warnings.</p></section>";
+  }
 
   std::vector<GroupStats> outcome_rows = {o};
   outcome_rows.insert(outcome_rows.end(), r.by_affordance.begin(), r.by_affordance.end());

@@ -4,13 +4,39 @@
 
 #include <cstring>
 #include <map>
+#include <nlohmann/json.hpp>
 
 #include "affordbench/core/error.h"
 
 namespace affordbench::metrics {
 namespace {
 
-// Schema version 1 (metrics/README.md documents every column); version 2 adds kCrosscheckSchema.
+// Schema version 1 (metrics/README.md documents every column); version 2 adds kCrosscheckSchema,
+// version 3 kObjectChecksSchema (each object's hull fit and plausibility notes).
+constexpr const char* kObjectChecksSchema = R"SQL(
+CREATE TABLE IF NOT EXISTS object_checks(
+  run_id INTEGER NOT NULL REFERENCES runs(run_id),
+  object_id TEXT NOT NULL,
+  source TEXT NOT NULL,
+  scale REAL NOT NULL,
+  up TEXT NOT NULL,
+  extent_m REAL NOT NULL,
+  mass_kg REAL NOT NULL,
+  mass_model TEXT NOT NULL,
+  hulls INTEGER NOT NULL,
+  samples INTEGER NOT NULL,
+  tolerance_m REAL NOT NULL,
+  outside_share REAL NOT NULL,
+  buried_share REAL NOT NULL,
+  overhang_share REAL NOT NULL,
+  max_outside_m REAL NOT NULL,
+  max_buried_m REAL NOT NULL,
+  max_overhang_m REAL NOT NULL,
+  meets_goal INTEGER NOT NULL,
+  load_ms REAL NOT NULL,
+  notes TEXT NOT NULL,
+  PRIMARY KEY(run_id, object_id));
+)SQL";
 constexpr const char* kSchema = R"SQL(
 CREATE TABLE IF NOT EXISTS runs(
   run_id INTEGER PRIMARY KEY,
@@ -280,6 +306,7 @@ ResultsStore::ResultsStore(const std::string& path, Mode mode)
     if (version == 0 && read_only_) {
       throw InputError(path, "", "is empty; expected an AffordBench results store");
     }
+    has_object_checks_ = version >= 3;
     if (!read_only_) {
       Exec("PRAGMA journal_mode = WAL");
       // WAL + NORMAL: a committed trial survives a killed process; only a power loss may drop
@@ -287,13 +314,16 @@ ResultsStore::ResultsStore(const std::string& path, Mode mode)
       Exec("PRAGMA synchronous = NORMAL");
       Exec("PRAGMA foreign_keys = ON");
       if (version < kStoreSchemaVersion) {
-        // A new store gets every table; a version-1 store gains the crosscheck tables (its
+        // A new store gets every table; an older store gains the tables added since (its
         // own tables and rows are untouched, so it reads exactly as before).
         Transaction tx(db_, path_);
         if (version == 0) Exec(kSchema);
-        Exec(kCrosscheckSchema);
+        if (version < 2) Exec(kCrosscheckSchema);
+        Exec(kObjectChecksSchema);
         Exec(("PRAGMA user_version = " + std::to_string(kStoreSchemaVersion)).c_str());
         tx.Commit();
+        version = kStoreSchemaVersion;
+        has_object_checks_ = true;
       }
     }
   } catch (...) {
@@ -417,6 +447,77 @@ void ResultsStore::PutAffordanceMap(int64_t run_id, const AffordanceMapRecord& m
   s.BindBlob(9, gt.data(), gt.size() * sizeof(double));
   s.BindBlob(10, pred.data(), pred.size() * sizeof(double));
   s.Step();
+}
+
+void ResultsStore::PutObjectCheck(int64_t run_id, const ObjectCheckRecord& c) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (read_only_) throw InputError(path_, "", "store was opened read-only");
+  nlohmann::json notes = nlohmann::json::array();
+  for (const ObjectNoteRecord& n : c.notes) {
+    notes.push_back({{"level", n.level}, {"code", n.code}, {"message", n.message}});
+  }
+  Stmt s(db_, path_,
+         "INSERT OR REPLACE INTO object_checks(run_id, object_id, source, scale, up, extent_m, "
+         "mass_kg, mass_model, hulls, samples, tolerance_m, outside_share, buried_share, "
+         "overhang_share, max_outside_m, max_buried_m, max_overhang_m, meets_goal, load_ms, "
+         "notes) VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?)");
+  s.Bind(1, run_id).Bind(2, c.object_id).Bind(3, c.source).Bind(4, c.scale).Bind(5, c.up);
+  s.Bind(6, c.extent_m).Bind(7, c.mass_kg).Bind(8, c.mass_model);
+  s.Bind(9, static_cast<int64_t>(c.hulls)).Bind(10, static_cast<int64_t>(c.samples));
+  s.Bind(11, c.tolerance_m).Bind(12, c.outside_share).Bind(13, c.buried_share);
+  s.Bind(14, c.overhang_share).Bind(15, c.max_outside_m).Bind(16, c.max_buried_m);
+  s.Bind(17, c.max_overhang_m).Bind(18, static_cast<int64_t>(c.meets_goal)).Bind(19, c.load_ms);
+  s.Bind(20, notes.dump());
+  s.Step();
+}
+
+std::vector<ObjectCheckRecord> ResultsStore::LoadObjectChecks(int64_t run_id) const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  std::vector<ObjectCheckRecord> checks;
+  if (!has_object_checks_) return checks;  // a version-1 or -2 store, opened read-only
+  Stmt s(db_, path_,
+         "SELECT object_id, source, scale, up, extent_m, mass_kg, mass_model, hulls, samples, "
+         "tolerance_m, outside_share, buried_share, overhang_share, max_outside_m, "
+         "max_buried_m, max_overhang_m, meets_goal, load_ms, notes FROM object_checks WHERE "
+         "run_id = ? ORDER BY object_id");
+  s.Bind(1, run_id);
+  while (s.Step()) {
+    ObjectCheckRecord c;
+    c.object_id = s.Text(0);
+    c.source = s.Text(1);
+    c.scale = s.Real(2);
+    c.up = s.Text(3);
+    c.extent_m = s.Real(4);
+    c.mass_kg = s.Real(5);
+    c.mass_model = s.Text(6);
+    c.hulls = static_cast<int>(s.Int(7));
+    c.samples = static_cast<int>(s.Int(8));
+    c.tolerance_m = s.Real(9);
+    c.outside_share = s.Real(10);
+    c.buried_share = s.Real(11);
+    c.overhang_share = s.Real(12);
+    c.max_outside_m = s.Real(13);
+    c.max_buried_m = s.Real(14);
+    c.max_overhang_m = s.Real(15);
+    c.meets_goal = s.Int(16) != 0;
+    c.load_ms = s.Real(17);
+    const nlohmann::json notes = nlohmann::json::parse(s.Text(18), nullptr, false);
+    if (!notes.is_array()) {
+      throw InputError(path_, "object_checks." + c.object_id + ".notes",
+                       "expected a JSON array of notes");
+    }
+    for (const auto& n : notes) {
+      if (!n.is_object() || !n.contains("level") || !n.contains("message") ||
+          !n["level"].is_string() || !n["message"].is_string()) {
+        throw InputError(path_, "object_checks." + c.object_id + ".notes",
+                         "expected notes with a level and a message");
+      }
+      c.notes.push_back({n["level"].get<std::string>(), n.value("code", std::string()),
+                         n["message"].get<std::string>()});
+    }
+    checks.push_back(std::move(c));
+  }
+  return checks;
 }
 
 bool ResultsStore::InsertTrialLocked(const TrialRecord& t) {

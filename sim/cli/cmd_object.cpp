@@ -4,33 +4,52 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
-#include <nlohmann/json.hpp>
 #include <string>
 
 #include "affordbench/core/error.h"
-#include "affordbench/sim/object.h"
-#include "affordbench/sim/object_check.h"
 #include "commands.h"
 
 namespace affordbench::cli {
 namespace {
-
-struct ObjectOptions {
-  std::string mesh, scale = "1", hulls_out;
-  double density = 0.0;
-  bool json = false, strict = false;
-};
-
-double Milliseconds(std::chrono::steady_clock::time_point since) {
-  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - since)
-      .count();
-}
 
 const char* LevelName(ObjectNote::Level level) {
   return level == ObjectNote::Level::kWarning ? "warning" : "info";
 }
 
 }  // namespace
+
+void AddMeshFlags(CLI::App& command, MeshFlags& flags) {
+  command.add_option("--scale", flags.scale,
+                     "the file's unit: m, cm, mm, in, or a factor to metres (default 1)");
+  command.add_option("--up", flags.up,
+                     "the file's up axis: z (default), y, x, -z, -y, -x; the mesh (and poses "
+                     "given with it) are rotated by the smallest rotation taking it to +z");
+  command.add_option("--mass", flags.mass_kg,
+                     "the object's mass, kg (overrides the density; inertia scaled with it)");
+  command.add_option("--density", flags.density_kg_m3,
+                     "make the object a solid of this density, kg/m^3 (default: 3 kg per m^2 "
+                     "of surface, see the objects README)");
+  command.add_flag("--strict", flags.strict,
+                   "plausibility warnings (size, mass, hull fit) are errors (exit 2)");
+}
+
+ObjectLoadOptions LoadOptionsFromFlags(const MeshFlags& flags) {
+  ObjectLoadOptions load;
+  load.scale = ParseScale(flags.scale, "--scale");
+  load.up = flags.up;
+  UpAxisRotation(load.up, "--up");  // checked here, so the message names the flag
+  if (!(flags.mass_kg >= 0.0)) throw InputError("--mass", "", "expected a mass in kg > 0");
+  if (!(flags.density_kg_m3 >= 0.0)) throw InputError("--density", "", "expected kg/m^3 > 0");
+  load.mass_kg = flags.mass_kg;
+  load.density_kg_m3 = flags.density_kg_m3;
+  return load;
+}
+
+void PrintObjectNotes(const ObjectCheck& check, std::FILE* out) {
+  for (const ObjectNote& n : check.notes) {
+    std::fprintf(out, "%s: %s\n", LevelName(n.level), n.message.c_str());
+  }
+}
 
 nlohmann::json ObjectCheckJson(const ObjectAsset& asset, const ObjectCheck& check) {
   nlohmann::json notes = nlohmann::json::array();
@@ -46,18 +65,22 @@ nlohmann::json ObjectCheckJson(const ObjectAsset& asset, const ObjectCheck& chec
   const Eigen::Vector3d size = asset.bounds_O.sizes();
   return {{"object", asset.name},
           {"scale", asset.scale},
+          {"up", asset.up},
           {"extent_m", {size.x(), size.y(), size.z()}},
           {"triangles", asset.mesh.triangles.size()},
           {"vertices", asset.mesh.vertices.size()},
           {"boundary_edges", asset.boundary_edges},
           {"nonmanifold_edges", asset.nonmanifold_edges},
+          {"surface_area_m2", asset.surface_area_m2},
           {"volume_m3", asset.volume_m3},
           {"volume_method", asset.volume_method},
           {"hull_union_volume_m3", check.fit.union_volume_m3},
           {"hull_sum_volume_m3", asset.collision_volume_m3},
           {"convex_hull_volume_m3", asset.hull_volume_m3},
-          {"density_kg_m3", asset.density_kg_m3},
           {"mass_kg", asset.mass_kg},
+          {"mass_model", asset.mass_model},
+          {"density_kg_m3", asset.density_kg_m3},
+          {"p_OCm", {asset.p_OCm.x(), asset.p_OCm.y(), asset.p_OCm.z()}},
           {"hulls", asset.parts.size()},
           {"hull_vertices_min", min_vertices},
           {"hull_vertices_max", max_vertices},
@@ -69,6 +92,9 @@ nlohmann::json ObjectCheckJson(const ObjectAsset& asset, const ObjectCheck& chec
             {"max_outside_m", check.fit.max_outside_m},
             {"buried_share", check.fit.buried_share},
             {"max_buried_m", check.fit.max_buried_m},
+            {"collision_samples", check.fit.collision_samples},
+            {"overhang_share", check.fit.overhang_share},
+            {"max_overhang_m", check.fit.max_overhang_m},
             {"goal_share", kHullFitGoalShare},
             {"meets_goal", check.fit.MeetsGoal()}}},
           {"warnings", check.Warnings()},
@@ -76,39 +102,42 @@ nlohmann::json ObjectCheckJson(const ObjectAsset& asset, const ObjectCheck& chec
 }
 
 void AddObjectCommand(CLI::App& app, int& exit_code) {
+  struct ObjectOptions {
+    std::string mesh, hulls_out;
+    MeshFlags flags;
+    bool json = false;
+  };
   auto opt = std::make_shared<ObjectOptions>();
   CLI::App* cmd = app.add_subcommand(
       "object",
       "Check a mesh before a run: what the physics will see of it (collision hulls, volumes, "
-      "mass) and how well the hulls fit its surface: of 10,000 area-weighted surface samples, "
+      "mass) and how well the hulls fit its surface. Of 10,000 area-weighted surface samples: "
       "the share more than 1 mm outside every hull (missed material) and more than 1 mm inside "
-      "some hull (phantom material); goal <= 1 % each. Plausibility warnings (size, mass, fit) "
-      "say the likely fix. Exit 0, or 2 on bad input (and on any warning with --strict).");
+      "some hull (phantom material); of as many samples on the hulls' outer faces: the share "
+      "more than 1 mm off the surface (hulls spanning empty space). Goal <= 1 % each. "
+      "Plausibility warnings (size, mass, fit) name the likely fix. Exit 0; 2 on bad input, "
+      "and with --strict on any warning.");
   cmd->add_option("mesh", opt->mesh, "mesh file (OBJ, STL, PLY, GLB, ...)")->required();
-  cmd->add_option("--scale", opt->scale,
-                  "the file's unit: m, cm, mm, in, or a factor to metres (default 1)");
-  cmd->add_option("--density", opt->density,
-                  "object density, kg/m^3 (default: see objects README)");
+  AddMeshFlags(*cmd, opt->flags);
   cmd->add_option("--hulls-out", opt->hulls_out,
                   "write the collision hulls to this OBJ, one `o` block per hull");
   cmd->add_flag("--json", opt->json, "print one JSON object instead of the summary");
-  cmd->add_flag("--strict", opt->strict, "treat warnings as errors (exit 2)");
   cmd->callback([opt, &exit_code]() {
-    ObjectLoadOptions load;
-    load.scale = ParseScale(opt->scale, "--scale");
-    if (opt->density != 0.0) load.density_kg_m3 = opt->density;
-    const auto load_start = std::chrono::steady_clock::now();
-    const ObjectAsset asset = LoadObjectMesh(opt->mesh, load);
-    const double load_ms = Milliseconds(load_start);
     const auto fit_start = std::chrono::steady_clock::now();
-    const ObjectCheck check = CheckObject(asset);
-    const double fit_ms = Milliseconds(fit_start);
+    // Strictness is applied after printing, so that the figures are shown either way.
+    const CheckedObject checked =
+        LoadCheckedObject(opt->mesh, LoadOptionsFromFlags(opt->flags), false);
+    const double total_ms =
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - fit_start)
+            .count();
+    const ObjectAsset& asset = checked.asset;
+    const ObjectCheck& check = checked.check;
     if (!opt->hulls_out.empty()) WriteHullsObj(asset, opt->hulls_out);
 
     if (opt->json) {
       nlohmann::json out = ObjectCheckJson(asset, check);
-      out["load_ms"] = load_ms;
-      out["fit_ms"] = fit_ms;
+      out["load_ms"] = checked.load_ms;
+      out["fit_ms"] = total_ms - checked.load_ms;
       if (!opt->hulls_out.empty()) out["hulls_out"] = opt->hulls_out;
       std::printf("%s\n", out.dump(2).c_str());
     } else {
@@ -117,35 +146,38 @@ void AddObjectCommand(CLI::App& app, int& exit_code) {
       for (const ConvexPart& p : asset.parts) {
         max_vertices = std::max(max_vertices, static_cast<int>(p.hull_vertices.size()));
       }
-      std::printf("object:    %s (scale %g)\n", asset.name.c_str(), asset.scale);
+      const HullFit& fit = check.fit;
+      const double tol_mm = 1e3 * fit.tolerance_m;
+      std::printf("object:    %s (scale %g, up %s)\n", asset.name.c_str(), asset.scale,
+                  asset.up.c_str());
       std::printf("extent:    %.1f x %.1f x %.1f mm\n", size.x(), size.y(), size.z());
-      std::printf("surface:   %zu triangles, %zu vertices, %d boundary edges, %d non-manifold\n",
-                  asset.mesh.triangles.size(), asset.mesh.vertices.size(), asset.boundary_edges,
-                  asset.nonmanifold_edges);
+      std::printf(
+          "surface:   %zu triangles, %zu vertices, %.1f cm^2, %d boundary edges, %d "
+          "non-manifold\n",
+          asset.mesh.triangles.size(), asset.mesh.vertices.size(), asset.surface_area_m2 * 1e4,
+          asset.boundary_edges, asset.nonmanifold_edges);
       std::printf(
           "volumes:   mesh %.2f cm^3 (from %s), hull union %.2f cm^3, convex hull %.2f cm^3\n",
-          asset.volume_m3 * 1e6, asset.volume_method.c_str(), check.fit.union_volume_m3 * 1e6,
+          asset.volume_m3 * 1e6, asset.volume_method.c_str(), fit.union_volume_m3 * 1e6,
           asset.hull_volume_m3 * 1e6);
-      std::printf("mass:      %.4g g (density %g kg/m^3)\n", asset.mass_kg * 1e3,
-                  asset.density_kg_m3);
+      std::printf("mass:      %.4g g (%s)\n", asset.mass_kg * 1e3, asset.mass_model.c_str());
       std::printf("collision: %zu convex hulls, up to %d vertices each\n", asset.parts.size(),
                   max_vertices);
       std::printf(
-          "hull fit:  %d samples: %.2f %% more than %g mm outside (max %.2f mm), %.2f %% more "
-          "than %g mm inside (max %.2f mm); goal <= %g %% each: %s\n",
-          check.fit.samples, 100 * check.fit.outside_share, 1e3 * check.fit.tolerance_m,
-          1e3 * check.fit.max_outside_m, 100 * check.fit.buried_share, 1e3 * check.fit.tolerance_m,
-          1e3 * check.fit.max_buried_m, 100 * kHullFitGoalShare,
-          check.fit.MeetsGoal() ? "met" : "NOT met");
-      std::printf("time:      load %.0f ms, fit %.0f ms\n", load_ms, fit_ms);
+          "hull fit:  surface %d samples: %.2f %% > %g mm outside (max %.2f mm), %.2f "
+          "%% > %g mm inside (max %.2f mm);\n"
+          "           collision surface %d samples: %.2f %% > %g mm off the surface "
+          "(max %.2f mm); goal <= %g %% each: %s\n",
+          fit.samples, 100 * fit.outside_share, tol_mm, 1e3 * fit.max_outside_m,
+          100 * fit.buried_share, tol_mm, 1e3 * fit.max_buried_m, fit.collision_samples,
+          100 * fit.overhang_share, tol_mm, 1e3 * fit.max_overhang_m, 100 * kHullFitGoalShare,
+          fit.MeetsGoal() ? "met" : "NOT met");
+      std::printf("time:      load %.0f ms, check %.0f ms\n", checked.load_ms,
+                  total_ms - checked.load_ms);
       if (!opt->hulls_out.empty()) std::printf("hulls:     %s\n", opt->hulls_out.c_str());
-      for (const ObjectNote& n : check.notes) {
-        std::printf("%s: %s\n", LevelName(n.level), n.message.c_str());
-      }
+      PrintObjectNotes(check, stdout);
     }
-    if (opt->strict && check.Warnings() > 0) {
-      throw InputError(check.WarningText() + "\n(--strict: warnings are errors)");
-    }
+    if (opt->flags.strict) ThrowIfWarnings(check, "--strict");
     exit_code = kExitOk;
   });
 }

@@ -16,6 +16,7 @@
 #include "affordbench/core/stats.h"
 #include "affordbench/sim/gripper.h"
 #include "affordbench/sim/object.h"
+#include "affordbench/sim/object_check.h"
 #include "affordbench/sim/trial.h"
 #include "commands.h"
 
@@ -39,24 +40,26 @@ void AddTrialCommands(CLI::App& app, int& exit_code) {
   // --- trial ---
   struct TrialOptions {
     std::string object, pose, protocol, gripper, trace;
-    double scale = 1.0, density = 150.0, friction = -1.0;
+    MeshFlags mesh;
+    double friction = -1.0;
     bool json = false;
   };
   auto opt = std::make_shared<TrialOptions>();
   CLI::App* trial = app.add_subcommand(
       "trial",
       "Run one grasp trial (protocol shake-v2) of a floating Robotiq 2F-85 on a mesh object.\n"
-      "The pose is X_OG: the gripper base G in the object frame O (the mesh file's frame after "
-      "--scale), metres; G approaches along +z and closes along +-x. Exit 0 whatever the "
-      "outcome; 2 on bad input.");
+      "The pose is X_OG: the gripper base G in the mesh file's frame after --scale (and "
+      "rotated with the mesh when --up is not z, so the output is in the z-up object frame O), "
+      "metres; G approaches along +z and closes along +-x. The mesh's plausibility warnings "
+      "go to stderr. Exit 0 whatever the outcome; 2 on bad input (and on a warning with "
+      "--strict).");
   trial->add_option("--object", opt->object, "object mesh (OBJ, STL, PLY, GLB, ...)")->required();
   trial
       ->add_option("--pose", opt->pose,
                    "X_OG as \"qx qy qz qw tx ty tz\" (quaternion x,y,z,w scalar-last, "
-                   "normalised on input; translation in m)")
+                   "normalised on input; translation in m, in the file's frame after --scale)")
       ->required();
-  trial->add_option("--scale", opt->scale, "uniform scale applied to the mesh (default 1)");
-  trial->add_option("--density", opt->density, "object density, kg/m^3 (default 150)");
+  AddMeshFlags(*trial, opt->mesh);
   trial->add_option("--friction", opt->friction,
                     "pad-object friction coefficient (default: the protocol's, 1.0)");
   trial->add_option("--protocol", opt->protocol,
@@ -69,18 +72,20 @@ void AddTrialCommands(CLI::App& app, int& exit_code) {
                     "half span, finger forces, object centre of mass in G, speeds, contacts)");
   trial->callback([opt, &exit_code]() {
     const Pose7 pose7 = ParsePose7(opt->pose, "--pose");
-    const Eigen::Isometry3d X_OG = PoseFromXyzwXyz(pose7, "--pose");
-    if (!(opt->scale > 0.0)) throw InputError("--scale", "", "expected a number > 0");
-    if (!(opt->density > 0.0)) throw InputError("--density", "", "expected a number > 0");
+    const Eigen::Isometry3d X_FG = PoseFromXyzwXyz(pose7, "--pose");
     ProtocolParams protocol =
         opt->protocol.empty() ? ProtocolParams() : LoadProtocolFile(opt->protocol);
     if (opt->friction >= 0.0) protocol.friction = opt->friction;
     const auto gripper =
         GripperModel::Load(opt->gripper.empty() ? GripperModel::DefaultUrdfPath() : opt->gripper);
-    ObjectLoadOptions load;
-    load.scale = opt->scale;
-    load.density_kg_m3 = opt->density;
-    const ObjectAsset object = LoadObjectMesh(opt->object, load);
+    const CheckedObject checked =
+        LoadCheckedObject(opt->object, LoadOptionsFromFlags(opt->mesh), opt->mesh.strict);
+    PrintObjectNotes(checked.check, stderr);
+    const ObjectAsset& object = checked.asset;
+    // The pose was given in the file's frame: rotate it with the mesh into O.
+    Eigen::Isometry3d X_OG = Eigen::Isometry3d::Identity();
+    X_OG.linear() = object.R_OF * X_FG.linear();
+    X_OG.translation() = object.R_OF * X_FG.translation();
     std::vector<TrialTraceRow> trace;
     const TrialResult r =
         RunTrial(*gripper, object, X_OG, protocol, opt->trace.empty() ? nullptr : &trace);
@@ -92,19 +97,21 @@ void AddTrialCommands(CLI::App& app, int& exit_code) {
       char line[512];
       for (const TrialTraceRow& t : trace) {
         std::snprintf(line, sizeof(line), "%.4f,%s,%.7g,%.6g,%.6g,%.7g,%.7g,%.7g,%.6g,%.6g,%d\n",
-                      t.t_s, phases[static_cast<int>(t.phase)], t.half_span_m,
-                      t.finger_force_n[0], t.finger_force_n[1], t.p_GCm.x(), t.p_GCm.y(),
-                      t.p_GCm.z(), t.v_WCm.norm(), t.w_WO.norm(), t.contacts);
+                      t.t_s, phases[static_cast<int>(t.phase)], t.half_span_m, t.finger_force_n[0],
+                      t.finger_force_n[1], t.p_GCm.x(), t.p_GCm.y(), t.p_GCm.z(), t.v_WCm.norm(),
+                      t.w_WO.norm(), t.contacts);
         csv += line;
       }
       WriteFileAtomic(opt->trace, csv);
     }
     if (opt->json) {
-      const Pose7 canonical = CanonicalizePose7(pose7);
       nlohmann::json out = {{"outcome", OutcomeName(r.outcome)},
                             {"object", opt->object},
-                            {"pose_X_OG_xyzw_xyz", canonical},
+                            {"up", object.up},
+                            {"pose_X_OG_xyzw_xyz", XyzwXyzFromPose(X_OG)},
                             {"object_mass_kg", object.mass_kg},
+                            {"object_mass_model", object.mass_model},
+                            {"object_warnings", checked.check.Warnings()},
                             {"contacts", ContactsJson(r.contacts_after_close)},
                             {"contacts_final", ContactsJson(r.contacts_final)},
                             {"spawn_penetration_m", r.spawn_penetration_m},
@@ -118,7 +125,9 @@ void AddTrialCommands(CLI::App& app, int& exit_code) {
       std::printf("%s\n", out.dump(2).c_str());
     } else {
       std::printf("outcome: %s\n", OutcomeName(r.outcome));
-      std::printf("object: %s (%.4f kg)\n", opt->object.c_str(), object.mass_kg);
+      std::printf("object: %s (%.4g g, %s; %zu hulls; up %s)\n", opt->object.c_str(),
+                  object.mass_kg * 1e3, object.mass_model.c_str(), object.parts.size(),
+                  object.up.c_str());
       std::printf("spawn penetration: %.2f mm\n", r.spawn_penetration_m * 1e3);
       if (r.outcome != Outcome::kCollisionAtSpawn) {
         std::printf("opening after close: %.2f mm\n", r.opening_after_close_m * 1e3);

@@ -63,7 +63,48 @@ TEST(MaterializeObjects, GeneratedBlocksGetSeededIdsAndPhysicsBodies) {
     EXPECT_TRUE(o.cloud.points.empty()) << o.id << ": clouds are the next stage's";
   }
   EXPECT_NE(objects[0].cloud_seed, objects[1].cloud_seed);
-  EXPECT_NEAR(objects[2].asset.mass_kg, 150.0 * 0.04 * 0.04 * 0.04, 1e-6);
+  // A mesh without mass_kg or density: the areal default over its 6 faces of 40 x 40 mm.
+  EXPECT_NEAR(objects[2].asset.mass_kg, kDefaultArealDensity_kg_m2 * 6 * 0.04 * 0.04, 1e-6);
+  EXPECT_EQ(objects[2].source, BoxMesh());
+  EXPECT_EQ(objects[0].source, "generated mug");
+  for (const RunObject& o : objects) {
+    EXPECT_GT(o.check.fit.samples, 0) << o.id << ": every object is checked";
+    EXPECT_TRUE(o.check.fit.MeetsGoal()) << o.id;
+  }
+}
+
+TEST(MaterializeObjects, TheResultDoesNotDependOnTheThreadCount) {
+  const Scenario s = TestScenario(
+      "objects:\n  - generated: {category: mug, count: 3, seed: 2}\n"
+      "  - mesh: {file: " +
+      BoxMesh() + ", id: box, mass_kg: 0.05}\nqueries: [grasp]\n");
+  const std::vector<RunObject> one = MaterializeObjects(s, 1), two = MaterializeObjects(s, 2);
+  ASSERT_EQ(one.size(), two.size());
+  for (size_t i = 0; i < one.size(); ++i) {
+    EXPECT_EQ(one[i].id, two[i].id);
+    EXPECT_EQ(one[i].asset.mass_kg, two[i].asset.mass_kg) << one[i].id;
+    EXPECT_EQ(one[i].asset.parts.size(), two[i].asset.parts.size()) << one[i].id;
+    EXPECT_EQ(one[i].check.fit.outside_share, two[i].check.fit.outside_share) << one[i].id;
+  }
+  EXPECT_DOUBLE_EQ(one[3].asset.mass_kg, 0.05);  // mass_kg overrides the default
+}
+
+TEST(ReportObjectChecks, CountsObjectsWithWarningsAndStrictMakesThemAnError) {
+  // A 40 mm box read as if its file were in millimetres' worth of metres: 40 m across.
+  const std::string objects = "objects:\n  - mesh: {file: " + BoxMesh() +
+                              ", id: huge, scale: 1000}\n  - mesh: {file: " + BoxMesh() +
+                              ", id: box}\nqueries: [grasp]\n";
+  const std::vector<RunObject> lenient = MaterializeObjects(TestScenario(objects));
+  EXPECT_EQ(ReportObjectChecks(TestScenario(objects), lenient, false), 1);
+  const Scenario strict = TestScenario("strict: true\n" + objects);
+  const std::string error = ErrorOf([&] { ReportObjectChecks(strict, lenient, false); });
+  EXPECT_THAT(error, HasSubstr("strict"));
+  EXPECT_THAT(error, HasSubstr("box_40mm.obj"));
+  EXPECT_THAT(error, HasSubstr("m across"));
+  const metrics::ObjectCheckRecord record = ObjectCheckRecordOf(lenient[0]);
+  EXPECT_EQ(record.object_id, "huge");
+  EXPECT_EQ(record.warnings(), lenient[0].check.Warnings());
+  EXPECT_NEAR(record.extent_m, 40.0, 1e-6);
 }
 
 TEST(MaterializeObjects, RepeatedIdsAndUnknownCategoriesAreErrorsNamingTheEntry) {
@@ -109,6 +150,25 @@ TEST(MakeClouds, AMeshWithoutLabelsGetsAnUnlabelledCloudOnItsSurface) {
   for (const Eigen::Vector3f& p : cloud.points) {  // on the surface of the 40 mm box
     EXPECT_LE(p.cwiseAbs().maxCoeff(), 0.020f + 1e-6f);
     EXPECT_GE(p.cwiseAbs().maxCoeff(), 0.020f - 1e-6f);
+  }
+}
+
+TEST(MakeClouds, AnUpAxisRotatesTheLabelledCloudWithTheMesh) {
+  TempDir dir;
+  LabelledCloud cloud;
+  for (int i = 0; i < 16; ++i) cloud.points.emplace_back(0.001f * i, 0.02f, 0.003f);
+  cloud.affordances.push_back(
+      {"grasp", true, std::vector<uint8_t>(16, 1), std::vector<uint8_t>(16, 1)});
+  WriteCloudPly(dir / "labels.ply", cloud);
+  const Scenario s = TestScenario("objects:\n  - mesh: {file: " + BoxMesh() + ", up: y, labels: " +
+                                  (dir / "labels.ply") + "}\nqueries: [grasp]\n");
+  std::vector<RunObject> objects = MaterializeObjects(s);
+  MakeClouds(objects);
+  ASSERT_EQ(objects[0].cloud.size(), 16u);
+  // up: y is 90 degrees about +x: (x, y, z) -> (x, -z, y).
+  for (size_t i = 0; i < 16; ++i) {
+    const Eigen::Vector3f& p = cloud.points[i];
+    EXPECT_EQ(objects[0].cloud.points[i], Eigen::Vector3f(p.x(), -p.z(), p.y())) << i;
   }
 }
 

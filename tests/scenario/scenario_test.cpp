@@ -58,6 +58,37 @@ TEST(Scenario, MeshPathsResolveAgainstTheDataRoot) {
   EXPECT_NE(s.objects[0].mesh.file.find("assets/objects/box_40mm.obj"), std::string::npos);
 }
 
+TEST(Scenario, MeshUnitsUpAxisMassAndStrict) {
+  auto mesh = [](const std::string& keys) {
+    return "objects:\n  - mesh: {file: assets/objects/box_40mm.obj" + keys +
+           "}\nqueries: [grasp]\n";
+  };
+  const Scenario defaults = ParseScenario(mesh(""), "s.yaml", AFFORDBENCH_SOURCE_DIR);
+  EXPECT_EQ(defaults.objects[0].mesh.scale, 1.0);
+  EXPECT_EQ(defaults.objects[0].mesh.up, "z");
+  EXPECT_EQ(defaults.objects[0].mesh.mass_kg, 0.0);
+  EXPECT_EQ(defaults.objects[0].mesh.density_kg_m3, 0.0);
+  EXPECT_FALSE(defaults.strict);
+  const Scenario by_unit =
+      ParseScenario("strict: true\n" + mesh(", scale: mm, up: y, mass_kg: 0.2"), "s.yaml",
+                    AFFORDBENCH_SOURCE_DIR);
+  const Scenario by_number =
+      ParseScenario(mesh(", scale: 0.001"), "s.yaml", AFFORDBENCH_SOURCE_DIR);
+  EXPECT_EQ(by_unit.objects[0].mesh.scale, by_number.objects[0].mesh.scale);  // bit for bit
+  EXPECT_EQ(by_unit.objects[0].mesh.up, "y");
+  EXPECT_EQ(by_unit.objects[0].mesh.mass_kg, 0.2);
+  EXPECT_TRUE(by_unit.strict);
+  EXPECT_EQ(
+      ParseScenario(mesh(", scale: in"), "s.yaml", AFFORDBENCH_SOURCE_DIR).objects[0].mesh.scale,
+      0.0254);
+  const std::string feet = ErrorOf(mesh(", scale: ft"));
+  EXPECT_NE(feet.find("objects[0].mesh.scale"), std::string::npos) << feet;
+  EXPECT_NE(feet.find("m, cm, mm, in"), std::string::npos) << feet;
+  const std::string up = ErrorOf(mesh(", up: w"));
+  EXPECT_NE(up.find("objects[0].mesh.up"), std::string::npos) << up;
+  EXPECT_NE(ErrorOf(mesh(", mass_kg: -1")).find("mass_kg"), std::string::npos);
+}
+
 TEST(Scenario, UnknownKeyIsNamedWithLineAndPath) {
   const std::string e =
       ErrorOf("objects: [{generated: {category: mug, cuont: 3}}]\nqueries: [grasp]\n");

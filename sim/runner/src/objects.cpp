@@ -1,13 +1,16 @@
 // Stages 1 and 2: the scenario's objects, and the cloud of each.
 #include <algorithm>
+#include <chrono>
 #include <cstdio>
 #include <set>
 
 #include "affordbench/core/error.h"
+#include "affordbench/core/parallel.h"
 #include "affordbench/core/random.h"
 #include "affordbench/core/sampling.h"
 #include "affordbench/runner/stages.h"
 #include "affordbench/sim/grasp_sampler.h"
+#include "affordbench/sim/object_check.h"
 
 namespace affordbench::runner {
 namespace {
@@ -42,16 +45,21 @@ std::vector<Eigen::Vector3f> SampleMeshCloud(const TriangleMesh& mesh, size_t n_
 
 }  // namespace
 
-std::vector<RunObject> MaterializeObjects(const Scenario& scenario) {
-  std::vector<RunObject> objects;
+std::vector<RunObject> MaterializeObjects(const Scenario& scenario, int threads) {
+  // Ids and categories are checked first, in scenario order; then every object is built on
+  // `threads` threads (each is independent, so the result does not depend on the count).
+  struct Job {
+    const ObjectSpec* spec;
+    std::string id;
+    uint64_t seed = 0;  // generated instances
+  };
+  std::vector<Job> jobs;
   std::set<std::string> ids;
   for (const ObjectSpec& spec : scenario.objects) {
     if (spec.kind == ObjectSpec::Kind::kGenerated) {
       CheckCategory(spec);
       const GeneratedObjectsSpec& g = spec.generated;
       for (int i = 0; i < g.count; ++i) {
-        const uint64_t seed =
-            DeriveSeed(g.seed, {HashString(g.category), static_cast<uint64_t>(i)});
         char id[160];
         std::snprintf(id, sizeof(id), "%s_s%llu_%02d", g.category.c_str(),
                       static_cast<unsigned long long>(g.seed), i);
@@ -61,32 +69,100 @@ std::vector<RunObject> MaterializeObjects(const Scenario& scenario) {
                                "' repeats: give each block of the "
                                "same category its own seed");
         }
-        RunObject object;
-        object.id = id;
-        object.category = g.category;
-        object.procedural = GenerateProceduralObject(g.category, seed, id);
-        object.asset = ObjectFromParts(id, object.procedural->AllPieces(), 150.0, false);
-        object.cloud_seed = DeriveSeed(seed, {HashString("cloud")});
-        objects.push_back(std::move(object));
+        jobs.push_back({&spec, id, DeriveSeed(g.seed, {HashString(g.category), uint64_t(i)})});
       }
     } else {
-      const MeshObjectSpec& m = spec.mesh;
-      if (!ids.insert(m.id).second) {
-        throw InputError(spec.where, "mesh.id", "object id '" + m.id + "' repeats");
+      if (!ids.insert(spec.mesh.id).second) {
+        throw InputError(spec.where, "mesh.id", "object id '" + spec.mesh.id + "' repeats");
       }
-      RunObject object;
-      object.id = m.id;
-      object.category = m.category;
-      ObjectLoadOptions load;
-      load.scale = m.scale;
-      load.density_kg_m3 = m.density_kg_m3;
-      object.asset = LoadObjectMesh(m.file, load);
-      object.labels_file = m.labels;
-      object.cloud_seed = DeriveSeed(scenario.seed, {HashString(m.id)});
-      objects.push_back(std::move(object));
+      jobs.push_back({&spec, spec.mesh.id, 0});
     }
   }
+
+  std::vector<RunObject> objects(jobs.size());
+  ParallelFor(jobs.size(), threads, [&](size_t j) {
+    const Job& job = jobs[j];
+    const ObjectSpec& spec = *job.spec;
+    RunObject& object = objects[j];
+    object.id = job.id;
+    if (spec.kind == ObjectSpec::Kind::kGenerated) {
+      object.category = spec.generated.category;
+      object.source = "generated " + spec.generated.category;
+      object.procedural = GenerateProceduralObject(spec.generated.category, job.seed, job.id);
+      const auto start = std::chrono::steady_clock::now();
+      object.asset =
+          ObjectFromParts(job.id, object.procedural->AllPieces(), kProceduralDensity_kg_m3, false);
+      object.load_ms =
+          std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)
+              .count();
+      object.check = CheckObject(object.asset);
+      object.cloud_seed = DeriveSeed(job.seed, {HashString("cloud")});
+      return;
+    }
+    const MeshObjectSpec& m = spec.mesh;
+    object.category = m.category;
+    object.source = m.file;
+    ObjectLoadOptions load;
+    load.scale = m.scale;
+    load.up = m.up;
+    load.mass_kg = m.mass_kg;
+    load.density_kg_m3 = m.density_kg_m3;
+    CheckedObject checked = LoadCheckedObject(m.file, load, false);
+    object.asset = std::move(checked.asset);
+    object.check = std::move(checked.check);
+    object.load_ms = checked.load_ms;
+    object.labels_file = m.labels;
+    object.cloud_seed = DeriveSeed(scenario.seed, {HashString(m.id)});
+  });
   return objects;
+}
+
+int ReportObjectChecks(const Scenario& scenario, const std::vector<RunObject>& objects,
+                       bool verbose) {
+  int warned = 0;
+  for (const RunObject& object : objects) {
+    for (const ObjectNote& n : object.check.notes) {
+      const bool warning = n.level == ObjectNote::Level::kWarning;
+      if (warning || verbose) {
+        std::fprintf(stderr, "%s: %s\n", warning ? "warning" : "info", n.message.c_str());
+      }
+    }
+    warned += object.check.Warnings() > 0;
+  }
+  if (scenario.strict) {
+    for (const RunObject& object : objects) {
+      ThrowIfWarnings(object.check, scenario.source + ": strict");
+    }
+  }
+  return warned;
+}
+
+metrics::ObjectCheckRecord ObjectCheckRecordOf(const RunObject& object) {
+  metrics::ObjectCheckRecord r;
+  r.object_id = object.id;
+  r.source = object.source;
+  r.scale = object.asset.scale;
+  r.up = object.asset.up;
+  r.extent_m = object.check.extent_m;
+  r.mass_kg = object.asset.mass_kg;
+  r.mass_model = object.asset.mass_model;
+  r.hulls = static_cast<int>(object.asset.parts.size());
+  const HullFit& fit = object.check.fit;
+  r.samples = fit.samples;
+  r.tolerance_m = fit.tolerance_m;
+  r.outside_share = fit.outside_share;
+  r.buried_share = fit.buried_share;
+  r.overhang_share = fit.overhang_share;
+  r.max_outside_m = fit.max_outside_m;
+  r.max_buried_m = fit.max_buried_m;
+  r.max_overhang_m = fit.max_overhang_m;
+  r.meets_goal = fit.MeetsGoal();
+  r.load_ms = object.load_ms;
+  for (const ObjectNote& n : object.check.notes) {
+    r.notes.push_back(
+        {n.level == ObjectNote::Level::kWarning ? "warning" : "info", n.code, n.message});
+  }
+  return r;
 }
 
 void MakeClouds(std::vector<RunObject>& objects) {
@@ -101,6 +177,9 @@ void MakeClouds(std::vector<RunObject>& objects) {
       if (object.cloud.size() < 16) {
         throw InputError(object.labels_file, "", "a labelled cloud needs at least 16 points");
       }
+      // The labels are in the file's frame, like the mesh: rotate them with it.
+      const Eigen::Matrix3f R_OF = object.asset.R_OF.cast<float>();
+      for (Eigen::Vector3f& p : object.cloud.points) p = R_OF * p;
       object.labelled = !object.cloud.affordances.empty();
     } else {
       object.cloud = LabelledCloud{};

@@ -36,7 +36,9 @@ RunSummary RunScenario(const Scenario& scenario, const RunOptions& options) {
   const std::string checkpoint_bytes = ReadFileOrThrow(scenario.model);
   const std::shared_ptr<const GripperModel> gripper =
       GripperModel::Load(GripperModel::DefaultUrdfPath());
-  std::vector<RunObject> objects = MaterializeObjects(scenario);
+  std::vector<RunObject> objects = MaterializeObjects(scenario, threads);
+  summary.objects = static_cast<long>(objects.size());
+  summary.objects_with_warnings = ReportObjectChecks(scenario, objects, false);
   MakeClouds(objects);
   // Detection runs on one LibTorch thread whatever `threads` is: a run's batches are small
   // (tens of poses), so OpenMP's second thread buys little on an idle machine and costs 10-100x
@@ -50,6 +52,9 @@ RunSummary RunScenario(const Scenario& scenario, const RunOptions& options) {
   const OpenedRun run = OpenRunStore(
       summary.store_path, MakeRunInfo(scenario, scenario_text, checkpoint_bytes), options.resume);
   metrics::ResultsStore& store = *run.store;
+  for (const RunObject& object : objects) {
+    store.PutObjectCheck(run.run_id, ObjectCheckRecordOf(object));
+  }
 
   // Predicted maps and poses are stored before any trial runs: a resumed run trials them.
   const Detections detections =
@@ -98,6 +103,12 @@ void PrintAffordanceTable(const RunSummary& summary) {
   std::printf("\n%ld trials (%ld run now, %.1f trials/s), median detect %.0f ms, %.1f s in total\n",
               summary.trials_total, summary.trials_run_now, summary.trials_per_s,
               summary.detect_ms_median, summary.wall_s);
+  if (summary.objects_with_warnings > 0) {
+    std::printf(
+        "%ld of %ld objects had warnings (listed above and in the report's warnings "
+        "section)\n",
+        summary.objects_with_warnings, summary.objects);
+  }
   if (summary.pairs_skipped > 0) {
     std::printf("%ld (object, query) pairs skipped: the object has no such labelled affordance\n",
                 summary.pairs_skipped);

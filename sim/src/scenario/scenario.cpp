@@ -11,6 +11,7 @@
 
 #include "affordbench/core/error.h"
 #include "affordbench/core/files.h"
+#include "affordbench/sim/object.h"
 
 namespace affordbench {
 namespace {
@@ -155,6 +156,7 @@ class Parser {
     s.threads = static_cast<int>(top.Integer("threads", 0, 0, 256));
     s.poses_per_query = static_cast<int>(top.Integer("poses_per_query", 8, 1, 100000));
     s.report = top.Bool("report", true);
+    s.strict = top.Bool("strict", false);
     s.out_dir = top.String("out", "runs/" + s.name);
 
     if (top.Has("model")) {
@@ -217,8 +219,29 @@ class Parser {
         StrictMap m(item.Take("mesh"), path + ".mesh", source_);
         spec.mesh.file = ResolveExisting(m, "file", m.String("file", "", true));
         spec.mesh.id = m.String("id", Stem(spec.mesh.file));
-        spec.mesh.scale = m.Number("scale", 1.0, 1e-6, 1e6);
-        spec.mesh.density_kg_m3 = m.Number("density", 150.0, 1e-3, 1e5);
+        if (m.Has("scale")) {
+          const YAML::Node scale = m.Take("scale");
+          if (!scale.IsScalar()) {
+            m.Fail(
+                scale, path + ".mesh.scale",
+                "expected m, cm, mm, in or a positive number, got " + StrictMap::Describe(scale));
+          }
+          try {
+            spec.mesh.scale = ParseScale(scale.Scalar(), "");
+          } catch (const InputError&) {
+            m.Fail(scale, path + ".mesh.scale",
+                   "expected m, cm, mm, in or a positive number, got '" + scale.Scalar() + "'");
+          }
+        }
+        spec.mesh.up = m.String("up", "z");
+        try {
+          UpAxisRotation(spec.mesh.up, "");
+        } catch (const InputError&) {
+          m.Fail(m.Take("up"), path + ".mesh.up",
+                 "expected one of z, y, x, -z, -y, -x, got '" + spec.mesh.up + "'");
+        }
+        spec.mesh.mass_kg = m.Number("mass_kg", 0.0, 1e-6, 1e4);
+        spec.mesh.density_kg_m3 = m.Number("density", 0.0, 1e-3, 1e5);
         if (m.Has("labels"))
           spec.mesh.labels = ResolveExisting(m, "labels", m.String("labels", ""));
         spec.mesh.category = m.String("category", "mesh");

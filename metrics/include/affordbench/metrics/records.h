@@ -106,6 +106,35 @@ struct AffordanceMapRecord {
   std::vector<Pose7> predicted_poses;    // every sampled X_OG (trialled or not)
 };
 
+// How an object was loaded and how well its collision hulls fit it (sim's ObjectCheck, which
+// defines the shares; the runner converts). One per object of a run.
+struct ObjectNoteRecord {
+  std::string level;  // "warning" or "info"
+  std::string code;   // "extent", "mass", "hull_fit", "open_surface", "non_manifold"
+  std::string message;
+};
+struct ObjectCheckRecord {
+  std::string object_id;
+  std::string source;     // mesh file, or "generated <category>"
+  double scale = 1.0;     // applied to the file's coordinates
+  std::string up = "z";   // the file's axis rotated to +z
+  double extent_m = 0.0;  // longest side of the bounds, O frame
+  double mass_kg = 0.0;
+  std::string mass_model;  // "areal", "density", "... , mass_kg"
+  int hulls = 0;
+  int samples = 0;  // surface samples of the fit
+  double tolerance_m = 0.001;
+  double outside_share = 0.0;   // samples farther than the tolerance outside every hull
+  double buried_share = 0.0;    // samples deeper than the tolerance inside a hull
+  double overhang_share = 0.0;  // collision surface farther than the tolerance off the object
+  double max_outside_m = 0.0, max_buried_m = 0.0, max_overhang_m = 0.0;
+  bool meets_goal = true;  // every share within the hull-fit goal (sim's kHullFitGoalShare)
+  double load_ms = 0.0;
+  std::vector<ObjectNoteRecord> notes;
+
+  int warnings() const;
+};
+
 // What a run is: enough to tell whether two runs are comparable and to resume one.
 struct RunInfo {
   std::string name;               // unique in a store; reopening a run by name resumes it

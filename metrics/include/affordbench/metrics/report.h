@@ -26,6 +26,7 @@ struct ReportInputs {
   std::vector<TrialRecord> trials;
   std::vector<ObjectCloudRecord> clouds;
   std::vector<AffordanceMapRecord> maps;
+  std::vector<ObjectCheckRecord> object_checks;  // empty for runs stored before schema 2
 };
 // Reads run `run_name` (empty: the latest run) from the store, read-only.
 ReportInputs LoadReportInputs(const std::string& store_path, const std::string& run_name = "");

@@ -21,11 +21,11 @@ struct sqlite3;
 
 namespace affordbench::metrics {
 
-// Version 2: the schema in metrics/README.md (version 1 plus the crosscheck tables). A version-1
-// store is read as before and upgraded in place (the new, empty tables) when opened for
-// writing. A store written by a newer binary (higher PRAGMA user_version) is refused with
-// InputError rather than misread.
-inline constexpr int kStoreSchemaVersion = 2;
+// Version 3: the schema in metrics/README.md (version 1 plus the crosscheck tables in 2, plus
+// the `object_checks` table in 3). An older store is read as before (no object checks) and
+// upgraded in place (the new, empty tables) when opened for writing. A store written by a newer
+// binary (higher PRAGMA user_version) is refused with InputError rather than misread.
+inline constexpr int kStoreSchemaVersion = 3;
 
 struct StoredCrosscheck {
   int64_t id = 0;
@@ -68,6 +68,7 @@ class ResultsStore {
   // Insert or replace the cloud of an object / the maps and poses of an (object, text).
   void PutObjectCloud(int64_t run_id, const ObjectCloudRecord& cloud);
   void PutAffordanceMap(int64_t run_id, const AffordanceMapRecord& map);
+  void PutObjectCheck(int64_t run_id, const ObjectCheckRecord& check);
 
   // Writes the trial and its contacts in one transaction. Returns false (and writes nothing)
   // if a trial with the same key is already stored.
@@ -89,6 +90,8 @@ class ResultsStore {
   std::vector<StoredCrosscheck> LoadCrosschecks(int64_t run_id) const;
   std::vector<ObjectCloudRecord> LoadObjectClouds(int64_t run_id) const;
   std::vector<AffordanceMapRecord> LoadAffordanceMaps(int64_t run_id) const;
+  // Empty for runs stored before schema version 3.
+  std::vector<ObjectCheckRecord> LoadObjectChecks(int64_t run_id) const;
 
  private:
   bool InsertTrialLocked(const TrialRecord& trial);
@@ -97,6 +100,7 @@ class ResultsStore {
   std::string path_;
   sqlite3* db_ = nullptr;
   bool read_only_ = false;
+  bool has_object_checks_ = false;  // the table exists (version >= 3, or upgraded)
   mutable std::mutex mutex_;
 };
 

@@ -23,12 +23,14 @@ struct GeneratedObjectsSpec {
 // PLY cloud in O (core/README.md) that supplies ground-truth regions; without it, metrics that
 // need ground truth are reported as missing for this object.
 struct MeshObjectSpec {
-  std::string id;    // defaults to the file's stem
-  std::string file;  // resolved path
-  double scale = 1.0;
-  double density_kg_m3 = 150.0;
-  std::string labels;    // resolved path or empty
-  std::string category;  // free text for grouping; defaults to "mesh"
+  std::string id;              // defaults to the file's stem
+  std::string file;            // resolved path
+  double scale = 1.0;          // `scale`: m, cm, mm, in or a number (ParseScale)
+  std::string up = "z";        // the file's up axis (UpAxisRotation); applied to mesh and labels
+  double mass_kg = 0.0;        // > 0: the object's mass (ObjectLoadOptions::mass_kg)
+  double density_kg_m3 = 0.0;  // > 0: a solid of this density; 0: the areal default
+  std::string labels;          // resolved path or empty
+  std::string category;        // free text for grouping; defaults to "mesh"
 };
 
 struct ObjectSpec {
@@ -65,6 +67,7 @@ struct Scenario {
   ProtocolParams protocol;
   std::string out_dir;  // default "runs/<name>"
   bool report = true;   // write DIR/report/ at the end
+  bool strict = false;  // `strict`: an object's plausibility warning stops the run (exit 2)
 };
 
 // Relative paths in a scenario are resolved against the scenario file's folder, then against

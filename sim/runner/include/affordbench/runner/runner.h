@@ -31,13 +31,15 @@ struct RunOptions {
 // What a run did, for the summary table and `bench`.
 struct RunSummary {
   std::string out_dir;
-  std::string store_path;       // empty if the store was a scratch file, since removed
-  std::string report_dir;       // empty if no report was written
-  long trials_total = 0;        // in the run, after this call
-  long trials_run_now = 0;      // executed by this call (the rest were resumed)
-  long pairs_skipped = 0;       // (object, query) pairs whose object lacks the ground-truth label
-  double trials_per_s = 0;      // of the trials executed by this call
-  double detect_ms_median = 0;  // engine latency per (object, all queries) call
+  std::string store_path;   // empty if the store was a scratch file, since removed
+  std::string report_dir;   // empty if no report was written
+  long trials_total = 0;    // in the run, after this call
+  long trials_run_now = 0;  // executed by this call (the rest were resumed)
+  long pairs_skipped = 0;   // (object, query) pairs whose object lacks the ground-truth label
+  long objects = 0;
+  long objects_with_warnings = 0;  // plausibility warnings (sim/object_check.h)
+  double trials_per_s = 0;         // of the trials executed by this call
+  double detect_ms_median = 0;     // engine latency per (object, all queries) call
   double wall_s = 0;
   std::vector<AffordanceRow> affordances;
 };

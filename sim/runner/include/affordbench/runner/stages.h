@@ -1,7 +1,8 @@
 // The stages of a run, in the order RunScenario (runner.h) calls them. Each stage is a function
 // with its own inputs and outputs and a test of its own (tests/runner/):
 //
-//   MaterializeObjects  scenario objects -> RunObject: id, category, physics asset
+//   MaterializeObjects  scenario objects -> RunObject: id, category, physics asset, its check
+//   ReportObjectChecks  plausibility warnings printed (or, `strict`, an error)
 //   MakeClouds          each RunObject's 2048-point cloud in O (labelled when ground truth exists)
 //   PlanQueries         objects x queries -> the (object, query) pairs that get trials
 //   OpenRunStore        the results store and this run's row (refuses to mix or overwrite runs)
@@ -30,6 +31,7 @@
 #include "affordbench/core/pose.h"
 #include "affordbench/metrics/records.h"
 #include "affordbench/sim/object.h"
+#include "affordbench/sim/object_check.h"
 #include "affordbench/sim/procedural.h"
 #include "affordbench/sim/scenario.h"
 
@@ -55,7 +57,10 @@ struct RunObject {
   // MaterializeObjects.
   std::string id;                              // unique within the run
   std::string category;                        // for grouping in reports
+  std::string source;                          // mesh file or "generated <category>"
   ObjectAsset asset;                           // the physics body, O frame
+  ObjectCheck check;                           // hull fit and plausibility (stored, reported)
+  double load_ms = 0.0;                        // building `asset` (mesh load, decomposition)
   std::optional<ProceduralObject> procedural;  // generated objects: parts and affordance specs
   std::string labels_file;                     // mesh objects: labelled PLY cloud in O, or empty
   uint64_t cloud_seed = 0;                     // seeds the cloud's surface samples
@@ -64,9 +69,19 @@ struct RunObject {
   bool labelled = false;  // the cloud carries ground-truth affordances
 };
 
-// Builds every scenario object (procedural instances, meshes). Throws InputError naming the
+// Builds and checks (CheckObject) every scenario object (procedural instances, meshes) on
+// `threads` threads; the result does not depend on the count. Throws InputError naming the
 // scenario entry for an unknown category, a repeated id or a bad mesh.
-std::vector<RunObject> MaterializeObjects(const Scenario& scenario);
+std::vector<RunObject> MaterializeObjects(const Scenario& scenario, int threads = 1);
+
+// Prints every object's plausibility warnings (and with `verbose` its information notes) to
+// stderr, one line each; with the scenario's `strict`, throws InputError on the first object
+// with a warning. Returns how many objects had warnings.
+int ReportObjectChecks(const Scenario& scenario, const std::vector<RunObject>& objects,
+                       bool verbose);
+
+// What the store keeps of an object's check (the object_checks table).
+metrics::ObjectCheckRecord ObjectCheckRecordOf(const RunObject& object);
 
 // Fills `cloud` and `labelled` of every object: generated objects get a labelled cloud of their
 // parts, meshes with `labels` read it (>= 16 points), other meshes an unlabelled cloud sampled
