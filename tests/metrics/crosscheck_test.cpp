@@ -13,6 +13,7 @@ namespace affordbench::metrics {
 namespace {
 
 using testing::TempDir;
+using testing::UserVersion;
 using testing::TestRun;
 using testing::TestTrial;
 
@@ -114,18 +115,6 @@ void MakeVersionOneStore(const std::string& path) {
                          nullptr, nullptr, nullptr),
             SQLITE_OK);
   sqlite3_close(db);
-}
-
-int UserVersion(const std::string& path) {
-  sqlite3* db = nullptr;
-  sqlite3_open(path.c_str(), &db);
-  sqlite3_stmt* s = nullptr;
-  sqlite3_prepare_v2(db, "PRAGMA user_version", -1, &s, nullptr);
-  sqlite3_step(s);
-  const int version = sqlite3_column_int(s, 0);
-  sqlite3_finalize(s);
-  sqlite3_close(db);
-  return version;
 }
 
 TEST(Crosscheck, VersionOneStoreReadsAsBeforeAndIsUpgradedWhenWritten) {

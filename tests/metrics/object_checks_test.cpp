@@ -14,6 +14,7 @@ namespace {
 
 using ::testing::HasSubstr;
 using testing::TempDir;
+using testing::UserVersion;
 using testing::TestRun;
 using testing::TestTrial;
 
@@ -42,18 +43,6 @@ ObjectCheckRecord Check(const std::string& id, double buried, bool meets_goal) {
   }
   c.notes.push_back({"info", "open_surface", c.source + ": open surface (12 boundary edges)"});
   return c;
-}
-
-int UserVersion(const std::string& path) {
-  sqlite3* db = nullptr;
-  sqlite3_open(path.c_str(), &db);
-  sqlite3_stmt* s = nullptr;
-  sqlite3_prepare_v2(db, "PRAGMA user_version", -1, &s, nullptr);
-  sqlite3_step(s);
-  const int version = sqlite3_column_int(s, 0);
-  sqlite3_finalize(s);
-  sqlite3_close(db);
-  return version;
 }
 
 TEST(ObjectChecks, RoundTripThroughTheStore) {

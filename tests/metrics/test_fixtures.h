@@ -1,6 +1,7 @@
 // Small fixtures for the metrics tests: a temp folder and a synthetic run.
 #pragma once
 
+#include <sqlite3.h>
 #include <unistd.h>
 
 #include <cstdlib>
@@ -10,6 +11,19 @@
 #include "affordbench/metrics/records.h"
 
 namespace affordbench::metrics::testing {
+
+// PRAGMA user_version of an SQLite file (the store's schema version), read without the store.
+inline int UserVersion(const std::string& path) {
+  sqlite3* db = nullptr;
+  sqlite3_open(path.c_str(), &db);
+  sqlite3_stmt* s = nullptr;
+  sqlite3_prepare_v2(db, "PRAGMA user_version", -1, &s, nullptr);
+  sqlite3_step(s);
+  const int version = sqlite3_column_int(s, 0);
+  sqlite3_finalize(s);
+  sqlite3_close(db);
+  return version;
+}
 
 // A fresh folder under $TMPDIR, removed at the end of the test.
 class TempDir {
