@@ -9,9 +9,9 @@ PACKAGES=(
   cmake ninja-build g++ pkg-config git clang libclang-rt-14-dev
   libeigen3-dev libbullet-dev libbullet-extras-dev liburdfdom-dev libassimp-dev libpcl-dev
   libosmesa6-dev libgl-dev libpng-dev libtorch-dev libopenblas0-openmp
-  libmujoco-dev libsqlite3-dev sqlite3 libyaml-cpp-dev nlohmann-json3-dev libcli11-dev libfmt-dev libspdlog-dev
-  libgtest-dev libgmock-dev libbenchmark-dev libtbb-dev wordnet-base wordnet-dev
-  libopenmpi-dev openmpi-bin
+  libmujoco-dev libsqlite3-dev sqlite3 libyaml-cpp-dev nlohmann-json3-dev libcli11-dev
+  libgtest-dev libgmock-dev libbenchmark-dev wordnet-base wordnet-dev
+  libopenmpi-dev openmpi-bin  # not linked yet: the MPI scale-out (issue 19) will use them
 )
 
 missing=()

@@ -86,7 +86,7 @@ std::vector<GraspContactRecord> ContactsFromJson(const std::string& path, const 
 void WriteObjectGrasps(const std::string& path, const ObjectGrasps& grasps) {
   json j;
   j["format"] = kGraspsFormat;
-  j["version"] = kDatasetFormatVersion;
+  j["version"] = kGraspsFormatVersion;
   j["object"] = grasps.object_id;
   j["category"] = grasps.category;
   j["protocol"] = grasps.protocol;
@@ -120,8 +120,10 @@ ObjectGrasps ReadObjectGrasps(const std::string& path) {
     throw InputError(path, "format", std::string("expected '") + kGraspsFormat + "'");
   }
   const int version = Field(path, j, "version", json::value_t::number_integer, "").get<int>();
-  if (version != kDatasetFormatVersion) {
-    throw InputError(path, "version", "unsupported version " + std::to_string(version));
+  if (version != kGraspsFormatVersion && version != 2) {
+    throw InputError(
+        path, "version",
+        "unsupported version " + std::to_string(version) + "; this build reads 1 or 2");
   }
   ObjectGrasps g;
   g.object_id = StringField(path, j, "object", "");

@@ -7,6 +7,7 @@
 #include <fstream>
 
 #include "affordbench/core/error.h"
+#include "affordbench/core/files.h"
 
 namespace affordbench {
 namespace {
@@ -96,6 +97,17 @@ TEST_F(DatasetFormatTest, TheGripperIsRecordedAndVersionOneManifestsReadAsTheyWe
   };
   EXPECT_EQ(version_one("procedural").gripper, kGripperRobotiq2f85);
   EXPECT_EQ(version_one("3dap-import").gripper, kGripperFrankaHand);
+  // A whole version-1 dataset (manifest without gripper, grasps files of format version 1)
+  // still loads.
+  WriteTiny();
+  std::string manifest = ReadFileOrThrow(dir_ + "/manifest.json");
+  const size_t at = manifest.find("\"version\": 2");
+  ASSERT_NE(at, std::string::npos);
+  manifest.replace(at, 12, "\"version\": 1");
+  WriteText("manifest.json", manifest);
+  EXPECT_NE(ReadFileOrThrow(dir_ + "/objects/mug_0000.grasps.json").find("\"version\": 1"),
+            std::string::npos);
+  EXPECT_EQ(LoadDatasetSplit(LoadDatasetManifest(dir_), "train").size(), 1u);
   WriteText("manifest.json", R"({"format": "affordbench-dataset", "version": 2, "seed": 1,
       "source": "procedural", "gripper": "panda", "points_per_cloud": 3, "affordances": [],
       "heldout_phrasings": {}, "heldout_categories": [], "objects": []})");
@@ -112,6 +124,21 @@ TEST_F(DatasetFormatTest, GraspsRoundTripExactly) {
   EXPECT_EQ(g.candidates[0].contacts_after_close[1].pad, 1);
   EXPECT_EQ(g.candidates[0].contacts_after_close[1].impulse, 0.25);
   EXPECT_EQ(g.affordance_poses.at("grasp"), std::vector<int>{0});
+}
+
+TEST_F(DatasetFormatTest, GraspsFilesWrittenAsVersionTwoStillReadAndLaterVersionsAreRefused) {
+  WriteTiny();
+  const std::string path = dir_ + "/objects/mug_0000.grasps.json";
+  const std::string version_one = ReadFileOrThrow(path);
+  const size_t at = version_one.find("\"version\": 1");
+  ASSERT_NE(at, std::string::npos);
+  std::string other = version_one;
+  other.replace(at, 12, "\"version\": 2");  // what builds tying it to the manifest wrote
+  WriteText("objects/mug_0000.grasps.json", other);
+  EXPECT_EQ(ReadObjectGrasps(path).candidates.size(), 2u);
+  other.replace(at, 12, "\"version\": 3");
+  WriteText("objects/mug_0000.grasps.json", other);
+  EXPECT_THROW(ReadObjectGrasps(path), InputError);
 }
 
 TEST_F(DatasetFormatTest, SplitLoadsCloudAndVerifiedPosesOnly) {

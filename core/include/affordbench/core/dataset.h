@@ -85,6 +85,10 @@ struct ObjectGrasps {
 };
 
 inline constexpr const char* kGraspsFormat = "affordbench-grasps";
+// The grasps file has its own version, independent of the manifest's. Builds between the
+// manifest's version 2 and this split wrote "version": 2 on grasps files identical to version 1;
+// both read.
+inline constexpr int kGraspsFormatVersion = 1;
 
 // Writes atomically; numbers are printed shortest-round-trip so output is byte-stable.
 void WriteObjectGrasps(const std::string& path, const ObjectGrasps& grasps);
