@@ -47,7 +47,7 @@ bool SafeRelativePath(const std::string& p) {
   return !p.empty() && p.front() != '/' && p.find("..") == std::string::npos;
 }
 
-json ContactsToJson(const std::vector<GraspContactRecord>& contacts) {
+json ContactsToJson(const std::vector<PadContact>& contacts) {
   json out = json::array();
   for (const auto& c : contacts) {
     out.push_back(
@@ -56,17 +56,17 @@ json ContactsToJson(const std::vector<GraspContactRecord>& contacts) {
   return out;
 }
 
-std::vector<GraspContactRecord> ContactsFromJson(const std::string& path, const json& array,
+std::vector<PadContact> ContactsFromJson(const std::string& path, const json& array,
                                                  const std::string& where) {
   if (!array.is_array()) throw InputError(path, where, "expected an array of contacts");
-  std::vector<GraspContactRecord> contacts;
+  std::vector<PadContact> contacts;
   for (size_t i = 0; i < array.size(); ++i) {
     const json& c = array[i];
     if (!c.is_array() || c.size() != 8 || !c[0].is_number_integer()) {
       throw InputError(path, where + "[" + std::to_string(i) + "]",
                        "expected [pad, px, py, pz, nx, ny, nz, impulse]");
     }
-    GraspContactRecord r;
+    PadContact r;
     r.pad = c[0].get<int>();
     for (int k = 1; k < 8; ++k) {
       if (!c[k].is_number()) {

@@ -92,9 +92,7 @@ TEST(Builder, VerifiedPosesReproduceTheirOutcomeWhenReRun) {
       EXPECT_EQ(r.grasps.candidates[i].outcome, "success");
       for (const auto* phase :
            {&r.grasps.candidates[i].contacts_after_close, &r.grasps.candidates[i].contacts_final}) {
-        std::vector<metrics::ContactRecord> contacts;
-        for (const GraspContactRecord& c : *phase)
-          contacts.push_back({c.pad, c.p_O, c.n_O, c.impulse});
+        const std::vector<PadContact>& contacts = *phase;
         EXPECT_TRUE(metrics::BothPadsInRegion(contacts, metrics::MatchContacts(contacts, index),
                                               r.cloud.affordances[k].grasp_region,
                                               metrics::kCurationPadRule))

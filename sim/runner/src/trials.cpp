@@ -21,14 +21,8 @@ metrics::TrialRecord ToRecord(const TrialResult& result, const metrics::TrialKey
   record.opening_after_close_m = result.opening_after_close_m;
   record.object_translation_m = result.object_translation_m;
   record.object_rotation_rad = result.object_rotation_rad;
-  auto convert = [](const std::vector<Contact>& in) {
-    std::vector<metrics::ContactRecord> out;
-    out.reserve(in.size());
-    for (const Contact& c : in) out.push_back({c.pad, c.p_O, c.n_O, c.impulse});
-    return out;
-  };
-  record.contacts_after_close = convert(result.contacts_after_close);
-  record.contacts_final = convert(result.contacts_final);
+  record.contacts_after_close = result.contacts_after_close;
+  record.contacts_final = result.contacts_final;
   record.sim_time_s = result.sim_time_s;
   record.wall_time_s = result.wall_time_s;
   record.steps = result.steps;

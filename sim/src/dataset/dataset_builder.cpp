@@ -11,6 +11,7 @@
 
 #include "affordbench/core/error.h"
 #include "affordbench/core/files.h"
+#include "affordbench/core/parallel.h"
 #include "affordbench/core/pose.h"
 #include "affordbench/core/progress.h"
 #include "affordbench/core/random.h"
@@ -27,21 +28,6 @@ std::map<std::string, std::vector<std::string>> DefaultHeldoutPhrasings() {
 }
 
 namespace {
-
-std::vector<GraspContactRecord> ToRecords(const std::vector<Contact>& contacts) {
-  std::vector<GraspContactRecord> out;
-  out.reserve(contacts.size());
-  for (const Contact& c : contacts) out.push_back({c.pad, c.p_O, c.n_O, c.impulse});
-  return out;
-}
-
-// The dataset's contact records as metrics' (same fields), for the pads-in-region rule.
-std::vector<metrics::ContactRecord> ToMetrics(const std::vector<GraspContactRecord>& contacts) {
-  std::vector<metrics::ContactRecord> out;
-  out.reserve(contacts.size());
-  for (const GraspContactRecord& c : contacts) out.push_back({c.pad, c.p_O, c.n_O, c.impulse});
-  return out;
-}
 
 void CheckOptions(const DatasetBuildOptions& o) {
   if (o.out_dir.empty()) throw InputError("--out", "", "an output folder is required");
@@ -103,8 +89,8 @@ std::vector<std::string> AffordancesServedBy(const GraspCandidateRecord& record,
                                              const metrics::CloudIndex& index, double tolerance_m) {
   std::vector<std::string> served;
   if (record.outcome != "success") return served;
-  const std::vector<metrics::ContactRecord> after_close = ToMetrics(record.contacts_after_close);
-  const std::vector<metrics::ContactRecord> final_contacts = ToMetrics(record.contacts_final);
+  const std::vector<PadContact>& after_close = record.contacts_after_close;
+  const std::vector<PadContact>& final_contacts = record.contacts_final;
   const std::vector<int> near_close = metrics::MatchContacts(after_close, index, tolerance_m);
   const std::vector<int> near_final = metrics::MatchContacts(final_contacts, index, tolerance_m);
   for (const auto& a : cloud.affordances) {
@@ -134,35 +120,50 @@ ObjectBuildResult BuildDatasetObject(const PlannedObject& planned, const Gripper
       &result.sampler, &preferred);
 
   const ObjectAsset asset = ObjectFromParts(object.id, object.AllPieces(), 150.0, false);
-  const metrics::CloudIndex cloud_index(result.cloud.points);
+  VerifiedCandidates verified = VerifyCandidates(candidates, asset, result.cloud, gripper,
+                                                 options.protocol, options.contact_tolerance_m);
   ObjectGrasps& grasps = result.grasps;
   grasps.object_id = object.id;
   grasps.category = object.category;
   grasps.protocol = options.protocol.name;
-  for (const auto& a : result.cloud.affordances) grasps.affordance_poses[a.text];
-  for (const GraspCandidate& candidate : candidates) {
-    GraspCandidateRecord record;
-    record.pose = XyzwXyzFromPose(candidate.X_OG);
-    if (candidate.precheck_collision) {
+  grasps.candidates = std::move(verified.candidates);
+  grasps.affordance_poses = std::move(verified.affordance_poses);
+  result.trials = verified.trials;
+  result.successes = verified.successes;
+  return result;
+}
+
+VerifiedCandidates VerifyCandidates(const std::vector<GraspCandidate>& candidates,
+                                    const ObjectAsset& asset, const LabelledCloud& cloud,
+                                    const GripperModel& gripper, const ProtocolParams& protocol,
+                                    double tolerance_m, int threads) {
+  VerifiedCandidates out;
+  out.candidates.resize(candidates.size());
+  std::vector<std::vector<std::string>> served(candidates.size());
+  const metrics::CloudIndex cloud_index(cloud.points);
+  ParallelFor(candidates.size(), threads, [&](size_t i) {
+    GraspCandidateRecord& record = out.candidates[i];
+    record.pose = XyzwXyzFromPose(candidates[i].X_OG);
+    if (candidates[i].precheck_collision) {
       record.outcome = "precheck_collision";
     } else {
       // Run from the stored 7-D pose so re-running a recorded pose reproduces this trial.
-      const TrialResult trial =
-          RunTrial(gripper, asset, PoseFromXyzwXyz(record.pose), options.protocol);
-      ++result.trials;
+      const TrialResult trial = RunTrial(gripper, asset, PoseFromXyzwXyz(record.pose), protocol);
       record.outcome = OutcomeName(trial.outcome);
-      if (trial.outcome == Outcome::kSuccess) ++result.successes;
-      record.contacts_after_close = ToRecords(trial.contacts_after_close);
-      record.contacts_final = ToRecords(trial.contacts_final);
+      record.contacts_after_close = trial.contacts_after_close;
+      record.contacts_final = trial.contacts_final;
     }
-    const int index = static_cast<int>(grasps.candidates.size());
-    for (const std::string& text :
-         AffordancesServedBy(record, result.cloud, cloud_index, options.contact_tolerance_m)) {
-      grasps.affordance_poses[text].push_back(index);
+    served[i] = AffordancesServedBy(record, cloud, cloud_index, tolerance_m);
+  });
+  for (const auto& a : cloud.affordances) out.affordance_poses[a.text];
+  for (size_t i = 0; i < candidates.size(); ++i) {
+    if (out.candidates[i].outcome != "precheck_collision") ++out.trials;
+    if (out.candidates[i].outcome == "success") ++out.successes;
+    for (const std::string& text : served[i]) {
+      out.affordance_poses[text].push_back(static_cast<int>(i));
     }
-    grasps.candidates.push_back(std::move(record));
   }
-  return result;
+  return out;
 }
 
 DatasetBuildSummary BuildDataset(const DatasetBuildOptions& options, const GripperModel& gripper) {

@@ -14,21 +14,23 @@
 #include <vector>
 
 #include "affordbench/core/cloud.h"
+#include "affordbench/core/contact.h"
 #include "affordbench/core/pose.h"
 
 namespace affordbench {
 
 inline constexpr const char* kDatasetFormat = "affordbench-dataset";
-// Version 2 added `gripper`. A version-1 manifest is still read: its poses are for the 2F-85,
-// except those of a 3DAP import (source "3dap-import"), which version 1 kept for the Franka hand.
+/// Version 2 added `gripper`. A version-1 manifest is still read: its poses are for the 2F-85,
+/// except those of a 3DAP import (source "3dap-import"), which version 1 kept for the Franka hand.
 inline constexpr int kDatasetFormatVersion = 2;
 
-// The gripper a dataset's poses X_OG place (docs/design.md §3). AffordBench executes every pose
-// with the 2F-85; Franka-hand poses (the official 3DAP release's) put the 2F-85 base 26.9 mm
-// too far forward along the approach unless converted (FrankaToRobotiq2f85, core/pose.h).
+/// The gripper a dataset's poses X_OG place (docs/design.md §3). AffordBench executes every pose
+/// with the 2F-85; Franka-hand poses (the official 3DAP release's) put the 2F-85 base 26.9 mm
+/// too far forward along the approach unless converted (FrankaToRobotiq2f85, core/pose.h).
 inline constexpr const char* kGripperRobotiq2f85 = "robotiq-2f85";
 inline constexpr const char* kGripperFrankaHand = "franka-hand";
 
+/// One object of a dataset manifest.
 struct DatasetObjectEntry {
   std::string id;          // unique, file-name safe
   std::string category;    // e.g. "mug"
@@ -37,6 +39,7 @@ struct DatasetObjectEntry {
   std::string grasps_file;
 };
 
+/// A dataset folder's manifest.json (format in core/README.md).
 struct DatasetManifest {
   std::string dir;
   int version = kDatasetFormatVersion;
@@ -44,38 +47,30 @@ struct DatasetManifest {
   std::string source;  // "procedural" or "3dap-import"
   std::vector<DatasetObjectEntry> objects;
   std::vector<std::string> affordances;  // vocabulary (texts), sorted
-  // canonical affordance text -> phrasings never used in training (e.g. "grasp" -> {"grip"})
+  /// canonical affordance text -> phrasings never used in training (e.g. "grasp" -> {"grip"})
   std::map<std::string, std::vector<std::string>> heldout_phrasings;
   std::vector<std::string> heldout_categories;
   int points_per_cloud = 2048;
   std::string gripper = kGripperRobotiq2f85;  // kGripperRobotiq2f85 or kGripperFrankaHand
 };
 
-// What the engine trains on: one object's cloud and its verified poses per affordance text.
+/// What the engine trains on: one object's cloud and its verified poses per affordance text.
 struct DatasetSample {
   DatasetObjectEntry entry;
   LabelledCloud cloud;
   std::map<std::string, std::vector<Pose7>> poses;  // text -> X_OG as [qx,qy,qz,qw,tx,ty,tz]
 };
 
-// One contact of a pad with the object, as recorded by a trial (sim/trial.h Contact).
-struct GraspContactRecord {
-  int pad = 0;                                    // 0 = left (-x of G), 1 = right (+x of G)
-  Eigen::Vector3d p_O = Eigen::Vector3d::Zero();  // contact point, O frame, metres
-  Eigen::Vector3d n_O = Eigen::Vector3d::Zero();  // unit normal, O frame, into the object
-  double impulse = 0.0;                           // normal impulse over the last step (N s)
-};
-
-// One candidate pose and what happened to it.
+/// One candidate pose and what happened to it.
 struct GraspCandidateRecord {
   Pose7 pose{};         // X_OG as [qx,qy,qz,qw,tx,ty,tz], quaternion scalar-last
   std::string outcome;  // trial outcome ("success", "slipped", ...) or "imported"
-  std::vector<GraspContactRecord> contacts_after_close;
-  std::vector<GraspContactRecord> contacts_final;  // after lift + shake
+  std::vector<PadContact> contacts_after_close;
+  std::vector<PadContact> contacts_final;  // after lift + shake
 };
 
-// DIR/objects/<id>.grasps.json: every candidate of one object, and per affordance text the
-// indices (into `candidates`) of its verified affordance-specific poses.
+/// DIR/objects/<id>.grasps.json: every candidate of one object, and per affordance text the
+/// indices (into `candidates`) of its verified affordance-specific poses.
 struct ObjectGrasps {
   std::string object_id;
   std::string category;
@@ -85,26 +80,26 @@ struct ObjectGrasps {
 };
 
 inline constexpr const char* kGraspsFormat = "affordbench-grasps";
-// The grasps file has its own version, independent of the manifest's. Builds between the
-// manifest's version 2 and this split wrote "version": 2 on grasps files identical to version 1;
-// both read.
+/// The grasps file has its own version, independent of the manifest's. Builds between the
+/// manifest's version 2 and this split wrote "version": 2 on grasps files identical to version 1;
+/// both read.
 inline constexpr int kGraspsFormatVersion = 1;
 
-// Writes atomically; numbers are printed shortest-round-trip so output is byte-stable.
+/// Writes atomically; numbers are printed shortest-round-trip so output is byte-stable.
 void WriteObjectGrasps(const std::string& path, const ObjectGrasps& grasps);
-// Throws InputError naming the file and field (bad JSON, wrong format id, index out of range).
+/// Throws InputError naming the file and field (bad JSON, wrong format id, index out of range).
 ObjectGrasps ReadObjectGrasps(const std::string& path);
 
-// Reads and validates manifest.json. Throws InputError naming the file and field.
+/// Reads and validates manifest.json. Throws InputError naming the file and field.
 DatasetManifest LoadDatasetManifest(const std::string& dir);
 void WriteDatasetManifest(const DatasetManifest& manifest);  // atomically, to manifest.dir
 
-// Throws InputError(manifest.json, "gripper", ...) unless the dataset's poses are for the 2F-85:
-// what the engine learns from them (train) or is scored against (evaluate) is executed by the
-// 2F-85, so poses of another gripper must not be mixed in.
+/// Throws InputError(manifest.json, "gripper", ...) unless the dataset's poses are for the 2F-85:
+/// what the engine learns from them (train) or is scored against (evaluate) is executed by the
+/// 2F-85, so poses of another gripper must not be mixed in.
 void RequireRobotiq2f85Poses(const DatasetManifest& manifest);
 
-// Loads the objects of one split ("train", "val", "test", "heldout_category" or "all").
+/// Loads the objects of one split ("train", "val", "test", "heldout_category" or "all").
 std::vector<DatasetSample> LoadDatasetSplit(const DatasetManifest& manifest,
                                             const std::string& split);
 

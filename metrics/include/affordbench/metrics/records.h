@@ -13,43 +13,39 @@
 #include <tuple>
 #include <vector>
 
+#include "affordbench/core/contact.h"
 #include "affordbench/core/pose.h"
 
 namespace affordbench::metrics {
 
-// The outcome strings, as sim's OutcomeName() writes them.
+/// The outcome strings, as sim's OutcomeName() writes them.
 inline constexpr const char* kOutcomeSuccess = "success";
 inline constexpr const char* kOutcomeSlipped = "slipped";
 inline constexpr const char* kOutcomeEmpty = "empty";
 inline constexpr const char* kOutcomeCollisionAtSpawn = "collision_at_spawn";
 inline constexpr const char* kOutcomeUnstable = "unstable";
-// All outcomes in report order.
+/// All outcomes in report order.
 const std::vector<std::string>& KnownOutcomes();
 
-// The colour an outcome is drawn in, in the report's charts and in its pictures (8-bit sRGB):
-// success green, slipped orange, empty grey, collision_at_spawn red, unstable purple; anything
-// else dark grey.
+/// The colour an outcome is drawn in, in the report's charts and in its pictures (8-bit sRGB):
+/// success green, slipped orange, empty grey, collision_at_spawn red, unstable purple; anything
+/// else dark grey.
 struct Rgb8 {
   uint8_t r = 0, g = 0, b = 0;
 };
 Rgb8 OutcomeColour(const std::string& outcome);
 
-// "grasp": the text *is* a grasp (grasp, wrap grasp, open, lift); "function": it names what a
-// part does (cut, pour, contain), and the pads should hold another part (docs/design.md §5).
+/// "grasp": the text *is* a grasp (grasp, wrap grasp, open, lift); "function": it names what a
+/// part does (cut, pour, contain), and the pads should hold another part (docs/design.md §5).
 enum class AffordanceKind { kGrasp, kFunction };
 const char* AffordanceKindName(AffordanceKind kind);  // "grasp" / "function"
-// Parses "grasp" / "function"; throws InputError(source, "kind", ...) otherwise.
+/// Parses "grasp" / "function"; throws InputError(source, "kind", ...) otherwise.
 AffordanceKind ParseAffordanceKind(const std::string& text, const std::string& source);
 
-// One pad contact (sim's Contact).
-struct ContactRecord {
-  int pad = 0;                                    // 0 = left (-x of G), 1 = right (+x of G)
-  Eigen::Vector3d p_O = Eigen::Vector3d::Zero();  // contact point on the object, O frame (m)
-  Eigen::Vector3d n_O = Eigen::Vector3d::Zero();  // unit normal, O frame, into the object
-  double impulse = 0.0;                           // normal impulse over the last step (N s)
-};
+/// One pad contact: the same type as sim's Contact (core/contact.h).
+using ContactRecord = PadContact;
 
-// What makes a trial unique inside a store: a resumed run skips keys that are done.
+/// What makes a trial unique inside a store: a resumed run skips keys that are done.
 struct TrialKey {
   int64_t run_id = 0;
   std::string object_id;
@@ -66,7 +62,7 @@ struct TrialKey {
   }
 };
 
-// One executed grasp (sim's TrialResult plus what identifies it).
+/// One executed grasp (sim's TrialResult plus what identifies it).
 struct TrialRecord {
   TrialKey key;
   std::string category;  // object category, e.g. "mug"
@@ -86,14 +82,14 @@ struct TrialRecord {
   bool success() const { return outcome == kOutcomeSuccess; }
 };
 
-// An object's point cloud as the model saw it (what the pictures and the contact check need).
+/// An object's point cloud as the model saw it (what the pictures and the contact check need).
 struct ObjectCloudRecord {
   std::string object_id;
   std::string category;
   std::vector<Eigen::Vector3f> points;  // (n_points) O frame, metres
 };
 
-// Per (object, queried text): the predicted map, its ground truth and the poses.
+/// Per (object, queried text): the predicted map, its ground truth and the poses.
 struct AffordanceMapRecord {
   std::string object_id;
   std::string text;
@@ -106,7 +102,7 @@ struct AffordanceMapRecord {
   std::vector<Pose7> predicted_poses;    // every sampled X_OG (trialled or not)
 };
 
-// What a run is: enough to tell whether two runs are comparable and to resume one.
+/// What a run is: enough to tell whether two runs are comparable and to resume one.
 struct RunInfo {
   std::string name;               // unique in a store; reopening a run by name resumes it
   std::string scenario;           // scenario file path or id

@@ -22,7 +22,7 @@ namespace affordbench {
 
 class GripperModel;
 
-// Phrasings never used as training texts, for open-vocabulary tests (canonical -> synonyms).
+/// Phrasings never used as training texts, for open-vocabulary tests (canonical -> synonyms).
 std::map<std::string, std::vector<std::string>> DefaultHeldoutPhrasings();
 
 struct DatasetBuildOptions {
@@ -41,13 +41,13 @@ struct DatasetBuildOptions {
   bool progress = true;
 };
 
-// One object, planned.
+/// One object, planned.
 struct PlannedObject {
   DatasetObjectEntry entry;  // id, category, split, relative file names
   uint64_t seed = 0;
 };
 
-// Categories, seeds and splits (7:1:2 per category, held-out categories apart) for a build.
+/// Categories, seeds and splits (7:1:2 per category, held-out categories apart) for a build.
 std::vector<PlannedObject> PlanDataset(const DatasetBuildOptions& options);
 
 struct ObjectBuildResult {
@@ -59,18 +59,35 @@ struct ObjectBuildResult {
   int successes = 0;
 };
 
-// Builds one object end to end in memory (no files). Thread-safe; deterministic.
+/// Builds one object end to end in memory (no files). Thread-safe; deterministic.
 ObjectBuildResult BuildDatasetObject(const PlannedObject& planned, const GripperModel& gripper,
                                      const DatasetBuildOptions& options);
 
-// The affordances (texts) whose grasp region a trial's contacts lie on, after the close and
-// after the shake, by the pads-in-region rule at the curation threshold
-// (metrics::kCurationPadRule: every contact of both pads matched within `tolerance_m` to a
-// grasp-region point); empty unless the outcome is "success". `index` is built on
-// `cloud.points`.
+/// The affordances (texts) whose grasp region a trial's contacts lie on, after the close and
+/// after the shake, by the pads-in-region rule at the curation threshold
+/// (metrics::kCurationPadRule: every contact of both pads matched within `tolerance_m` to a
+/// grasp-region point); empty unless the outcome is "success". `index` is built on
+/// `cloud.points`.
 std::vector<std::string> AffordancesServedBy(const GraspCandidateRecord& record,
                                              const LabelledCloud& cloud,
                                              const metrics::CloudIndex& index, double tolerance_m);
+
+/// The dataset's verification of one object's candidates, shared by the builder and the
+/// runner's ground-truth poses: every candidate the pre-check passed is trialled from its 7-D
+/// pose (so re-running a recorded pose reproduces the trial), and each success is listed under
+/// every affordance of `cloud` it serves (AffordancesServedBy). `affordance_poses` has an entry,
+/// possibly empty, for every affordance of `cloud`. Trials run on `threads` threads; the result
+/// does not depend on it.
+struct VerifiedCandidates {
+  std::vector<GraspCandidateRecord> candidates;              // one per input candidate, in order
+  std::map<std::string, std::vector<int>> affordance_poses;  // text -> indices into candidates
+  int trials = 0;
+  int successes = 0;
+};
+VerifiedCandidates VerifyCandidates(const std::vector<GraspCandidate>& candidates,
+                                    const ObjectAsset& asset, const LabelledCloud& cloud,
+                                    const GripperModel& gripper, const ProtocolParams& protocol,
+                                    double tolerance_m, int threads = 1);
 
 struct DatasetBuildSummary {
   int objects = 0;
@@ -81,11 +98,11 @@ struct DatasetBuildSummary {
   double seconds = 0.0;
 };
 
-// Builds the whole dataset into options.out_dir (created if missing). Throws InputError for
-// bad options or an unwritable folder.
+/// Builds the whole dataset into options.out_dir (created if missing). Throws InputError for
+/// bad options or an unwritable folder.
 DatasetBuildSummary BuildDataset(const DatasetBuildOptions& options, const GripperModel& gripper);
 
-// `affordbench dataset stats`.
+/// `affordbench dataset stats`.
 struct CategoryStats {
   int objects = 0;
   long candidates = 0;
@@ -105,11 +122,11 @@ struct DatasetStats {
   std::string gripper;                       // the gripper the poses are for
   std::map<std::string, int> split_objects;  // split -> objects
   std::map<std::string, CategoryStats> by_category;
-  // (object id, affordance text) -> verified poses, for every affordance the object has.
+  /// (object id, affordance text) -> verified poses, for every affordance the object has.
   std::map<std::pair<std::string, std::string>, long> poses_per_object_affordance;
 };
 
-// Reads every object's files (validating them) and counts.
+/// Reads every object's files (validating them) and counts.
 DatasetStats ComputeDatasetStats(const DatasetManifest& manifest);
 
 }  // namespace affordbench

@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "affordbench/core/contact.h"
 #include "affordbench/sim/object.h"
 
 namespace YAML {
@@ -85,12 +86,8 @@ std::string ProtocolToYaml(const ProtocolParams& protocol);
 enum class Outcome { kSuccess, kSlipped, kEmpty, kCollisionAtSpawn, kUnstable };
 const char* OutcomeName(Outcome outcome);  // "success", "slipped", "empty", ...
 
-struct Contact {
-  int pad = 0;                                    // 0 = left (-x of G), 1 = right (+x of G)
-  Eigen::Vector3d p_O = Eigen::Vector3d::Zero();  // contact point on the object, O frame
-  Eigen::Vector3d n_O = Eigen::Vector3d::Zero();  // unit normal, O frame, pointing into the object
-  double impulse = 0.0;                           // normal impulse over the last step (N s)
-};
+// One pad contact: the same type the store and the datasets record (core/contact.h).
+using Contact = PadContact;
 
 struct TrialResult {
   Outcome outcome = Outcome::kEmpty;
