@@ -4,7 +4,7 @@
 #                            sanitizer builds (scripts/sanitize.sh) test it.
 #   affordbench_runner       + the detect stage and RunScenario (the engine).
 add_library(affordbench_runner_core STATIC
-  src/objects.cpp src/plan.cpp src/run_store.cpp src/trials.cpp
+  src/objects.cpp src/plan.cpp src/run_store.cpp src/ground_truth.cpp src/trials.cpp
   src/summary.cpp src/report_files.cpp)
 target_include_directories(affordbench_runner_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(affordbench_runner_core

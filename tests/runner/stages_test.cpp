@@ -13,6 +13,8 @@
 #include <stdexcept>
 
 #include "affordbench/core/error.h"
+#include "affordbench/core/pose.h"
+#include "affordbench/metrics/grasp_stats.h"
 #include "affordbench/metrics/report.h"
 #include "affordbench/metrics/store.h"
 #include "affordbench/runner/report_files.h"
@@ -178,6 +180,53 @@ TEST(OpenRunStore, ResumingARunMadeFromADifferentScenarioIsRefused) {
   OpenRunStore(path, MakeRunInfo(s, "version 1", "ckpt"), false);
   EXPECT_THAT(ErrorOf([&] { OpenRunStore(path, MakeRunInfo(s, "version 2", "ckpt"), true); }),
               HasSubstr("different version"));
+}
+
+// --- VerifyGroundTruthPoses ---
+
+TEST(VerifyGroundTruthPoses, LabelledPairsGetVerifiedSuccessesOnTheirGraspRegionAtAnyThreadCount) {
+  const Scenario s = TestScenario(
+      "objects:\n  - generated: {category: mug, seed: 3}\n  - mesh: {file: " + BoxMesh() +
+      ", id: box}\nqueries: [grasp, {text: grip, ground_truth: grasp}]\n"
+      "ground_truth_candidates: 12\n");
+  std::vector<RunObject> objects = MaterializeObjects(s);
+  MakeClouds(objects);
+  const QueryPlan plan = PlanQueries(s, objects);
+  const PosesByPair one = VerifyGroundTruthPoses(s, objects, plan, *Gripper(), {}, 1, false);
+  const PosesByPair two = VerifyGroundTruthPoses(s, objects, plan, *Gripper(), {}, 2, false);
+  EXPECT_EQ(one, two);
+  // The unlabelled box has no ground truth; both phrasings of the mug's grasp get its poses.
+  EXPECT_EQ(one.size(), 2u);
+  const std::vector<Pose7>& grasp = one.at({"mug_s3_00", "grasp"});
+  EXPECT_EQ(one.at({"mug_s3_00", "grip"}), grasp);
+  ASSERT_FALSE(grasp.empty());
+  EXPECT_LE(grasp.size(), 12u);
+  // Each pose, trialled again, succeeds with both pads on the handle by the curation rule.
+  const RunObject& mug = objects[0];
+  const metrics::CloudIndex index(mug.cloud.points);
+  const AffordanceLabels& labels = mug.cloud.affordances[mug.cloud.FindAffordance("grasp")];
+  for (const Pose7& pose : grasp) {
+    const TrialResult trial = RunTrial(*Gripper(), mug.asset, PoseFromXyzwXyz(pose), s.protocol);
+    ASSERT_EQ(trial.outcome, Outcome::kSuccess);
+    const std::vector<int> nearest = metrics::MatchContacts(trial.contacts_final, index, 0.005);
+    EXPECT_TRUE(metrics::BothPadsInRegion(trial.contacts_final, nearest, labels.grasp_region,
+                                          metrics::kCurationPadRule));
+  }
+}
+
+TEST(VerifyGroundTruthPoses, NothingWithoutTheKeyAndNothingForStoredPairs) {
+  const std::string objects_and_queries =
+      "objects:\n  - generated: {category: mug, seed: 3}\nqueries: [grasp]\n";
+  const Scenario off = TestScenario(objects_and_queries);
+  EXPECT_EQ(off.ground_truth_candidates, 0);
+  std::vector<RunObject> objects = MaterializeObjects(off);
+  MakeClouds(objects);
+  const QueryPlan plan = PlanQueries(off, objects);
+  EXPECT_TRUE(VerifyGroundTruthPoses(off, objects, plan, *Gripper(), {}, 1, false).empty());
+  const Scenario on = TestScenario(objects_and_queries + "ground_truth_candidates: 10\n");
+  EXPECT_TRUE(
+      VerifyGroundTruthPoses(on, objects, plan, *Gripper(), {{"mug_s3_00", "grasp"}}, 1, false)
+          .empty());
 }
 
 // --- PlanTrials ---

@@ -45,7 +45,7 @@ TEST(DetectAffordances, StoresEveryPlannedMapOnceAndReusesThemOnResume) {
   ASSERT_EQ(plan.pairs.size(), 4u);  // 2 mugs x {grasp, pour}; mugs have no "cut"
   const OpenedRun run = OpenRunStore(dir / "results.sqlite", MakeRunInfo(s, "a", "b"), false);
   const Detections first =
-      DetectAffordances(*TinyModel(), s, objects, plan, *run.store, run.run_id, false);
+      DetectAffordances(*TinyModel(), s, objects, plan, {}, *run.store, run.run_id, false);
   EXPECT_EQ(first.detect_ms.size(), 2u);  // one engine call per object
   ASSERT_EQ(first.maps.size(), 4u);
   for (const auto& [key, map] : first.maps) {
@@ -59,7 +59,7 @@ TEST(DetectAffordances, StoresEveryPlannedMapOnceAndReusesThemOnResume) {
   EXPECT_EQ(run.store->LoadObjectClouds(run.run_id).size(), 2u);
 
   const Detections again =
-      DetectAffordances(*TinyModel(), s, objects, plan, *run.store, run.run_id, false);
+      DetectAffordances(*TinyModel(), s, objects, plan, {}, *run.store, run.run_id, false);
   EXPECT_TRUE(again.detect_ms.empty());  // nothing left to detect
   ASSERT_EQ(again.maps.size(), 4u);
   for (const auto& [key, map] : first.maps) {

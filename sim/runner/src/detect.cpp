@@ -9,7 +9,8 @@ namespace affordbench::runner {
 
 Detections DetectAffordances(const engine::Model& model, const Scenario& scenario,
                              const std::vector<RunObject>& objects, const QueryPlan& plan,
-                             metrics::ResultsStore& store, int64_t run_id, bool progress) {
+                             const PosesByPair& ground_truth, metrics::ResultsStore& store,
+                             int64_t run_id, bool progress) {
   Detections out;
   for (auto& map : store.LoadAffordanceMaps(run_id)) {
     out.maps[{map.object_id, map.text}] = std::move(map);
@@ -48,6 +49,8 @@ Detections DetectAffordances(const engine::Model& model, const Scenario& scenari
           map.gt_region = gt.region;
           map.gt_grasp_region = gt.grasp_region;
         }
+        const auto gt_poses = ground_truth.find({object.id, texts[t]});
+        if (gt_poses != ground_truth.end()) map.gt_poses = gt_poses->second;
         map.predicted_poses = detection.poses[t];
         store.PutAffordanceMap(run_id, map);
         out.maps[{object.id, texts[t]}] = std::move(map);

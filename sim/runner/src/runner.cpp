@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <set>
 #include <thread>
 
 #include "affordbench/core/files.h"
@@ -51,9 +52,13 @@ RunSummary RunScenario(const Scenario& scenario, const RunOptions& options) {
       summary.store_path, MakeRunInfo(scenario, scenario_text, checkpoint_bytes), options.resume);
   metrics::ResultsStore& store = *run.store;
 
+  std::set<MapKey> stored;
+  for (const auto& map : store.LoadAffordanceMaps(run.run_id)) stored.insert({map.object_id, map.text});
+  const PosesByPair ground_truth = VerifyGroundTruthPoses(scenario, objects, plan, *gripper,
+                                                          stored, threads, options.progress);
   // Predicted maps and poses are stored before any trial runs: a resumed run trials them.
-  const Detections detections =
-      DetectAffordances(*model, scenario, objects, plan, store, run.run_id, options.progress);
+  const Detections detections = DetectAffordances(*model, scenario, objects, plan, ground_truth,
+                                                  store, run.run_id, options.progress);
   summary.detect_ms_median = Median(detections.detect_ms);
 
   const std::vector<TrialJob> jobs = PlanTrials(scenario, objects, plan, detections.maps,

@@ -154,6 +154,8 @@ class Parser {
     s.seed = static_cast<uint64_t>(top.Integer("seed", 0, 0, std::numeric_limits<int64_t>::max()));
     s.threads = static_cast<int>(top.Integer("threads", 0, 0, 256));
     s.poses_per_query = static_cast<int>(top.Integer("poses_per_query", 8, 1, 100000));
+    s.ground_truth_candidates =
+        static_cast<int>(top.Integer("ground_truth_candidates", 0, 0, 100000));
     s.report = top.Bool("report", true);
     s.out_dir = top.String("out", "runs/" + s.name);
 

@@ -12,16 +12,16 @@
 
 namespace affordbench {
 
-// `n` procedural instances of a category (sim/src/dataset), seeded.
+/// `n` procedural instances of a category (sim/src/dataset), seeded.
 struct GeneratedObjectsSpec {
   std::string category;
   int count = 1;
   uint64_t seed = 0;
 };
 
-// A user mesh. O is the mesh's own frame after `scale`. `labels` optionally names a labelled
-// PLY cloud in O (core/README.md) that supplies ground-truth regions; without it, metrics that
-// need ground truth are reported as missing for this object.
+/// A user mesh. O is the mesh's own frame after `scale`. `labels` optionally names a labelled
+/// PLY cloud in O (core/README.md) that supplies ground-truth regions; without it, metrics that
+/// need ground truth are reported as missing for this object.
 struct MeshObjectSpec {
   std::string id;    // defaults to the file's stem
   std::string file;  // resolved path
@@ -31,6 +31,7 @@ struct MeshObjectSpec {
   std::string category;  // free text for grouping; defaults to "mesh"
 };
 
+/// One `objects` entry: generated instances or a mesh.
 struct ObjectSpec {
   enum class Kind { kGenerated, kMesh };
   Kind kind = Kind::kGenerated;
@@ -39,19 +40,21 @@ struct ObjectSpec {
   std::string where;  // "file:line objects[i]", for errors found later (e.g. unknown category)
 };
 
-// A free-text query. `ground_truth` names the object's labelled affordance that the text means
-// (default: the text itself), so that unseen phrasings ("grip") are scored against "grasp".
+/// A free-text query. `ground_truth` names the object's labelled affordance that the text means
+/// (default: the text itself), so that unseen phrasings ("grip") are scored against "grasp".
 struct QuerySpec {
   std::string text;
   std::string ground_truth;
 };
 
+/// The engine's pose sampler settings (`sampler`).
 struct SamplerSpec {
   std::string name = "ddim";  // "ddim" (deterministic, `steps` steps) or "ddpm" (1000 steps)
   int steps = 50;
   double guidance = 0.2;  // classifier-free guidance w: (w+1) eps_cond - w eps_uncond
 };
 
+/// A parsed, validated scenario file: everything a run needs to be reproduced.
 struct Scenario {
   std::string name;    // defaults to the file's stem
   std::string source;  // the file it was read from
@@ -61,14 +64,18 @@ struct Scenario {
   std::vector<ObjectSpec> objects;
   std::vector<QuerySpec> queries;
   int poses_per_query = 8;
+  /// Antipodal candidates per (labelled object, ground-truth affordance) that the dataset
+  /// builder's verification trials to give the run ground-truth poses (for mCR and mESM);
+  /// 0: none, the pose metrics stay n/a.
+  int ground_truth_candidates = 0;
   SamplerSpec sampler;
   ProtocolParams protocol;
   std::string out_dir;  // default "runs/<name>"
   bool report = true;   // write DIR/report/ at the end
 };
 
-// Relative paths in a scenario are resolved against the scenario file's folder, then against
-// the data root (DataRoot(), which holds assets/); the first that exists wins.
+/// Relative paths in a scenario are resolved against the scenario file's folder, then against
+/// the data root (DataRoot(), which holds assets/); the first that exists wins.
 Scenario LoadScenario(const std::string& path);
 Scenario ParseScenario(const std::string& yaml_text, const std::string& source,
                        const std::string& base_dir);

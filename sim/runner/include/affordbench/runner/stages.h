@@ -5,6 +5,8 @@
 //   MakeClouds          each RunObject's 2048-point cloud in O (labelled when ground truth exists)
 //   PlanQueries         objects x queries -> the (object, query) pairs that get trials
 //   OpenRunStore        the results store and this run's row (refuses to mix or overwrite runs)
+//   VerifyGroundTruthPoses  the dataset builder's verification on the run's labelled instances:
+//                       ground-truth poses per pair (scenario key ground_truth_candidates)
 //   DetectAffordances   the engine: predicted maps and poses per pair, stored before any trial
 //   PlanTrials          pairs x sampled poses, minus the trials already stored -> jobs
 //   RunTrials           jobs -> shake-v2 trials on worker threads -> records, to a sink
@@ -49,82 +51,99 @@ namespace affordbench::runner {
 inline constexpr int kCloudPoints = 2048;    // the engine's cloud size (the paper's)
 inline constexpr int kDenseSamples = 16384;  // surface samples thinned to kCloudPoints
 
-// An object as the run sees it: filled by MaterializeObjects, then MakeClouds; immutable
-// afterwards and shared read-only by the trial threads.
+/// An object as the run sees it: filled by MaterializeObjects, then MakeClouds; immutable
+/// afterwards and shared read-only by the trial threads.
 struct RunObject {
-  // MaterializeObjects.
+  /// MaterializeObjects.
   std::string id;                              // unique within the run
   std::string category;                        // for grouping in reports
   ObjectAsset asset;                           // the physics body, O frame
   std::optional<ProceduralObject> procedural;  // generated objects: parts and affordance specs
   std::string labels_file;                     // mesh objects: labelled PLY cloud in O, or empty
   uint64_t cloud_seed = 0;                     // seeds the cloud's surface samples
-  // MakeClouds.
+  /// MakeClouds.
   LabelledCloud cloud;    // what the engine sees and the contact check matches against (O)
   bool labelled = false;  // the cloud carries ground-truth affordances
 };
 
-// Builds every scenario object (procedural instances, meshes). Throws InputError naming the
-// scenario entry for an unknown category, a repeated id or a bad mesh.
+/// Builds every scenario object (procedural instances, meshes). Throws InputError naming the
+/// scenario entry for an unknown category, a repeated id or a bad mesh.
 std::vector<RunObject> MaterializeObjects(const Scenario& scenario);
 
-// Fills `cloud` and `labelled` of every object: generated objects get a labelled cloud of their
-// parts, meshes with `labels` read it (>= 16 points), other meshes an unlabelled cloud sampled
-// from their surface. Deterministic (seeded by `cloud_seed`).
+/// Fills `cloud` and `labelled` of every object: generated objects get a labelled cloud of their
+/// parts, meshes with `labels` read it (>= 16 points), other meshes an unlabelled cloud sampled
+/// from their surface. Deterministic (seeded by `cloud_seed`).
 void MakeClouds(std::vector<RunObject>& objects);
 
-// One (object, query) pair that gets trials.
+/// One (object, query) pair that gets trials.
 struct QueryPair {
   int object = 0;          // index into the objects
   int query = 0;           // index into scenario.queries
   int gt_affordance = -1;  // index into the object's cloud.affordances, -1 = no ground truth
 };
 
+/// PlanQueries' output: the pairs that get trials and how many were skipped.
 struct QueryPlan {
   std::vector<QueryPair> pairs;
   long skipped = 0;  // labelled objects without the query's ground-truth affordance
 };
 
-// Every (object, query), except those of labelled objects that lack the query's ground-truth
-// affordance (counted in `skipped`); unlabelled objects get every query.
+/// Every (object, query), except those of labelled objects that lack the query's ground-truth
+/// affordance (counted in `skipped`); unlabelled objects get every query.
 QueryPlan PlanQueries(const Scenario& scenario, const std::vector<RunObject>& objects);
 
-// The hash of a scenario file's text that a run stores (runs.scenario_hash), to tell whether
-// a scenario file is still the one a stored run was made from (affordbench crosscheck --store).
+/// The hash of a scenario file's text that a run stores (runs.scenario_hash), to tell whether
+/// a scenario file is still the one a stored run was made from (affordbench crosscheck --store).
 std::string ScenarioHash(const std::string& scenario_text);
 
-// The run's identity as the store keeps it (hashes of the scenario file and the checkpoint).
+/// The run's identity as the store keeps it (hashes of the scenario file and the checkpoint).
 metrics::RunInfo MakeRunInfo(const Scenario& scenario, const std::string& scenario_text,
                              const std::string& checkpoint_bytes);
 
+/// OpenRunStore's output: the open store and this run's row id.
 struct OpenedRun {
   std::unique_ptr<metrics::ResultsStore> store;
   int64_t run_id = 0;
 };
 
-// Opens (creating folders and file) the store at `store_path` and this run's row. Without
-// `resume`, a store that already holds a run of this name is refused; with it, a run made from
-// a different scenario file content is refused (resuming would mix incomparable trials); the
-// store itself refuses other checkpoints, protocols and seeds.
+/// Opens (creating folders and file) the store at `store_path` and this run's row. Without
+/// `resume`, a store that already holds a run of this name is refused; with it, a run made from
+/// a different scenario file content is refused (resuming would mix incomparable trials); the
+/// store itself refuses other checkpoints, protocols and seeds.
 OpenedRun OpenRunStore(const std::string& store_path, const metrics::RunInfo& info, bool resume);
 
-// Predicted maps and poses, per (object id, query text).
+/// Predicted maps and poses, per (object id, query text).
 using MapKey = std::pair<std::string, std::string>;
 using AffordanceMaps = std::map<MapKey, metrics::AffordanceMapRecord>;
+using PosesByPair = std::map<MapKey, std::vector<Pose7>>;  // X_OG [qx,qy,qz,qw,tx,ty,tz]
 
+/// Ground-truth poses of every planned pair with ground truth whose key is not in `stored` (a
+/// resumed run keeps the stored ones): per (object, ground-truth affordance),
+/// scenario.ground_truth_candidates antipodal candidates started on that affordance's grasp
+/// region (seeded by the object's cloud seed and the text) go through the dataset builder's
+/// verification (VerifyCandidates, sim/dataset_builder.h) with the run's gripper and protocol,
+/// and the successes whose pads lie on the grasp region are the pair's poses (possibly none).
+/// Empty when the key is 0. Deterministic, whatever `threads` (the trials' worker threads).
+PosesByPair VerifyGroundTruthPoses(const Scenario& scenario, const std::vector<RunObject>& objects,
+                                   const QueryPlan& plan, const GripperModel& gripper,
+                                   const std::set<MapKey>& stored, int threads, bool progress);
+
+/// DetectAffordances' output.
 struct Detections {
   AffordanceMaps maps;            // every pair of the plan
   std::vector<double> detect_ms;  // engine latency per object detected by this call
 };
 
-// (affordbench_runner only: needs the engine.) Re-uses the maps already in the store (resume)
-// and runs the engine once per object for the pairs still missing, storing the object's cloud
-// and every new map before returning, so a resumed run trials the same poses.
+/// (affordbench_runner only: needs the engine.) Re-uses the maps already in the store (resume)
+/// and runs the engine once per object for the pairs still missing, storing the object's cloud
+/// and every new map (with its `ground_truth` poses, if any) before returning, so a resumed run
+/// trials the same poses.
 Detections DetectAffordances(const engine::Model& model, const Scenario& scenario,
                              const std::vector<RunObject>& objects, const QueryPlan& plan,
-                             metrics::ResultsStore& store, int64_t run_id, bool progress);
+                             const PosesByPair& ground_truth, metrics::ResultsStore& store,
+                             int64_t run_id, bool progress);
 
-// One trial to run: a sampled pose of an (object, query) pair.
+/// One trial to run: a sampled pose of an (object, query) pair.
 struct TrialJob {
   int object = 0;    // index into the objects
   std::string text;  // the query text (the trial key's)
@@ -133,23 +152,23 @@ struct TrialJob {
   Pose7 X_OG{0, 0, 0, 1, 0, 0, 0};  // [qx,qy,qz,qw,tx,ty,tz], scalar last
 };
 
-// Every sampled pose of every planned pair whose key is not in `done`, in plan order.
+/// Every sampled pose of every planned pair whose key is not in `done`, in plan order.
 std::vector<TrialJob> PlanTrials(const Scenario& scenario, const std::vector<RunObject>& objects,
                                  const QueryPlan& plan, const AffordanceMaps& maps, int64_t run_id,
                                  const std::set<metrics::TrialKey>& done);
 
-// Receives each finished trial; called concurrently from the worker threads, so it must be
-// thread-safe (ResultsStore::InsertTrial is).
+/// Receives each finished trial; called concurrently from the worker threads, so it must be
+/// thread-safe (ResultsStore::InsertTrial is).
 using TrialSink = std::function<void(const metrics::TrialRecord&)>;
 
-// Runs the jobs on `threads` worker threads (each trial builds its own Bullet world, so the
-// records do not depend on the thread count or order). The first exception stops the workers
-// and is rethrown as is (an InputError such as a full disk stays an InputError).
+/// Runs the jobs on `threads` worker threads (each trial builds its own Bullet world, so the
+/// records do not depend on the thread count or order). The first exception stops the workers
+/// and is rethrown as is (an InputError such as a full disk stays an InputError).
 void RunTrials(const GripperModel& gripper, const ProtocolParams& protocol,
                const std::vector<RunObject>& objects, const std::vector<TrialJob>& jobs,
                int64_t run_id, int threads, const TrialSink& sink, bool progress);
 
-// A row of the per-affordance summary printed at the end of a run and compared by `bench`.
+/// A row of the per-affordance summary printed at the end of a run and compared by `bench`.
 struct AffordanceRow {
   std::string text;
   std::string kind;  // "grasp" / "function"
@@ -158,12 +177,12 @@ struct AffordanceRow {
   long consistent = 0;                    // success and both pads in the ground-truth grasp region
   double success_lo = 0, success_hi = 1;  // Wilson 95 %
   double consistent_lo = 0, consistent_hi = 1;
-  // Foreground IoU of the predicted map vs the ground-truth region, pooled over the
-  // affordance's (object, query) pairs; < 0 when undefined (no ground truth).
+  /// Foreground IoU of the predicted map vs the ground-truth region, pooled over the
+  /// affordance's (object, query) pairs; < 0 when undefined (no ground truth).
   double map_iou = -1;
 };
 
-// The rows of a computed report (one per affordance), from the same numbers as the report.
+/// The rows of a computed report (one per affordance), from the same numbers as the report.
 std::vector<AffordanceRow> SummariseRun(const metrics::Report& report);
 
 }  // namespace affordbench::runner
