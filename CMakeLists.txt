@@ -1,6 +1,5 @@
 cmake_minimum_required(VERSION 3.16)
-# C is enabled because FindMPI(C) needs it (see cmake/Dependencies.cmake).
-project(affordbench VERSION 0.1.0 LANGUAGES C CXX)
+project(affordbench VERSION 0.1.0 LANGUAGES CXX)
 
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -11,6 +10,7 @@ if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
 endif()
 
 option(AFFORDBENCH_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
+option(AFFORDBENCH_TSAN "Build with ThreadSanitizer (torch-free builds: LibTorch is not instrumented)" OFF)
 option(AFFORDBENCH_WITH_TORCH "Build the LibTorch engine and everything that needs it" ON)
 # The second physics engine of `affordbench crosscheck` (Debian's libmujoco-dev). Without it the
 # command and its tests still exist and say that MuJoCo is missing.
@@ -20,6 +20,13 @@ add_compile_options(-Wall -Wextra -Wpedantic -Wno-sign-compare)
 if(AFFORDBENCH_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
+endif()
+if(AFFORDBENCH_TSAN)
+  if(AFFORDBENCH_SANITIZE OR AFFORDBENCH_WITH_TORCH)
+    message(FATAL_ERROR "AFFORDBENCH_TSAN needs AFFORDBENCH_SANITIZE=OFF and AFFORDBENCH_WITH_TORCH=OFF")
+  endif()
+  add_compile_options(-fsanitize=thread -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=thread)
 endif()
 
 list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)

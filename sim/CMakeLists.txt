@@ -15,9 +15,6 @@ add_library(affordbench::sim ALIAS affordbench_sim)
 
 function(affordbench_sim_component name folder)
   file(GLOB sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/${folder}/*.cpp)
-  if(NOT sources)
-    return()  # component not written yet
-  endif()
   add_library(${name} STATIC ${sources})
   target_include_directories(${name} PUBLIC ${AFFORDBENCH_SIM_INCLUDE}
                                      PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src/${folder})

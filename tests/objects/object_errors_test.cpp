@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 #include <sys/resource.h>
 #include <sys/stat.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include <cmath>
@@ -57,10 +58,39 @@ TEST_F(ObjectErrors, MissingFileIsNamed) {
 TEST_F(ObjectErrors, DirectoryIsNotAMesh) { ExpectInputError(dir_, "not a regular file"); }
 
 TEST_F(ObjectErrors, UnreadableFileIsReported) {
-  if (geteuid() == 0) GTEST_SKIP() << "root reads files whatever their mode";
   const std::string path = Cube("locked.obj");
   chmod(path.c_str(), 0);
-  ExpectInputError(path, "cannot read");
+  if (geteuid() != 0) {
+    ExpectInputError(path, "cannot read");
+    return;
+  }
+  // Root reads files whatever their mode (and CI runs as root), so the load runs in a child that
+  // has dropped to the unprivileged uid 65534: the refusal a user meets.
+  chmod(dir_.c_str(), 0755);  // the child must reach the file
+  const pid_t child = fork();
+  ASSERT_GE(child, 0);
+  if (child == 0) {
+    int code = 3;
+    if (setgid(65534) == 0 && setuid(65534) == 0) {
+      try {
+        LoadObjectMesh(path);
+        code = 1;
+      } catch (const InputError& e) {
+        const std::string what = e.what();
+        code = what.find(path) != std::string::npos && what.find("cannot read") != std::string::npos
+                   ? 0
+                   : 2;
+      } catch (...) {
+        code = 4;
+      }
+    }
+    _exit(code);
+  }
+  int status = 0;
+  ASSERT_EQ(waitpid(child, &status, 0), child);
+  ASSERT_TRUE(WIFEXITED(status));
+  EXPECT_EQ(WEXITSTATUS(status), 0)
+      << "1: loaded, 2: another message, 3: cannot drop to uid 65534, 4: another exception";
 }
 
 TEST_F(ObjectErrors, EmptyFileIsReported) {
