@@ -23,7 +23,7 @@ TORCH_FLAGS="-isystem /usr/include/torch/csrc/api/include -Iengine/include -Ieng
 
 # target name -> sources (besides tests/fuzz/fuzz_<name>.cpp)
 declare -A SOURCES=(
-  [pickle]="core/src/pickle.cpp core/src/error.cpp"
+  [pickle]="sim/src/dataset/pickle.cpp core/src/error.cpp"
   [scenario]="sim/src/scenario/scenario.cpp sim/src/physics/protocol.cpp $CORE_FILES"
   [protocol]="sim/src/physics/protocol.cpp $CORE_FILES"
   [ply_cloud]="core/src/cloud.cpp $CORE_FILES"
@@ -34,6 +34,7 @@ declare -A SOURCES=(
 )
 # target name -> extra compile and link flags
 declare -A EXTRA=(
+  [pickle]="-Isim/src/dataset"
   [scenario]="-lyaml-cpp"
   [protocol]="-lyaml-cpp"
   [mesh]="-Isim/src/objects -isystem /usr/include/bullet -lassimp -lLinearMath"

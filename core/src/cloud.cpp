@@ -217,35 +217,49 @@ struct AffordanceColumns {
   int grasp_column = -1;
 };
 
-}  // namespace
-
-LabelledCloud ReadCloudPly(const std::string& path, size_t max_points) {
-  const std::string data = ReadFileOrThrow(path);
-  size_t pos = 0;
-  int line_number = 0;
-  auto next_line = [&](std::string* line) {
-    if (pos >= data.size()) return false;
-    size_t end = data.find('\n', pos);
-    if (end == std::string::npos) end = data.size();
-    *line = data.substr(pos, end - pos);
+// The file's bytes read line by line (the header, ASCII bodies); errors name the current line.
+class PlyText {
+ public:
+  PlyText(std::string path, std::string data) : path_(std::move(path)), data_(std::move(data)) {}
+  bool NextLine(std::string* line) {
+    if (pos_ >= data_.size()) return false;
+    size_t end = data_.find('\n', pos_);
+    if (end == std::string::npos) end = data_.size();
+    *line = data_.substr(pos_, end - pos_);
     if (!line->empty() && line->back() == '\r') line->pop_back();
-    pos = end + 1;
-    ++line_number;
+    pos_ = end + 1;
+    ++line_number_;
     return true;
-  };
-  auto fail = [&](const std::string& problem) -> InputError {
-    return InputError(path, "line " + std::to_string(line_number), problem);
-  };
-
-  std::string line;
-  if (!next_line(&line) || line != "ply") {
-    throw InputError(path, "", "not a PLY file (expected 'ply' on the first line)");
   }
-  std::string format;
+  InputError Fail(const std::string& problem) const {
+    return InputError(path_, "line " + std::to_string(line_number_), problem);
+  }
+  const std::string& path() const { return path_; }
+  const std::string& data() const { return data_; }
+  size_t pos() const { return pos_; }  // the first byte after the last line read
+
+ private:
+  std::string path_;
+  std::string data_;
+  size_t pos_ = 0;
+  int line_number_ = 0;
+};
+
+struct PlyHeader {
+  std::string format;  // ascii, binary_little_endian or binary_big_endian
   std::vector<PlyElement> elements;
-  std::vector<std::string> affordance_comments;
+  std::vector<std::string> affordance_comments;  // the text after "comment affordance"
+};
+
+// Stage 1: the header, up to and including end_header.
+PlyHeader ReadPlyHeader(PlyText& text) {
+  std::string line;
+  if (!text.NextLine(&line) || line != "ply") {
+    throw InputError(text.path(), "", "not a PLY file (expected 'ply' on the first line)");
+  }
+  PlyHeader header;
   bool header_done = false;
-  while (next_line(&line)) {
+  while (text.NextLine(&line)) {
     std::istringstream words(line);
     std::string keyword;
     words >> keyword;
@@ -255,28 +269,29 @@ LabelledCloud ReadCloudPly(const std::string& path, size_t max_points) {
       break;
     } else if (keyword == "format") {
       std::string version;
-      words >> format >> version;
-      if (format != "ascii" && format != "binary_little_endian" && format != "binary_big_endian") {
-        throw fail("unknown format '" + format +
-                   "'; expected ascii, binary_little_endian or binary_big_endian");
+      words >> header.format >> version;
+      if (header.format != "ascii" && header.format != "binary_little_endian" &&
+          header.format != "binary_big_endian") {
+        throw text.Fail("unknown format '" + header.format +
+                        "'; expected ascii, binary_little_endian or binary_big_endian");
       }
     } else if (keyword == "comment" || keyword == "obj_info") {
       std::string tag;
       words >> tag;
       if (keyword == "comment" && tag == "affordance") {
-        affordance_comments.push_back(line.substr(line.find("affordance") + 10));
+        header.affordance_comments.push_back(line.substr(line.find("affordance") + 10));
       }
     } else if (keyword == "element") {
       PlyElement element;
       long long count = -1;
       words >> element.name >> count;
       if (element.name.empty() || !words || count < 0) {
-        throw fail("bad element line '" + line + "'; expected 'element <name> <count>'");
+        throw text.Fail("bad element line '" + line + "'; expected 'element <name> <count>'");
       }
       element.count = static_cast<size_t>(count);
-      elements.push_back(element);
+      header.elements.push_back(element);
     } else if (keyword == "property") {
-      if (elements.empty()) throw fail("property before any element");
+      if (header.elements.empty()) throw text.Fail("property before any element");
       PlyProperty property;
       std::string type;
       words >> type;
@@ -286,26 +301,31 @@ LabelledCloud ReadCloudPly(const std::string& path, size_t max_points) {
         property.is_list = true;
         if (!ParsePlyType(count_type, &property.count_type) ||
             !ParsePlyType(item_type, &property.type)) {
-          throw fail("unknown list property types in '" + line + "'");
+          throw text.Fail("unknown list property types in '" + line + "'");
         }
       } else {
         words >> property.name;
         if (!ParsePlyType(type, &property.type)) {
-          throw fail("unknown property type '" + type + "'");
+          throw text.Fail("unknown property type '" + type + "'");
         }
       }
-      if (property.name.empty()) throw fail("property without a name");
-      elements.back().properties.push_back(property);
+      if (property.name.empty()) throw text.Fail("property without a name");
+      header.elements.back().properties.push_back(property);
     } else {
-      throw fail("unexpected header keyword '" + keyword + "'");
+      throw text.Fail("unexpected header keyword '" + keyword + "'");
     }
   }
-  if (!header_done) throw InputError(path, "header", "missing end_header");
-  if (format.empty()) throw InputError(path, "header", "missing format line");
-  if (elements.empty() || elements.front().name != "vertex") {
-    throw InputError(path, "header", "expected 'element vertex' as the first element");
+  if (!header_done) throw InputError(text.path(), "header", "missing end_header");
+  if (header.format.empty()) throw InputError(text.path(), "header", "missing format line");
+  if (header.elements.empty() || header.elements.front().name != "vertex") {
+    throw InputError(text.path(), "header", "expected 'element vertex' as the first element");
   }
-  const PlyElement& vertex = elements.front();
+  return header;
+}
+
+// Stage 2: the vertex element's columns by property name (x, y, z required; no lists).
+std::map<std::string, int> VertexColumns(const std::string& path, const PlyElement& vertex,
+                                         size_t max_points) {
   if (vertex.count > max_points) {
     throw InputError(path, "element vertex",
                      "has " + std::to_string(vertex.count) + " points; at most " +
@@ -324,13 +344,17 @@ LabelledCloud ReadCloudPly(const std::string& path, size_t max_points) {
       throw InputError(path, "element vertex", std::string("missing property '") + axis + "'");
     }
   }
-  const bool has_normals = column.count("nx") && column.count("ny") && column.count("nz");
+  return column;
+}
 
-  // Affordance columns: from our comments if present, else every uchar property that is not a
-  // coordinate or colour (region = grasp region, text = property name).
+// Stage 3: the affordance columns: from our comments if present, else every uchar property
+// that is not a coordinate or colour (region = grasp region, text = property name).
+std::vector<AffordanceColumns> FindAffordanceColumns(const std::string& path,
+                                                     const PlyHeader& header,
+                                                     const std::map<std::string, int>& column) {
+  const PlyElement& vertex = header.elements.front();
   std::vector<AffordanceColumns> affordance_columns;
-  std::set<std::string> claimed;
-  for (const std::string& comment : affordance_comments) {
+  for (const std::string& comment : header.affordance_comments) {
     std::istringstream words(comment);
     AffordanceColumns a;
     std::string region, grasp;
@@ -352,13 +376,11 @@ LabelledCloud ReadCloudPly(const std::string& path, size_t max_points) {
     }
     a.text = text;
     a.grasp_type = grasp_type == 1;
-    a.region_column = column[region];
-    a.grasp_column = column[grasp];
-    claimed.insert(region);
-    claimed.insert(grasp);
+    a.region_column = column.at(region);
+    a.grasp_column = column.at(grasp);
     affordance_columns.push_back(a);
   }
-  if (affordance_comments.empty()) {
+  if (header.affordance_comments.empty()) {
     static const std::set<std::string> kNotLabels = {"red", "green", "blue", "alpha",
                                                      "r",   "g",     "b",    "a"};
     for (size_t i = 0; i < vertex.properties.size(); ++i) {
@@ -370,11 +392,20 @@ LabelledCloud ReadCloudPly(const std::string& path, size_t max_points) {
       affordance_columns.push_back(a);
     }
   }
+  return affordance_columns;
+}
 
+// Stage 4: the vertex rows (binary or ASCII) into points, normals and labels.
+LabelledCloud ReadVertices(PlyText& text, const PlyHeader& header,
+                           const std::map<std::string, int>& column,
+                           const std::vector<AffordanceColumns>& affordance_columns) {
+  const std::string& path = text.path();
+  const PlyElement& vertex = header.elements.front();
+  const bool has_normals = column.count("nx") && column.count("ny") && column.count("nz");
   const size_t n_props = vertex.properties.size();
   std::vector<double> row(n_props);
-  const bool binary = format != "ascii";
-  const bool big_endian = format == "binary_big_endian";
+  const bool binary = header.format != "ascii";
+  const bool big_endian = header.format == "binary_big_endian";
   size_t stride = 0;
   std::vector<size_t> offsets(n_props);
   for (size_t i = 0; i < n_props; ++i) {
@@ -383,7 +414,9 @@ LabelledCloud ReadCloudPly(const std::string& path, size_t max_points) {
   }
   // Check the data can be there before allocating for it: a short header must not make us
   // allocate gigabytes. ASCII needs at least a digit and a separator per value.
-  const size_t remaining = data.size() - std::min(pos, data.size());
+  const std::string& data = text.data();
+  const size_t body = std::min(text.pos(), data.size());
+  const size_t remaining = data.size() - body;
   if (binary && remaining < stride * vertex.count) {
     throw InputError(path, "element vertex",
                      "truncated: expected " + std::to_string(vertex.count) + " vertices of " +
@@ -405,15 +438,16 @@ LabelledCloud ReadCloudPly(const std::string& path, size_t max_points) {
     labels.grasp_region.resize(vertex.count);
     cloud.affordances.push_back(std::move(labels));
   }
-  const int ix = column["x"], iy = column["y"], iz = column["z"];
+  const int ix = column.at("x"), iy = column.at("y"), iz = column.at("z");
+  std::string line;
   for (size_t v = 0; v < vertex.count; ++v) {
     if (binary) {
-      const auto* base = reinterpret_cast<const unsigned char*>(data.data() + pos + v * stride);
+      const auto* base = reinterpret_cast<const unsigned char*>(data.data() + body + v * stride);
       for (size_t i = 0; i < n_props; ++i) {
         row[i] = DecodeBinary(base + offsets[i], vertex.properties[i].type, big_endian);
       }
     } else {
-      if (!next_line(&line)) {
+      if (!text.NextLine(&line)) {
         throw InputError(path, "element vertex",
                          "truncated: expected " + std::to_string(vertex.count) +
                              " vertex lines, got " + std::to_string(v));
@@ -422,12 +456,12 @@ LabelledCloud ReadCloudPly(const std::string& path, size_t max_points) {
       for (size_t i = 0; i < n_props; ++i) {
         std::string token;
         if (!(words >> token)) {
-          throw fail("expected " + std::to_string(n_props) + " values on vertex line");
+          throw text.Fail("expected " + std::to_string(n_props) + " values on vertex line");
         }
         char* end = nullptr;
         row[i] = std::strtod(token.c_str(), &end);
         if (end == token.c_str() || *end != '\0') {
-          throw fail("'" + token + "' is not a number");
+          throw text.Fail("'" + token + "' is not a number");
         }
       }
     }
@@ -440,7 +474,8 @@ LabelledCloud ReadCloudPly(const std::string& path, size_t max_points) {
     cloud.points[v] = p;
     if (has_normals) {
       const Eigen::Vector3f n =
-          Eigen::Vector3d(row[column["nx"]], row[column["ny"]], row[column["nz"]]).cast<float>();
+          Eigen::Vector3d(row[column.at("nx")], row[column.at("ny")], row[column.at("nz")])
+              .cast<float>();
       if (!n.allFinite()) {
         throw InputError(path, "vertex " + std::to_string(v),
                          "non-finite normal (NaN, Inf or beyond float range)");
@@ -459,6 +494,16 @@ LabelledCloud ReadCloudPly(const std::string& path, size_t max_points) {
     }
   }
   return cloud;
+}
+
+}  // namespace
+
+LabelledCloud ReadCloudPly(const std::string& path, size_t max_points) {
+  PlyText text(path, ReadFileOrThrow(path));
+  const PlyHeader header = ReadPlyHeader(text);
+  const std::map<std::string, int> column =
+      VertexColumns(path, header.elements.front(), max_points);
+  return ReadVertices(text, header, column, FindAffordanceColumns(path, header, column));
 }
 
 }  // namespace affordbench

@@ -473,15 +473,6 @@ bool ResultsStore::InsertTrial(const TrialRecord& trial) {
   return inserted;
 }
 
-int ResultsStore::InsertTrials(const std::vector<TrialRecord>& trials) {
-  std::lock_guard<std::mutex> lock(mutex_);
-  Transaction tx(db_, path_);
-  int inserted = 0;
-  for (const TrialRecord& t : trials) inserted += InsertTrialLocked(t);
-  tx.Commit();
-  return inserted;
-}
-
 std::set<TrialKey> ResultsStore::DoneTrialKeys(int64_t run_id) const {
   std::lock_guard<std::mutex> lock(mutex_);
   Stmt s(db_, path_, "SELECT object_id, affordance, pose_index FROM trials WHERE run_id = ?");
@@ -489,16 +480,6 @@ std::set<TrialKey> ResultsStore::DoneTrialKeys(int64_t run_id) const {
   std::set<TrialKey> keys;
   while (s.Step()) keys.insert(TrialKey{run_id, s.Text(0), s.Text(1), static_cast<int>(s.Int(2))});
   return keys;
-}
-
-bool ResultsStore::HasTrial(const TrialKey& key) const {
-  std::lock_guard<std::mutex> lock(mutex_);
-  Stmt s(db_, path_,
-         "SELECT 1 FROM trials WHERE run_id = ? AND object_id = ? AND affordance = ? AND "
-         "pose_index = ?");
-  s.Bind(1, key.run_id).Bind(2, key.object_id).Bind(3, key.affordance);
-  s.Bind(4, static_cast<int64_t>(key.pose_index));
-  return s.Step();
 }
 
 int64_t ResultsStore::TrialCount(int64_t run_id) const {

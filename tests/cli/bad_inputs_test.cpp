@@ -19,7 +19,7 @@
 #include <vector>
 
 #include "cli/cli_fixtures.h"
-#include "core/pickle_writer.h"
+#include "dataset/pickle_writer.h"
 
 namespace affordbench {
 namespace {

@@ -13,7 +13,7 @@
 #include <vector>
 
 #include "cli/cli_fixtures.h"
-#include "core/pickle_writer.h"
+#include "dataset/pickle_writer.h"
 
 namespace affordbench {
 namespace {

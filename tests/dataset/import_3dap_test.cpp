@@ -1,4 +1,4 @@
-// `ImportThreeDap`: 3DAP-shaped pickles written by the test (core/pickle_writer.h) become a valid
+// `ImportThreeDap`: 3DAP-shaped pickles written by the test (dataset/pickle_writer.h) become a valid
 // AffordBench dataset; malformed ones fail with a message naming the field and leave nothing.
 #include "affordbench/sim/import_3dap.h"
 
@@ -17,7 +17,7 @@
 #include "affordbench/core/error.h"
 #include "affordbench/core/pose.h"
 #include "affordbench/core/robotiq_2f85.h"
-#include "core/pickle_writer.h"
+#include "dataset/pickle_writer.h"
 
 namespace affordbench {
 namespace {

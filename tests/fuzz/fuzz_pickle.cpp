@@ -1,4 +1,4 @@
-// libFuzzer target for the restricted unpickler (core/pickle.h). Built by scripts/fuzz.sh only
+// libFuzzer target for the restricted unpickler (sim/src/dataset/pickle.h). Built by scripts/fuzz.sh only
 // (clang, -fsanitize=fuzzer,address,undefined), never by the main CMake build.
 //
 // Every input must either parse or throw InputError. Anything else is a finding: a sanitizer
@@ -9,7 +9,7 @@
 #include <string_view>
 
 #include "affordbench/core/error.h"
-#include "affordbench/core/pickle.h"
+#include "pickle.h"
 
 namespace {
 

@@ -44,13 +44,12 @@ TEST(ResultsStore, ADuplicateTrialIsNeverCountedTwice) {
   const int64_t run = store.OpenRun(TestRun());
   EXPECT_TRUE(store.InsertTrial(TestTrial(run, "o", "grasp", 0)));
   EXPECT_FALSE(store.InsertTrial(TestTrial(run, "o", "grasp", 0)));
-  EXPECT_EQ(store.InsertTrials({TestTrial(run, "o", "grasp", 0), TestTrial(run, "o", "grasp", 1)}),
-            1);
+  EXPECT_TRUE(store.InsertTrial(TestTrial(run, "o", "grasp", 1)));
   EXPECT_EQ(store.TrialCount(run), 2);
   const std::set<TrialKey> done = store.DoneTrialKeys(run);
   EXPECT_EQ(done.size(), 2u);
-  EXPECT_TRUE(store.HasTrial({run, "o", "grasp", 1}));
-  EXPECT_FALSE(store.HasTrial({run, "o", "grasp", 2}));
+  EXPECT_TRUE(done.count({run, "o", "grasp", 1}));
+  EXPECT_FALSE(done.count({run, "o", "grasp", 2}));
   EXPECT_EQ(store.LoadTrials(run)[0].contacts_after_close.size(), 1u);  // not doubled
 }
 
@@ -216,7 +215,7 @@ TEST(ResultsStore, AKilledWriterLeavesOnlyWholeTrialsAndResumeSkipsThem) {
     EXPECT_EQ(t.contacts_final.size(), expected) << "trial " << t.key.pose_index;
   }
   EXPECT_EQ(store.DoneTrialKeys(run).size(), static_cast<size_t>(n));
-  EXPECT_TRUE(store.HasTrial({run, "obj", "grasp", n - 1}));
+  EXPECT_TRUE(store.DoneTrialKeys(run).count({run, "obj", "grasp", n - 1}));
   const int total = n + 30;
   EXPECT_EQ(WriteMissingTrials(store, run, total), 30);  // resume writes only the missing ones
   EXPECT_EQ(store.TrialCount(run), total);

@@ -23,7 +23,7 @@
 #include "affordbench/core/dataset.h"
 #include "affordbench/core/error.h"
 #include "affordbench/core/files.h"
-#include "affordbench/core/pickle.h"
+#include "pickle.h"
 #include "affordbench/core/pose.h"
 #include "affordbench/core/progress.h"
 #include "affordbench/core/random.h"

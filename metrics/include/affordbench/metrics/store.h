@@ -72,11 +72,8 @@ class ResultsStore {
   // Writes the trial and its contacts in one transaction. Returns false (and writes nothing)
   // if a trial with the same key is already stored.
   bool InsertTrial(const TrialRecord& trial);
-  // The same for many trials in one transaction (faster); returns how many were new.
-  int InsertTrials(const std::vector<TrialRecord>& trials);
 
   std::set<TrialKey> DoneTrialKeys(int64_t run_id) const;
-  bool HasTrial(const TrialKey& key) const;
   int64_t TrialCount(int64_t run_id) const;
 
   std::vector<TrialRecord> LoadTrials(int64_t run_id) const;

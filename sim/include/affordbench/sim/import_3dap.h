@@ -9,7 +9,7 @@
 //                      "label": {affordance: (N,) or (N, 1) array of exactly 0/1}}
 //   "pose"            {affordance: list of 4x4 arrays, or a (K, 4, 4) array}; X_OG of a Franka
 //                     hand (approach +z of G, fingers along +-x, TCP 0.1034 m along +z)
-// read with the restricted unpickler (core/pickle.h): nothing in the file is executed.
+// read with the restricted unpickler (sim/src/dataset/pickle.h): nothing in the file is executed.
 //
 // Output: DIR/manifest.json (source "3dap-import", gripper "robotiq-2f85"), DIR/objects/<id>.ply
 // and DIR/objects/<id>.grasps.json (poses as [qx,qy,qz,qw,tx,ty,tz], qw >= 0, outcome

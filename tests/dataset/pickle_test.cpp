@@ -1,6 +1,6 @@
 // The restricted unpickler: numpy's exact bytes, plain values at every protocol, and hostile
 // streams (foreign globals, truncation, lying lengths, stack/mark/memo abuse, deep nesting).
-#include "affordbench/core/pickle.h"
+#include "pickle.h"
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
@@ -11,7 +11,7 @@
 #include <vector>
 
 #include "affordbench/core/error.h"
-#include "core/pickle_writer.h"
+#include "dataset/pickle_writer.h"
 
 namespace affordbench {
 namespace {
