@@ -9,16 +9,17 @@
 
 namespace affordbench {
 
+/// The progress bar of long work (file comment above); thread-safe.
 class ProgressBar {
  public:
-  // `unit` names what is counted ("trials", "objects"). `enabled` false makes it silent.
+  /// `unit` names what is counted ("trials", "objects"). `enabled` false makes it silent.
   ProgressBar(std::string label, uint64_t total, std::string unit, bool enabled = true);
   ~ProgressBar();
   ProgressBar(const ProgressBar&) = delete;
   ProgressBar& operator=(const ProgressBar&) = delete;
 
   void Advance(uint64_t n = 1);
-  // Extra text shown after the counters (e.g. "loss 0.123").
+  /// Extra text shown after the counters (e.g. "loss 0.123").
   void SetStatus(const std::string& status);
   void Finish();
   double ElapsedSeconds() const;

@@ -15,11 +15,11 @@
 
 namespace affordbench::metrics {
 
-// report.json's "version": 2 replaced affordance_metrics.miou (pair-weighted) by miou_texts (the
-// paper's mean over texts) and miou_pairs.
+/// report.json's "version": 2 replaced affordance_metrics.miou (pair-weighted) by miou_texts (the
+/// paper's mean over texts) and miou_pairs.
 inline constexpr int kReportFormatVersion = 2;
 
-// Everything a report is computed from (one run of a store).
+/// Everything a report is computed from (one run of a store).
 struct ReportInputs {
   std::string store_path;
   StoredRun run;
@@ -27,11 +27,11 @@ struct ReportInputs {
   std::vector<ObjectCloudRecord> clouds;
   std::vector<AffordanceMapRecord> maps;
 };
-// Reads run `run_name` (empty: the latest run) from the store, read-only.
+/// Reads run `run_name` (empty: the latest run) from the store, read-only.
 ReportInputs LoadReportInputs(const std::string& store_path, const std::string& run_name = "");
 
-// Not copyable: `checked` points into `inputs.trials`, so a copy would point into the original
-// (moving keeps the trials where they are).
+/// Not copyable: `checked` points into `inputs.trials`, so a copy would point into the original
+/// (moving keeps the trials where they are).
 struct Report {
   Report() = default;
   Report(Report&&) = default;
@@ -47,13 +47,13 @@ struct Report {
   std::vector<GroupStats> by_object;
   AffordanceMetrics affordance;  // predicted vs GT region, over the stored maps
   PoseMetrics poses;             // GT vs sampled poses, over the stored maps
-  // Function words whose labels give no separate grasp region (grasp region = region, as a 3DAP
-  // import has): their consistent success means both pads on the word's own region.
+  /// Function words whose labels give no separate grasp region (grasp region = region, as a 3DAP
+  /// import has): their consistent success means both pads on the word's own region.
   std::set<std::string> grasp_region_is_region;
 };
 Report ComputeReport(ReportInputs inputs);
 
-// A picture to embed (PNG bytes), shown under its group's heading.
+/// A picture to embed (PNG bytes), shown under its group's heading.
 struct Picture {
   std::string group;    // e.g. "Predicted affordance maps", "Sample grasps"
   std::string title;    // e.g. "mug_003 · grasp the handle"
@@ -67,7 +67,7 @@ std::string TrialsCsv(const Report& report);
 std::string SummaryMarkdown(const Report& report);
 std::string ReportHtml(const Report& report, const std::vector<Picture>& pictures);
 
-// Writes the four files into `out_dir` (created if missing), each atomically.
+/// Writes the four files into `out_dir` (created if missing), each atomically.
 void WriteReport(const Report& report, const std::vector<Picture>& pictures,
                  const std::string& out_dir);
 

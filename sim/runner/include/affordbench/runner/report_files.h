@@ -19,13 +19,13 @@ struct ReportPictureOptions {
   int height = 300;
 };
 
-// Per affordance (up to max_affordances), on the object with the most trials of that text: the
-// predicted-map picture, then the sample-grasps picture (outcomes taken in turn).
+/// Per affordance (up to max_affordances), on the object with the most trials of that text: the
+/// predicted-map picture, then the sample-grasps picture (outcomes taken in turn).
 std::vector<metrics::Picture> RenderReportPictures(const metrics::Report& report,
                                                    const ReportPictureOptions& options);
 
-// Writes DIR/{report.json,trials.csv,summary.md,report.html} for a computed report (created if
-// missing; each file atomic, all rendered before any is written).
+/// Writes DIR/{report.json,trials.csv,summary.md,report.html} for a computed report (created if
+/// missing; each file atomic, all rendered before any is written).
 void WriteRunReport(const metrics::Report& report, const std::string& out_dir,
                     const ReportPictureOptions& options = {});
 

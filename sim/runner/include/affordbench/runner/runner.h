@@ -19,7 +19,7 @@
 
 namespace affordbench::runner {
 
-// What the command line may override of a scenario.
+/// What the command line may override of a scenario.
 struct RunOptions {
   std::string out_dir;  // overrides the scenario's `out`
   int threads = -1;     // overrides the scenario's `threads` (0 = all cores)
@@ -28,7 +28,7 @@ struct RunOptions {
   bool report = true;  // write DIR/report/ (the scenario may also turn it off)
 };
 
-// What a run did, for the summary table and `bench`.
+/// What a run did, for the summary table and `bench`.
 struct RunSummary {
   std::string out_dir;
   std::string store_path;       // empty if the store was a scratch file, since removed
@@ -42,11 +42,11 @@ struct RunSummary {
   std::vector<AffordanceRow> affordances;
 };
 
-// Runs (or, with options.resume, continues) the scenario. Throws InputError on bad input before
-// anything is written; a failure later leaves the trials already stored intact.
+/// Runs (or, with options.resume, continues) the scenario. Throws InputError on bad input before
+/// anything is written; a failure later leaves the trials already stored intact.
 RunSummary RunScenario(const Scenario& scenario, const RunOptions& options);
 
-// Prints the per-affordance table (stdout).
+/// Prints the per-affordance table (stdout).
 void PrintAffordanceTable(const RunSummary& summary);
 
 }  // namespace affordbench::runner
