@@ -57,7 +57,7 @@ json ContactsToJson(const std::vector<PadContact>& contacts) {
 }
 
 std::vector<PadContact> ContactsFromJson(const std::string& path, const json& array,
-                                                 const std::string& where) {
+                                         const std::string& where) {
   if (!array.is_array()) throw InputError(path, where, "expected an array of contacts");
   std::vector<PadContact> contacts;
   for (size_t i = 0; i < array.size(); ++i) {

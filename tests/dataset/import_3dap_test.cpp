@@ -1,5 +1,5 @@
-// `ImportThreeDap`: 3DAP-shaped pickles written by the test (dataset/pickle_writer.h) become a valid
-// AffordBench dataset; malformed ones fail with a message naming the field and leave nothing.
+// `ImportThreeDap`: 3DAP-shaped pickles written by the test (dataset/pickle_writer.h) become a
+// valid AffordBench dataset; malformed ones fail with a message naming the field and leave nothing.
 #include "affordbench/sim/import_3dap.h"
 
 #include <gmock/gmock.h>

@@ -1,5 +1,5 @@
-// libFuzzer target for the restricted unpickler (sim/src/dataset/pickle.h). Built by scripts/fuzz.sh only
-// (clang, -fsanitize=fuzzer,address,undefined), never by the main CMake build.
+// libFuzzer target for the restricted unpickler (sim/src/dataset/pickle.h). Built by
+// scripts/fuzz.sh only (clang, -fsanitize=fuzzer,address,undefined), never by the main CMake build.
 //
 // Every input must either parse or throw InputError. Anything else is a finding: a sanitizer
 // report, another exception type escaping (libFuzzer aborts on it), a hang, or a broken

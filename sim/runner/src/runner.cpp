@@ -53,9 +53,11 @@ RunSummary RunScenario(const Scenario& scenario, const RunOptions& options) {
   metrics::ResultsStore& store = *run.store;
 
   std::set<MapKey> stored;
-  for (const auto& map : store.LoadAffordanceMaps(run.run_id)) stored.insert({map.object_id, map.text});
-  const PosesByPair ground_truth = VerifyGroundTruthPoses(scenario, objects, plan, *gripper,
-                                                          stored, threads, options.progress);
+  for (const auto& map : store.LoadAffordanceMaps(run.run_id)) {
+    stored.insert({map.object_id, map.text});
+  }
+  const PosesByPair ground_truth =
+      VerifyGroundTruthPoses(scenario, objects, plan, *gripper, stored, threads, options.progress);
   // Predicted maps and poses are stored before any trial runs: a resumed run trials them.
   const Detections detections = DetectAffordances(*model, scenario, objects, plan, ground_truth,
                                                   store, run.run_id, options.progress);

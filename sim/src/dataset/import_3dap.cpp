@@ -23,10 +23,10 @@
 #include "affordbench/core/dataset.h"
 #include "affordbench/core/error.h"
 #include "affordbench/core/files.h"
-#include "pickle.h"
 #include "affordbench/core/pose.h"
 #include "affordbench/core/progress.h"
 #include "affordbench/core/random.h"
+#include "pickle.h"
 
 namespace affordbench {
 namespace {
