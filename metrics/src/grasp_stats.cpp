@@ -11,6 +11,65 @@
 
 namespace affordbench::metrics {
 
+namespace {
+
+double LogChoose(int64_t n, int64_t k) {
+  return std::lgamma(n + 1.0) - std::lgamma(k + 1.0) - std::lgamma(n - k + 1.0);
+}
+
+}  // namespace
+
+double FisherExactTwoSided(int64_t k1, int64_t n1, int64_t k2, int64_t n2) {
+  if (n1 <= 0 || n2 <= 0) return 1.0;
+  const int64_t successes = k1 + k2, n = n1 + n2;
+  // Table probabilities P(X = x), X = successes in sample 1, over x in [lo, hi].
+  const int64_t lo = std::max<int64_t>(0, successes - n2), hi = std::min(successes, n1);
+  const double log_total = LogChoose(n, successes);
+  auto log_p = [&](int64_t x) {
+    return LogChoose(n1, x) + LogChoose(n2, successes - x) - log_total;
+  };
+  const double observed = log_p(k1);
+  // Tables as likely as the observed one up to rounding count as "at most as likely" (R's rule).
+  const double threshold = observed + std::log1p(1e-7);
+  double p = 0;
+  for (int64_t x = lo; x <= hi; ++x) {
+    const double lp = log_p(x);
+    if (lp <= threshold) p += std::exp(lp);
+  }
+  return std::min(1.0, p);
+}
+
+std::vector<bool> HolmReject(const std::vector<double>& p_values, double alpha) {
+  std::vector<size_t> order(p_values.size());
+  for (size_t i = 0; i < order.size(); ++i) order[i] = i;
+  std::stable_sort(order.begin(), order.end(),
+                   [&](size_t a, size_t b) { return p_values[a] < p_values[b]; });
+  std::vector<bool> reject(p_values.size(), false);
+  const size_t m = p_values.size();
+  for (size_t rank = 0; rank < m; ++rank) {
+    if (p_values[order[rank]] >= alpha / static_cast<double>(m - rank)) break;
+    reject[order[rank]] = true;
+  }
+  return reject;
+}
+
+DetectableCounts SmallestDetectableChange(int64_t k, int64_t n, double alpha) {
+  DetectableCounts out{-1, n + 1};
+  for (int64_t down = k - 1; down >= 0; --down) {
+    if (FisherExactTwoSided(k, n, down, n) < alpha) {
+      out.k_down = down;
+      break;
+    }
+  }
+  for (int64_t up = k + 1; up <= n; ++up) {
+    if (FisherExactTwoSided(k, n, up, n) < alpha) {
+      out.k_up = up;
+      break;
+    }
+  }
+  return out;
+}
+
 Proportion WilsonInterval(int64_t k, int64_t n, double z) {
   Proportion p;
   p.k = k;

@@ -6,6 +6,7 @@
 #include <map>
 
 #include "affordbench/core/error.h"
+#include "affordbench/metrics/digest.h"
 
 namespace affordbench::metrics {
 namespace {
@@ -107,6 +108,28 @@ CREATE TABLE IF NOT EXISTS crosscheck_trials(
   mujoco_wall_time_s REAL NOT NULL,
   mujoco_cpu_time_s REAL NOT NULL,
   PRIMARY KEY(crosscheck_id, seq));
+)SQL";
+
+// Version 3: replay digests (metrics/README.md §"Replay digests"), in tables of their own so
+// that older tables and rows stay exactly as they were.
+constexpr const char* kReplaySchema = R"SQL(
+CREATE TABLE IF NOT EXISTS run_replay(
+  run_id INTEGER PRIMARY KEY REFERENCES runs(run_id),
+  gripper_hash TEXT NOT NULL,
+  protocol_name TEXT NOT NULL,
+  physics_version INTEGER NOT NULL,
+  fingerprint_json TEXT NOT NULL,
+  run_digest TEXT NOT NULL,
+  performance_json TEXT NOT NULL);
+CREATE TABLE IF NOT EXISTS object_assets(
+  run_id INTEGER NOT NULL REFERENCES runs(run_id),
+  object_id TEXT NOT NULL,
+  asset_hash TEXT NOT NULL,
+  PRIMARY KEY(run_id, object_id));
+CREATE TABLE IF NOT EXISTS trial_digests(
+  trial_id INTEGER PRIMARY KEY REFERENCES trials(trial_id),
+  input_digest TEXT NOT NULL,
+  output_digest TEXT NOT NULL);
 )SQL";
 
 // A prepared statement with 1-based binds and 0-based column reads.
@@ -287,15 +310,18 @@ ResultsStore::ResultsStore(const std::string& path, Mode mode)
       Exec("PRAGMA synchronous = NORMAL");
       Exec("PRAGMA foreign_keys = ON");
       if (version < kStoreSchemaVersion) {
-        // A new store gets every table; a version-1 store gains the crosscheck tables (its
-        // own tables and rows are untouched, so it reads exactly as before).
+        // A new store gets every table; an older store gains the tables of the later versions
+        // (its own tables and rows are untouched, so it reads exactly as before).
         Transaction tx(db_, path_);
         if (version == 0) Exec(kSchema);
-        Exec(kCrosscheckSchema);
+        if (version < 2) Exec(kCrosscheckSchema);
+        Exec(kReplaySchema);
         Exec(("PRAGMA user_version = " + std::to_string(kStoreSchemaVersion)).c_str());
         tx.Commit();
       }
     }
+    Stmt replay(db_, path_, "SELECT 1 FROM sqlite_master WHERE name = 'trial_digests'");
+    has_replay_ = replay.Step();
   } catch (...) {
     sqlite3_close(db_);
     db_ = nullptr;
@@ -462,6 +488,13 @@ bool ResultsStore::InsertTrialLocked(const TrialRecord& t) {
   };
   put(t.contacts_after_close, "after_close");
   put(t.contacts_final, "final");
+  if (has_replay_) {
+    Stmt d(db_, path_,
+           "INSERT INTO trial_digests(trial_id, input_digest, output_digest) VALUES (?,?,?)");
+    d.Bind(1, trial_id).Bind(2, t.input_digest);
+    d.Bind(3, t.output_digest.empty() ? TrialOutputDigest(t) : t.output_digest);
+    d.Step();
+  }
   return true;
 }
 
@@ -511,10 +544,17 @@ int64_t ResultsStore::TrialCount(int64_t run_id) const {
 std::vector<TrialRecord> ResultsStore::LoadTrials(int64_t run_id) const {
   std::lock_guard<std::mutex> lock(mutex_);
   Stmt s(db_, path_,
-         "SELECT trial_id, object_id, category, affordance, kind, pose_index, qx, qy, qz, qw, tx, "
-         "ty, tz, outcome, spawn_penetration_m, opening_after_close_m, object_translation_m, "
-         "object_rotation_rad, sim_time_s, wall_time_s, steps FROM trials WHERE run_id = ? "
-         "ORDER BY object_id, affordance, pose_index");
+         has_replay_
+             ? "SELECT t.trial_id, object_id, category, affordance, kind, pose_index, qx, qy, qz, "
+               "qw, tx, ty, tz, outcome, spawn_penetration_m, opening_after_close_m, "
+               "object_translation_m, object_rotation_rad, sim_time_s, wall_time_s, steps, "
+               "coalesce(d.input_digest, ''), coalesce(d.output_digest, '') FROM trials t LEFT "
+               "JOIN trial_digests d ON d.trial_id = t.trial_id WHERE run_id = ? ORDER BY "
+               "object_id, affordance, pose_index"
+             : "SELECT trial_id, object_id, category, affordance, kind, pose_index, qx, qy, qz, "
+               "qw, tx, ty, tz, outcome, spawn_penetration_m, opening_after_close_m, "
+               "object_translation_m, object_rotation_rad, sim_time_s, wall_time_s, steps, '', "
+               "'' FROM trials WHERE run_id = ? ORDER BY object_id, affordance, pose_index");
   s.Bind(1, run_id);
   std::vector<TrialRecord> trials;
   std::map<int64_t, size_t> by_id;
@@ -532,6 +572,8 @@ std::vector<TrialRecord> ResultsStore::LoadTrials(int64_t run_id) const {
     t.sim_time_s = s.Real(18);
     t.wall_time_s = s.Real(19);
     t.steps = s.Int(20);
+    t.input_digest = s.Text(21);
+    t.output_digest = s.Text(22);
     by_id[s.Int(0)] = trials.size();
     trials.push_back(std::move(t));
   }
@@ -551,7 +593,62 @@ std::vector<TrialRecord> ResultsStore::LoadTrials(int64_t run_id) const {
     TrialRecord& t = trials[it->second];
     (c.Text(1) == "final" ? t.contacts_final : t.contacts_after_close).push_back(k);
   }
+  // A trial of an older store has no stored output digest: it is recomputed from the stored
+  // columns (the same values, so the same digest); its input digest stays empty.
+  for (TrialRecord& t : trials) {
+    if (t.output_digest.empty()) t.output_digest = TrialOutputDigest(t);
+  }
   return trials;
+}
+
+void ResultsStore::PutRunReplay(int64_t run_id, const RunReplayInfo& info) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (read_only_) throw InputError(path_, "", "store was opened read-only");
+  Stmt s(db_, path_,
+         "INSERT OR REPLACE INTO run_replay(run_id, gripper_hash, protocol_name, physics_version, "
+         "fingerprint_json, run_digest, performance_json) VALUES (?,?,?,?,?,?,?)");
+  s.Bind(1, run_id).Bind(2, info.gripper_hash).Bind(3, info.protocol_name);
+  s.Bind(4, static_cast<int64_t>(info.physics_version)).Bind(5, info.fingerprint_json);
+  s.Bind(6, info.run_digest).Bind(7, info.performance_json);
+  s.Step();
+}
+
+std::optional<RunReplayInfo> ResultsStore::LoadRunReplay(int64_t run_id) const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (!has_replay_) return std::nullopt;
+  Stmt s(db_, path_,
+         "SELECT gripper_hash, protocol_name, physics_version, fingerprint_json, run_digest, "
+         "performance_json FROM run_replay WHERE run_id = ?");
+  s.Bind(1, run_id);
+  if (!s.Step()) return std::nullopt;
+  RunReplayInfo info;
+  info.gripper_hash = s.Text(0);
+  info.protocol_name = s.Text(1);
+  info.physics_version = static_cast<int>(s.Int(2));
+  info.fingerprint_json = s.Text(3);
+  info.run_digest = s.Text(4);
+  info.performance_json = s.Text(5);
+  return info;
+}
+
+void ResultsStore::PutObjectAssetHash(int64_t run_id, const std::string& object_id,
+                                      const std::string& asset_hash) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (read_only_) throw InputError(path_, "", "store was opened read-only");
+  Stmt s(db_, path_,
+         "INSERT OR REPLACE INTO object_assets(run_id, object_id, asset_hash) VALUES (?,?,?)");
+  s.Bind(1, run_id).Bind(2, object_id).Bind(3, asset_hash);
+  s.Step();
+}
+
+std::map<std::string, std::string> ResultsStore::LoadObjectAssetHashes(int64_t run_id) const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  std::map<std::string, std::string> hashes;
+  if (!has_replay_) return hashes;
+  Stmt s(db_, path_, "SELECT object_id, asset_hash FROM object_assets WHERE run_id = ?");
+  s.Bind(1, run_id);
+  while (s.Step()) hashes[s.Text(0)] = s.Text(1);
+  return hashes;
 }
 
 std::vector<ObjectCloudRecord> ResultsStore::LoadObjectClouds(int64_t run_id) const {

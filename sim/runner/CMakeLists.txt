@@ -16,6 +16,9 @@ target_compile_definitions(affordbench_runner_core PRIVATE
 if(NOT TARGET affordbench_engine)
   return()  # torch-free build
 endif()
-add_library(affordbench_runner STATIC src/detect.cpp src/runner.cpp)
+# calibration.cpp uses LibTorch directly: the detection calibration's matrix product and the
+# LibTorch version of the machine fingerprint.
+add_library(affordbench_runner STATIC src/calibration.cpp src/detect.cpp src/runner.cpp)
 target_include_directories(affordbench_runner PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(affordbench_runner PUBLIC affordbench_runner_core affordbench_engine)
+target_link_libraries(affordbench_runner PUBLIC affordbench_runner_core affordbench_engine
+  PRIVATE ${TORCH_LIBRARIES} nlohmann_json::nlohmann_json ${CMAKE_DL_LIBS})

@@ -41,6 +41,13 @@ std::string DumpTrials(const std::string& store, const std::string& scratch) {
   return r.out;
 }
 
+// The run digest a completed run stored (store schema v3).
+std::string RunDigest(const std::string& store, const std::string& scratch) {
+  const Result r = RunShell("sqlite3 " + store + " 'SELECT run_digest FROM run_replay'", scratch);
+  EXPECT_EQ(r.exit_code, 0) << r.err;
+  return r.out;
+}
+
 long CountTrials(const std::string& store, const std::string& scratch) {
   const Result r = RunShell("sqlite3 " + store + " 'SELECT count(*) FROM trials'", scratch);
   return r.exit_code == 0 ? std::atol(r.out.c_str()) : -1;
@@ -117,6 +124,9 @@ TEST_F(RunCli, OneAndTwoThreadsGiveIdenticalStoresAndAReport) {
   ASSERT_EQ(two.exit_code, 0) << two.err;
   const std::string a = DumpTrials(dir_ + "/t1/results.sqlite", dir_ + "/q");
   EXPECT_EQ(a, DumpTrials(dir_ + "/t2/results.sqlite", dir_ + "/q"));
+  const std::string digest = RunDigest(dir_ + "/t1/results.sqlite", dir_ + "/q");
+  EXPECT_EQ(digest.size(), 17u) << digest;  // 16 hex digits and a newline
+  EXPECT_EQ(digest, RunDigest(dir_ + "/t2/results.sqlite", dir_ + "/q"));
   // mug: grasp, grip (no cut label); knife: grasp, cut, grip -> 5 pairs x 5 poses.
   EXPECT_EQ(std::count(a.begin(), a.end(), '\n'), 25) << a;
   EXPECT_THAT(one.out, HasSubstr("grip"));
@@ -196,6 +206,7 @@ TEST_F(RunCli, ARunKilledMidwayAndResumedEqualsAnUninterruptedRun) {
     return false;
   }));
   const std::string expected = DumpTrials(whole_store, q);
+  const std::string expected_digest = RunDigest(whole_store, q);
   const long total = std::count(expected.begin(), expected.end(), '\n');
   ASSERT_EQ(total, 5 * kPosesPerQuery);
   ASSERT_GT(first_trial_s, 0);
@@ -242,56 +253,109 @@ TEST_F(RunCli, ARunKilledMidwayAndResumedEqualsAnUninterruptedRun) {
       Run("run " + dir_ + "/long.yaml --out " + dir_ + "/killed --resume --quiet");
   ASSERT_EQ(resumed.exit_code, 0) << resumed.err;
   EXPECT_EQ(DumpTrials(store, q), expected);
+  EXPECT_EQ(RunDigest(store, q), expected_digest) << "the run digest survives kills and resumes";
 }
 
-TEST_F(RunCli, BenchPassesOnItsOwnBaselineAndFailsOnABetterOne) {
+// A rerun on the same machine is bit-identical; each changed baseline fails with its message.
+TEST_F(RunCli, BenchIsBitIdenticalOnARerunAndFailsOnEveryKindOfChange) {
   const std::string baseline = dir_ + "/baseline.json";
   Result r =
       Run("bench " + dir_ + "/tiny.yaml --baseline " + baseline + " --update-baseline --quiet");
   ASSERT_EQ(r.exit_code, 0) << r.err;
-  nlohmann::json b = nlohmann::json::parse(Slurp(baseline));
+  const nlohmann::json b = nlohmann::json::parse(Slurp(baseline));
   ASSERT_EQ(b["affordances"].size(), 3u);
+  ASSERT_EQ(b["trials"].size(), 25u);
+  ASSERT_EQ(b["version"], 2);
+  EXPECT_EQ(b["protocol"]["name"], "shake-v2");
+  EXPECT_GT(b["performance"]["trial_cost_ratio"].get<double>(), 0.0);
+  EXPECT_GT(b["performance"]["detect_cost_ratio"].get<double>(), 0.0);
+  EXPECT_FALSE(b["fingerprint"]["cpu_model"].get<std::string>().empty());
 
-  r = Run("bench " + dir_ + "/tiny.yaml --baseline " + baseline + " --tolerance 100 --quiet");
+  // The speed check is exercised below with an edited baseline; a loaded test machine must not
+  // make the rerun's verdict depend on its timing.
+  const std::string bench = "bench " + dir_ + "/tiny.yaml --quiet --tolerance 100 --baseline ";
+  r = Run(bench + baseline);
   EXPECT_EQ(r.exit_code, 0) << r.out << r.err;
-  EXPECT_THAT(r.out, HasSubstr("bench: no regression"));
+  EXPECT_THAT(r.out, HasSubstr("replay:     bit-identical"));
+  EXPECT_THAT(r.out, HasSubstr("same machine and model: bit-identical replay expected"));
+  EXPECT_THAT(r.out, HasSubstr("bench: pass (bit-identical)"));
+  EXPECT_THAT(r.out, HasSubstr("detectable change"));
 
-  // A baseline better than reality: grasping 100 % with a tight interval.
-  nlohmann::json better = b;
-  better["affordances"][0]["success_rate"] = 1.0;
-  better["affordances"][0]["success_lo"] = 1.0;
-  std::ofstream(dir_ + "/better.json") << better.dump(2);
-  r = Run("bench " + dir_ + "/tiny.yaml --baseline " + dir_ +
-          "/better.json --tolerance 100 --quiet");
-  EXPECT_EQ(r.exit_code, 1) << r.out << r.err;
-  EXPECT_THAT(r.out, HasSubstr("REGRESSION (below the interval)"));
+  // A stored run benches like a fresh one.
+  ASSERT_EQ(Run("run " + dir_ + "/tiny.yaml --out " + dir_ + "/stored --quiet --no-report")
+                .exit_code,
+            0);
+  r = Run(bench + baseline + " --store " + dir_ + "/stored/results.sqlite");
+  EXPECT_EQ(r.exit_code, 0) << r.out << r.err;
+  EXPECT_THAT(r.out, HasSubstr("bench: pass (bit-identical)"));
 
-  // Better affordance maps than reality (IoU 1.0 for every labelled affordance).
-  nlohmann::json sharper = b;
-  bool any_iou = false;
-  for (auto& row : sharper["affordances"]) {
-    if (row["map_iou"].is_number() && row["map_iou"].get<double>() < 0.9) {
-      row["map_iou"] = 1.0;
-      any_iou = true;
-    }
+  const auto bench_edited = [&](const std::string& name, const nlohmann::json& edited) {
+    std::ofstream(dir_ + "/" + name) << edited.dump(2);
+    return Run(bench + dir_ + "/" + name + " --store " + dir_ + "/stored/results.sqlite");
+  };
+  // Inflated successes: the run is far better than the baseline says.
+  nlohmann::json lower = b;
+  int affordance = -1;
+  for (size_t i = 0; i < lower["affordances"].size(); ++i) {
+    if (lower["affordances"][i]["successes"].get<int>() >= 5) affordance = static_cast<int>(i);
   }
-  ASSERT_TRUE(any_iou) << b.dump(2);
-  std::ofstream(dir_ + "/sharper.json") << sharper.dump(2);
-  r = Run("bench " + dir_ + "/tiny.yaml --baseline " + dir_ +
-          "/sharper.json --tolerance 100 --quiet");
+  ASSERT_GE(affordance, 0) << "no affordance with 5 successes to inflate: " << b.dump(2);
+  lower["affordances"][affordance]["successes"] = 0;
+  lower["affordances"][affordance]["consistent"] = 0;
+  r = bench_edited("lower.json", lower);
   EXPECT_EQ(r.exit_code, 1) << r.out << r.err;
-  EXPECT_THAT(r.out, HasSubstr("REGRESSION (below baseline - tolerance)"));
-
-  // Far faster than reality.
+  EXPECT_THAT(r.out, HasSubstr("success better"));
+  EXPECT_THAT(r.out, HasSubstr("update the baseline with --update-baseline if intended"));
+  // And the other way.
+  nlohmann::json higher = b;
+  const int n = higher["affordances"][affordance]["trials"];
+  higher["affordances"][affordance]["successes"] = n;
+  higher["affordances"][affordance]["consistent"] = n;
+  r = bench_edited("higher.json", higher);
+  EXPECT_EQ(r.exit_code, 1) << r.out << r.err;
+  EXPECT_THAT(r.out, HasSubstr("success worse"));
+  // A pair the run no longer has.
+  nlohmann::json missing = b;
+  missing["trials"].push_back({"bottle_s9_00", "grasp", 0, "0", "0", "0", "success"});
+  r = bench_edited("missing.json", missing);
+  EXPECT_EQ(r.exit_code, 1) << r.out << r.err;
+  EXPECT_THAT(r.out, HasSubstr("pair missing: (bottle_s9_00, grasp) had 1 trials"));
+  // Fewer trials in the run than in the baseline.
+  nlohmann::json more = b;
+  nlohmann::json extra = more["trials"][0];
+  extra[2] = 99;
+  more["trials"].push_back(extra);
+  r = bench_edited("more.json", more);
+  EXPECT_EQ(r.exit_code, 1) << r.out << r.err;
+  EXPECT_THAT(r.out, HasSubstr("trial count differs: (" + extra[0].get<std::string>() + ", " +
+                               extra[1].get<std::string>() + ") 6 in the baseline, 5 now"));
+  // A slower calibrated trial cost than the baseline's (at the default tolerance).
   nlohmann::json faster = b;
-  faster["performance"]["trials_per_s"] = 1e9;
+  faster["performance"]["trial_cost_ratio"] = b["performance"]["trial_cost_ratio"].get<double>() / 2;
   std::ofstream(dir_ + "/faster.json") << faster.dump(2);
-  r = Run("bench " + dir_ + "/tiny.yaml --baseline " + dir_ + "/faster.json --quiet");
+  r = Run("bench " + dir_ + "/tiny.yaml --quiet --baseline " + dir_ + "/faster.json --store " +
+          dir_ + "/stored/results.sqlite");
   EXPECT_EQ(r.exit_code, 1) << r.out << r.err;
-  EXPECT_THAT(r.out, HasSubstr("REGRESSION (slower than 1/tolerance)"));
+  EXPECT_THAT(r.out, HasSubstr("trial cost slower"));
+  // Another physics version is refused before anything runs.
+  nlohmann::json old_physics = b;
+  old_physics["protocol"]["physics_version"] = 1;
+  r = bench_edited("old_physics.json", old_physics);
+  EXPECT_EQ(r.exit_code, 2) << r.out << r.err;
+  EXPECT_THAT(r.err, HasSubstr("physics version 1; this run is shake-v2 on physics version 2"));
+  // A stored run edited after the fact is refused.
+  fs::copy(dir_ + "/stored", dir_ + "/edited", fs::copy_options::recursive);
+  ASSERT_EQ(RunShell("sqlite3 " + dir_ + "/edited/results.sqlite \"UPDATE trials SET outcome = "
+                     "'success'\"",
+                     dir_ + "/q")
+                .exit_code,
+            0);
+  r = Run(bench + baseline + " --store " + dir_ + "/edited/results.sqlite");
+  EXPECT_EQ(r.exit_code, 2) << r.out << r.err;
+  EXPECT_THAT(r.err, HasSubstr("the store was changed after the run or is damaged"));
 
   std::ofstream(dir_ + "/broken.json") << "{\"format\": 3";
-  r = Run("bench " + dir_ + "/tiny.yaml --baseline " + dir_ + "/broken.json --quiet");
+  r = Run(bench + dir_ + "/broken.json");
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_THAT(r.err, HasSubstr("broken.json"));
 }

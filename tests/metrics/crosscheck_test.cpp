@@ -110,7 +110,8 @@ void MakeVersionOneStore(const std::string& path) {
   ASSERT_EQ(sqlite3_open(path.c_str(), &db), SQLITE_OK);
   ASSERT_EQ(sqlite3_exec(db,
                          "DROP TABLE crosscheck_trials; DROP TABLE crosschecks; "
-                         "PRAGMA user_version = 1;",
+                         "DROP TABLE trial_digests; DROP TABLE object_assets; "
+                         "DROP TABLE run_replay; PRAGMA user_version = 1;",
                          nullptr, nullptr, nullptr),
             SQLITE_OK);
   sqlite3_close(db);

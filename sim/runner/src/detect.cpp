@@ -32,6 +32,7 @@ Detections DetectAffordances(const engine::Model& model, const Scenario& scenari
       detect.steps = scenario.sampler.steps;
       detect.guidance = scenario.sampler.guidance;
       detect.seed = DeriveSeed(scenario.seed, {HashString(object.id)});
+      out.calibration_ms.push_back(MatmulCalibrationMs());  // interleaved: same thread, same load
       const engine::Detection detection = model.Detect(object.cloud.points, texts, detect);
       out.detect_ms.push_back(detection.timing.total);
       store.PutObjectCloud(run_id, {object.id, object.category, object.cloud.points});

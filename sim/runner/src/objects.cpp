@@ -1,12 +1,16 @@
 // Stages 1 and 2: the scenario's objects, and the cloud of each.
 #include <algorithm>
 #include <cstdio>
+#include <filesystem>
 #include <set>
 
 #include "affordbench/core/error.h"
+#include "affordbench/core/files.h"
 #include "affordbench/core/random.h"
 #include "affordbench/core/sampling.h"
+#include "affordbench/metrics/digest.h"
 #include "affordbench/runner/stages.h"
+#include "affordbench/sim/gripper.h"
 #include "affordbench/sim/grasp_sampler.h"
 
 namespace affordbench::runner {
@@ -40,7 +44,38 @@ std::vector<Eigen::Vector3f> SampleMeshCloud(const TriangleMesh& mesh, size_t n_
   return out;
 }
 
+void AddVector(metrics::Digest& d, const Eigen::Vector3d& v) {
+  for (int i = 0; i < 3; ++i) d.Add(v[i]);
+}
+
 }  // namespace
+
+std::string ObjectAssetHash(const ObjectAsset& a) {
+  metrics::Digest d;
+  d.Add(static_cast<int64_t>(a.mesh.vertices.size()));
+  for (const Eigen::Vector3d& v : a.mesh.vertices) AddVector(d, v);
+  d.Add(static_cast<int64_t>(a.mesh.triangles.size()));
+  for (const Eigen::Vector3i& t : a.mesh.triangles) {
+    for (int i = 0; i < 3; ++i) d.Add(static_cast<int64_t>(t[i]));
+  }
+  d.Add(static_cast<int64_t>(a.parts.size()));
+  for (const ConvexPart& part : a.parts) {
+    d.Add(static_cast<int64_t>(part.source_part)).Add(static_cast<int64_t>(part.hull_vertices.size()));
+    for (const Eigen::Vector3d& v : part.hull_vertices) AddVector(d, v);
+  }
+  d.Add(a.scale).Add(a.density_kg_m3).Add(a.volume_m3).Add(a.mass_kg).Add(a.collision_margin_m);
+  AddVector(d, a.p_OCm);
+  for (int i = 0; i < 9; ++i) d.Add(a.I_Cm_O.data()[i]);
+  return d.Hex();
+}
+
+std::string GripperHash(const GripperModel& gripper) {
+  std::error_code error;
+  const std::string text = std::filesystem::is_regular_file(gripper.source(), error)
+                               ? ReadFileOrThrow(gripper.source())
+                               : gripper.source();
+  return metrics::Digest().Add(text).Hex();
+}
 
 std::vector<RunObject> MaterializeObjects(const Scenario& scenario) {
   std::vector<RunObject> objects;
@@ -67,6 +102,7 @@ std::vector<RunObject> MaterializeObjects(const Scenario& scenario) {
         object.procedural = GenerateProceduralObject(g.category, seed, id);
         object.asset = ObjectFromParts(id, object.procedural->AllPieces(), 150.0, false);
         object.cloud_seed = DeriveSeed(seed, {HashString("cloud")});
+        object.asset_hash = ObjectAssetHash(object.asset);
         objects.push_back(std::move(object));
       }
     } else {
@@ -83,6 +119,7 @@ std::vector<RunObject> MaterializeObjects(const Scenario& scenario) {
       object.asset = LoadObjectMesh(m.file, load);
       object.labels_file = m.labels;
       object.cloud_seed = DeriveSeed(scenario.seed, {HashString(m.id)});
+      object.asset_hash = ObjectAssetHash(object.asset);
       objects.push_back(std::move(object));
     }
   }

@@ -4,21 +4,48 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <nlohmann/json.hpp>
 #include <thread>
 
 #include "affordbench/core/files.h"
 #include "affordbench/core/stats.h"
 #include "affordbench/engine/engine.h"
+#include "affordbench/metrics/digest.h"
 #include "affordbench/metrics/report.h"
 #include "affordbench/metrics/store.h"
 #include "affordbench/runner/report_files.h"
 #include "affordbench/sim/gripper.h"
+#include "affordbench/sim/trial.h"
 
 namespace affordbench::runner {
 namespace {
 
 double SecondsSince(std::chrono::steady_clock::time_point start) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
+
+double Ratio(double numerator, double denominator) {
+  return numerator > 0 && denominator > 0 ? numerator / denominator : 0.0;
+}
+
+// The calibrated speed figures (runner.h) from the interleaved measurements.
+void FillSpeedRatios(const TrialTimings& timings, RunSummary& summary) {
+  summary.bullet_calibration_ms = 1e3 * Median(timings.calibration_wall_s);
+  summary.trial_cost_ratio =
+      Ratio(Median(timings.trial_wall_s), Median(timings.calibration_wall_s));
+  summary.trial_cpu_cost_ratio =
+      Ratio(Median(timings.trial_cpu_s), Median(timings.calibration_cpu_s));
+  summary.detect_cost_ratio = Ratio(summary.detect_ms_median, summary.matmul_calibration_ms);
+  summary.performance_json =
+      nlohmann::json{{"trials_measured", timings.trial_wall_s.size()},
+                     {"trials_per_s", summary.trials_per_s},
+                     {"detect_ms", summary.detect_ms_median},
+                     {"bullet_calibration_ms", summary.bullet_calibration_ms},
+                     {"matmul_calibration_ms", summary.matmul_calibration_ms},
+                     {"trial_cost_ratio", summary.trial_cost_ratio},
+                     {"trial_cpu_cost_ratio", summary.trial_cpu_cost_ratio},
+                     {"detect_cost_ratio", summary.detect_cost_ratio}}
+          .dump();
 }
 
 }  // namespace
@@ -47,26 +74,44 @@ RunSummary RunScenario(const Scenario& scenario, const RunOptions& options) {
   const QueryPlan plan = PlanQueries(scenario, objects);
   summary.pairs_skipped = plan.skipped;
 
-  const OpenedRun run = OpenRunStore(
-      summary.store_path, MakeRunInfo(scenario, scenario_text, checkpoint_bytes), options.resume);
+  const metrics::RunInfo info = MakeRunInfo(scenario, scenario_text, checkpoint_bytes);
+  const OpenedRun run = OpenRunStore(summary.store_path, info, options.resume);
   metrics::ResultsStore& store = *run.store;
+  metrics::RunReplayInfo replay;
+  replay.gripper_hash = GripperHash(*gripper);
+  replay.protocol_name = scenario.protocol.name;
+  replay.physics_version = kPhysicsVersion;
+  replay.fingerprint_json = summary.fingerprint_json = MachineFingerprintJson(info.bullet_version);
+  replay.performance_json = "{}";
+  store.PutRunReplay(run.run_id, replay);  // the digest once the run is complete
+  for (const RunObject& object : objects) {
+    store.PutObjectAssetHash(run.run_id, object.id, object.asset_hash);
+  }
 
   // Predicted maps and poses are stored before any trial runs: a resumed run trials them.
   const Detections detections =
       DetectAffordances(*model, scenario, objects, plan, store, run.run_id, options.progress);
   summary.detect_ms_median = Median(detections.detect_ms);
+  summary.matmul_calibration_ms = Median(detections.calibration_ms);
 
   const std::vector<TrialJob> jobs = PlanTrials(scenario, objects, plan, detections.maps,
                                                 run.run_id, store.DoneTrialKeys(run.run_id));
   const auto trials_start = std::chrono::steady_clock::now();
+  TrialTimings timings;
   RunTrials(
       *gripper, scenario.protocol, objects, jobs, run.run_id, threads,
       [&store](const metrics::TrialRecord& record) { store.InsertTrial(record); },
-      options.progress);
+      options.progress, &timings);
   const double trial_seconds = SecondsSince(trials_start);
   summary.trials_run_now = static_cast<long>(jobs.size());
   summary.trials_per_s = trial_seconds > 0 ? jobs.size() / trial_seconds : 0.0;
   summary.trials_total = store.TrialCount(run.run_id);
+  FillSpeedRatios(timings, summary);  // the matmul median is in summary already
+  replay.performance_json = summary.performance_json;
+  replay.run_digest = summary.run_digest =
+      metrics::RunDigest(store.LoadTrials(run.run_id), store.LoadAffordanceMaps(run.run_id),
+                         store.LoadObjectClouds(run.run_id));
+  store.PutRunReplay(run.run_id, replay);
 
   // The summary table comes from the same computation as the report.
   const metrics::Report report =

@@ -1,6 +1,10 @@
 // Stage: the shake-v2 trials of the planned jobs, on worker threads.
+#include <chrono>
+#include <mutex>
+
 #include "affordbench/core/parallel.h"
 #include "affordbench/core/progress.h"
+#include "affordbench/metrics/digest.h"
 #include "affordbench/runner/stages.h"
 #include "affordbench/sim/gripper.h"
 #include "affordbench/sim/trial.h"
@@ -35,11 +39,32 @@ metrics::TrialRecord ToRecord(const TrialResult& result, const metrics::TrialKey
   return record;
 }
 
+double WallSeconds() {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch())
+      .count();
+}
+
 }  // namespace
+
+CalibrationTime RunBulletCalibration(const GripperModel& gripper) {
+  static const ObjectAsset box = BoxObject(Eigen::Vector3d(0.04, 0.04, 0.04));
+  Eigen::Isometry3d X_OG = Eigen::Isometry3d::Identity();
+  X_OG.linear() = Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX()).toRotationMatrix();
+  X_OG.translation() = Eigen::Vector3d(0, 0, 0.13);
+  const double start = WallSeconds();
+  CalibrationTime time;
+  time.cpu_s = RunBareStepping(gripper, box, X_OG, ProtocolParams(), kCalibrationSteps);
+  time.wall_s = WallSeconds() - start;
+  return time;
+}
 
 void RunTrials(const GripperModel& gripper, const ProtocolParams& protocol,
                const std::vector<RunObject>& objects, const std::vector<TrialJob>& jobs,
-               int64_t run_id, int threads, const TrialSink& sink, bool progress) {
+               int64_t run_id, int threads, const TrialSink& sink, bool progress,
+               TrialTimings* timings) {
+  const std::string gripper_hash = GripperHash(gripper);
+  const std::string protocol_text = ProtocolToYaml(protocol);
+  std::mutex timings_mutex;
   ProgressBar bar("trials", jobs.size(), "trials", progress);
   // An error is rethrown as is: an InputError (disk full) stays exit 2.
   ParallelFor(
@@ -47,10 +72,24 @@ void RunTrials(const GripperModel& gripper, const ProtocolParams& protocol,
       [&](size_t j) {
         const TrialJob& job = jobs[j];
         const RunObject& object = objects[job.object];
+        const double wall_start = WallSeconds(), cpu_start = ThreadCpuSeconds();
         const TrialResult result =
             RunTrial(gripper, object.asset, PoseFromXyzwXyz(job.X_OG, "sampled pose"), protocol);
-        sink(ToRecord(result, {run_id, object.id, job.text, job.pose_index}, object, job.kind,
-                      job.X_OG));
+        const double wall_s = WallSeconds() - wall_start, cpu_s = ThreadCpuSeconds() - cpu_start;
+        metrics::TrialRecord record = ToRecord(result, {run_id, object.id, job.text, job.pose_index},
+                                               object, job.kind, job.X_OG);
+        record.input_digest =
+            metrics::TrialInputDigest(object.asset_hash, gripper_hash, protocol_text, job.X_OG);
+        record.output_digest = metrics::TrialOutputDigest(record);
+        if (timings) {
+          const CalibrationTime calibration = RunBulletCalibration(gripper);
+          std::lock_guard<std::mutex> lock(timings_mutex);
+          timings->trial_wall_s.push_back(wall_s);
+          timings->trial_cpu_s.push_back(cpu_s);
+          timings->calibration_wall_s.push_back(calibration.wall_s);
+          timings->calibration_cpu_s.push_back(calibration.cpu_s);
+        }
+        sink(record);
       },
       [&] { bar.Advance(); });
 }

@@ -23,6 +23,24 @@ struct Proportion {
 };
 Proportion WilsonInterval(int64_t k, int64_t n, double z = 1.959963984540054);
 
+// Two-sided Fisher exact test of k1/n1 against k2/n2 (the 2x2 table's hypergeometric law given
+// its margins): the probability, if both came from one rate, of a table at most as likely as the
+// observed one. 1 when the tables are equal or a sample is empty.
+double FisherExactTwoSided(int64_t k1, int64_t n1, int64_t k2, int64_t n2);
+
+// Holm's step-down procedure: which of the hypotheses with these p-values are rejected with the
+// family-wise error rate held at `alpha` (same order as `p_values`).
+std::vector<bool> HolmReject(const std::vector<double>& p_values, double alpha);
+
+// The smallest change a two-sided Fisher test at level `alpha` detects from k of n with a second
+// sample of n: the largest k_down < k and the smallest k_up > k whose test against k/n gives
+// p < alpha (-1 / n + 1 when no such count exists).
+struct DetectableCounts {
+  int64_t k_down = -1;
+  int64_t k_up = -1;
+};
+DetectableCounts SmallestDetectableChange(int64_t k, int64_t n, double alpha);
+
 inline constexpr double kContactMatchRadius = 0.005;  // m: pad contact -> nearest cloud point
 
 // Nearest-neighbour lookup in an object's cloud (a PCL k-d tree), built once per object.

@@ -82,6 +82,9 @@ struct TrialRecord {
   double sim_time_s = 0.0;
   double wall_time_s = 0.0;
   int64_t steps = 0;
+  // Replay digests (digest.h; store schema v3, empty in older stores' trials).
+  std::string input_digest;   // TrialInputDigest: object, gripper, protocol, pose bits
+  std::string output_digest;  // TrialOutputDigest: every deterministic output
 
   bool success() const { return outcome == kOutcomeSuccess; }
 };
@@ -118,6 +121,17 @@ struct RunInfo {
   std::string bullet_version;
   std::string binary_version;
   std::string created_utc;  // ISO 8601; filled by the store if empty
+};
+
+// What a run needs for an exact replay comparison (store schema v3, table run_replay; absent
+// for runs of older stores). Written when the run opens; digest and performance when it ends.
+struct RunReplayInfo {
+  std::string gripper_hash;      // hash of the gripper model (URDF text)
+  std::string protocol_name;     // e.g. "shake-v2"
+  int physics_version = 0;       // sim's kPhysicsVersion
+  std::string fingerprint_json;  // the machine and libraries (CPU, BLAS, OpenMP, LibTorch), JSON
+  std::string run_digest;        // RunDigest over trials, maps, clouds; "" until the run ends
+  std::string performance_json;  // speed and calibration figures, JSON; "{}" until the run ends
 };
 
 }  // namespace affordbench::metrics

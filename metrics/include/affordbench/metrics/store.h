@@ -8,8 +8,10 @@
 #pragma once
 
 #include <cstdint>
+#include <map>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <set>
 #include <string>
 #include <vector>
@@ -21,11 +23,13 @@ struct sqlite3;
 
 namespace affordbench::metrics {
 
-// Version 2: the schema in metrics/README.md (version 1 plus the crosscheck tables). A version-1
-// store is read as before and upgraded in place (the new, empty tables) when opened for
+// Version 3: the schema in metrics/README.md (version 1, plus the crosscheck tables in version 2,
+// plus the replay-digest tables run_replay, object_assets, trial_digests in version 3). An older
+// store is read as before (no digests: LoadTrials recomputes output digests from the stored
+// columns, LoadRunReplay is empty) and upgraded in place (the new, empty tables) when opened for
 // writing. A store written by a newer binary (higher PRAGMA user_version) is refused with
 // InputError rather than misread.
-inline constexpr int kStoreSchemaVersion = 2;
+inline constexpr int kStoreSchemaVersion = 3;
 
 struct StoredCrosscheck {
   int64_t id = 0;
@@ -79,7 +83,17 @@ class ResultsStore {
   bool HasTrial(const TrialKey& key) const;
   int64_t TrialCount(int64_t run_id) const;
 
+  // In key order; with their digests (an older store's trials: output digest recomputed, input
+  // digest empty).
   std::vector<TrialRecord> LoadTrials(int64_t run_id) const;
+
+  // The run's replay record (schema v3): insert or replace. nullopt for runs of older stores.
+  void PutRunReplay(int64_t run_id, const RunReplayInfo& info);
+  std::optional<RunReplayInfo> LoadRunReplay(int64_t run_id) const;
+  // Each object's asset hash (what its trials' input digests were made from).
+  void PutObjectAssetHash(int64_t run_id, const std::string& object_id,
+                          const std::string& asset_hash);
+  std::map<std::string, std::string> LoadObjectAssetHashes(int64_t run_id) const;
 
   // A crosscheck of trials of `run_id` (each names a stored trial by object, affordance and
   // pose index), in one transaction. Returns its id.
@@ -97,6 +111,7 @@ class ResultsStore {
   std::string path_;
   sqlite3* db_ = nullptr;
   bool read_only_ = false;
+  bool has_replay_ = false;  // the schema-v3 tables exist (not in an older store read-only)
   mutable std::mutex mutex_;
 };
 

@@ -40,6 +40,19 @@ struct RunSummary {
   double detect_ms_median = 0;  // engine latency per (object, all queries) call
   double wall_s = 0;
   std::vector<AffordanceRow> affordances;
+  // Replay (store schema v3): the run's digest over every trial, map and cloud in the store
+  // (so a resumed run has the digest of the whole run), and the machine fingerprint.
+  std::string run_digest;
+  std::string fingerprint_json;
+  // Speed relative to calibrations run interleaved with the measurement (stages.h): the
+  // median trial's wall time over the median Bullet calibration slice's, and the median
+  // detection's over the median matrix-product calibration's. 0 when nothing was measured.
+  double trial_cost_ratio = 0;
+  double trial_cpu_cost_ratio = 0;  // the same on thread-CPU time
+  double detect_cost_ratio = 0;
+  double bullet_calibration_ms = 0;  // medians
+  double matmul_calibration_ms = 0;
+  std::string performance_json;  // all of the above as stored in run_replay
 };
 
 // Runs (or, with options.resume, continues) the scenario. Throws InputError on bad input before

@@ -59,6 +59,7 @@ struct RunObject {
   std::optional<ProceduralObject> procedural;  // generated objects: parts and affordance specs
   std::string labels_file;                     // mesh objects: labelled PLY cloud in O, or empty
   uint64_t cloud_seed = 0;                     // seeds the cloud's surface samples
+  std::string asset_hash;                      // ObjectAssetHash(asset): enters input digests
   // MakeClouds.
   LabelledCloud cloud;    // what the engine sees and the contact check matches against (O)
   bool labelled = false;  // the cloud carries ground-truth affordances
@@ -67,6 +68,13 @@ struct RunObject {
 // Builds every scenario object (procedural instances, meshes). Throws InputError naming the
 // scenario entry for an unknown category, a repeated id or a bad mesh.
 std::vector<RunObject> MaterializeObjects(const Scenario& scenario);
+
+// The hash of everything of an asset the trial uses: surface mesh, collision hulls, scale,
+// density, mass properties, collision margin (bits of every double).
+std::string ObjectAssetHash(const ObjectAsset& asset);
+// The hash of a gripper model: the URDF text it was read from (its source file; the source
+// label itself for a model made from a string that is no file).
+std::string GripperHash(const GripperModel& gripper);
 
 // Fills `cloud` and `labelled` of every object: generated objects get a labelled cloud of their
 // parts, meshes with `labels` read it (>= 16 points), other meshes an unlabelled cloud sampled
@@ -115,6 +123,10 @@ using AffordanceMaps = std::map<MapKey, metrics::AffordanceMapRecord>;
 struct Detections {
   AffordanceMaps maps;            // every pair of the plan
   std::vector<double> detect_ms;  // engine latency per object detected by this call
+  // The matrix-product calibration (MatmulCalibrationMs) run just before each of those
+  // detections, on the same thread: detection latency as a ratio to it does not depend on how
+  // fast or how loaded the machine is.
+  std::vector<double> calibration_ms;
 };
 
 // (affordbench_runner only: needs the engine.) Re-uses the maps already in the store (resume)
@@ -123,6 +135,15 @@ struct Detections {
 Detections DetectAffordances(const engine::Model& model, const Scenario& scenario,
                              const std::vector<RunObject>& objects, const QueryPlan& plan,
                              metrics::ResultsStore& store, int64_t run_id, bool progress);
+
+// (affordbench_runner only.) The detection calibration: wall milliseconds of a fixed LibTorch
+// float matrix-product chain (128 x 128, 40 products) on the calling thread.
+double MatmulCalibrationMs();
+
+// (affordbench_runner only.) What decides whether another machine can replay a run bit for bit,
+// as JSON: CPU model and SIMD flags (and a digest of all flags), the BLAS and OpenMP libraries
+// loaded and OpenBLAS's kernel choice, the LibTorch, Bullet and glibc versions, the compiler.
+std::string MachineFingerprintJson(const std::string& bullet_version);
 
 // One trial to run: a sampled pose of an (object, query) pair.
 struct TrialJob {
@@ -138,16 +159,37 @@ std::vector<TrialJob> PlanTrials(const Scenario& scenario, const std::vector<Run
                                  const QueryPlan& plan, const AffordanceMaps& maps, int64_t run_id,
                                  const std::set<metrics::TrialKey>& done);
 
+// Wall and thread-CPU seconds of each trial run by RunTrials, and of the Bullet calibration
+// slice (RunBulletCalibration) each worker runs right after each of its trials.
+struct TrialTimings {
+  std::vector<double> trial_wall_s, trial_cpu_s;
+  std::vector<double> calibration_wall_s, calibration_cpu_s;
+};
+
+// The fixed Bullet calibration: bare stepping (no protocol logic) of one fixed scene (a 40 mm
+// box under a top-down 2F-85, default protocol settings) for kCalibrationSteps steps. Wall
+// seconds around it and thread-CPU seconds of its stepping loop.
+inline constexpr long kCalibrationSteps = 300;
+struct CalibrationTime {
+  double wall_s = 0;
+  double cpu_s = 0;
+};
+CalibrationTime RunBulletCalibration(const GripperModel& gripper);
+
 // Receives each finished trial; called concurrently from the worker threads, so it must be
 // thread-safe (ResultsStore::InsertTrial is).
 using TrialSink = std::function<void(const metrics::TrialRecord&)>;
 
 // Runs the jobs on `threads` worker threads (each trial builds its own Bullet world, so the
-// records do not depend on the thread count or order). The first exception stops the workers
-// and is rethrown as is (an InputError such as a full disk stays an InputError).
+// records do not depend on the thread count or order). Each record carries its input digest
+// (object asset_hash, GripperHash, ProtocolToYaml, pose) and output digest (metrics/digest.h).
+// With `timings`, every trial is timed and followed by a Bullet calibration slice on the same
+// worker (interleaved, so both see the same machine load). The first exception stops the
+// workers and is rethrown as is (an InputError such as a full disk stays an InputError).
 void RunTrials(const GripperModel& gripper, const ProtocolParams& protocol,
                const std::vector<RunObject>& objects, const std::vector<TrialJob>& jobs,
-               int64_t run_id, int threads, const TrialSink& sink, bool progress);
+               int64_t run_id, int threads, const TrialSink& sink, bool progress,
+               TrialTimings* timings = nullptr);
 
 // A row of the per-affordance summary printed at the end of a run and compared by `bench`.
 struct AffordanceRow {
