@@ -56,6 +56,7 @@ BenchPerformance PerformanceFromJson(const json& p) {
   out.trial_cost_ratio = p.value("trial_cost_ratio", 0.0);
   out.trial_cpu_cost_ratio = p.value("trial_cpu_cost_ratio", 0.0);
   out.detect_cost_ratio = p.value("detect_cost_ratio", 0.0);
+  out.detect_cpu_cost_ratio = p.value("detect_cpu_cost_ratio", 0.0);
   return out;
 }
 
@@ -179,7 +180,8 @@ std::string BenchFactsToJson(const BenchFacts& f) {
                                {"matmul_calibration_ms", p.matmul_calibration_ms},
                                {"trial_cost_ratio", p.trial_cost_ratio},
                                {"trial_cpu_cost_ratio", p.trial_cpu_cost_ratio},
-                               {"detect_cost_ratio", p.detect_cost_ratio}}},
+                               {"detect_cost_ratio", p.detect_cost_ratio},
+                               {"detect_cpu_cost_ratio", p.detect_cpu_cost_ratio}}},
               {"maps", maps}};
   // One line per trial keeps the file readable and its diffs small.
   std::string text = doc.dump(2);

@@ -293,27 +293,26 @@ TEST_F(RunCli, BenchIsBitIdenticalOnARerunAndFailsOnEveryKindOfChange) {
     std::ofstream(dir_ + "/" + name) << edited.dump(2);
     return Run(bench + dir_ + "/" + name + " --store " + dir_ + "/stored/results.sqlite");
   };
-  // Inflated successes: the run is far better than the baseline says.
-  nlohmann::json lower = b;
-  int affordance = -1;
-  for (size_t i = 0; i < lower["affordances"].size(); ++i) {
-    if (lower["affordances"][i]["successes"].get<int>() >= 5) affordance = static_cast<int>(i);
-  }
-  ASSERT_GE(affordance, 0) << "no affordance with 5 successes to inflate: " << b.dump(2);
-  lower["affordances"][affordance]["successes"] = 0;
-  lower["affordances"][affordance]["consistent"] = 0;
-  r = bench_edited("lower.json", lower);
-  EXPECT_EQ(r.exit_code, 1) << r.out << r.err;
-  EXPECT_THAT(r.out, HasSubstr("success better"));
-  EXPECT_THAT(r.out, HasSubstr("update the baseline with --update-baseline if intended"));
-  // And the other way.
+  // Inflated successes: the baseline's grasp rate far above the run's (the tiny model's
+  // grasps rarely hold, so the other direction is shown on map IoU here and on rates in
+  // tests/metrics/bench_test.cpp).
   nlohmann::json higher = b;
-  const int n = higher["affordances"][affordance]["trials"];
-  higher["affordances"][affordance]["successes"] = n;
-  higher["affordances"][affordance]["consistent"] = n;
+  ASSERT_EQ(higher["affordances"][1]["text"], "grasp");
+  const int n = higher["affordances"][1]["trials"];
+  ASSERT_LE(higher["affordances"][1]["successes"].get<int>(), 3) << b.dump(2);
+  higher["affordances"][1]["successes"] = n;
+  higher["affordances"][1]["consistent"] = n;
   r = bench_edited("higher.json", higher);
   EXPECT_EQ(r.exit_code, 1) << r.out << r.err;
-  EXPECT_THAT(r.out, HasSubstr("success worse"));
+  EXPECT_THAT(r.out, HasSubstr("grasp success worse"));
+  // Maps better than the baseline's: fails too, asking for an intended update.
+  nlohmann::json blurred = b;
+  ASSERT_TRUE(blurred["affordances"][1]["map_iou"].is_number()) << b.dump(2);
+  blurred["affordances"][1]["map_iou"] = b["affordances"][1]["map_iou"].get<double>() - 0.1;
+  r = bench_edited("blurred.json", blurred);
+  EXPECT_EQ(r.exit_code, 1) << r.out << r.err;
+  EXPECT_THAT(r.out, HasSubstr("grasp map IoU better"));
+  EXPECT_THAT(r.out, HasSubstr("update the baseline with --update-baseline if intended"));
   // A pair the run no longer has.
   nlohmann::json missing = b;
   missing["trials"].push_back({"bottle_s9_00", "grasp", 0, "0", "0", "0", "success"});

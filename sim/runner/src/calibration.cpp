@@ -14,6 +14,7 @@
 
 #include "affordbench/metrics/digest.h"
 #include "affordbench/runner/stages.h"
+#include "affordbench/sim/trial.h"
 
 namespace affordbench::runner {
 namespace {
@@ -46,7 +47,7 @@ std::string OpenBlasString(const char* function) {
 
 }  // namespace
 
-double MatmulCalibrationMs() {
+CalibrationTime RunMatmulCalibration() {
   // Fixed content (no random generator involved) and a fixed size; one LibTorch thread, as in
   // detection (RunScenario sets it).
   constexpr int kSize = 128, kRepeats = 40;
@@ -55,12 +56,15 @@ double MatmulCalibrationMs() {
   static const torch::Tensor b = a.transpose(0, 1).contiguous();
   torch::NoGradGuard no_grad;
   const auto start = std::chrono::steady_clock::now();
+  const double cpu_start = ThreadCpuSeconds();
   torch::Tensor c = a;
   for (int i = 0; i < kRepeats; ++i) c = torch::mm(c, b).div_(kSize);
   volatile float sink = c[0][0].item<float>();  // the products must be computed
   (void)sink;
-  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)
-      .count();
+  CalibrationTime time;
+  time.cpu_s = ThreadCpuSeconds() - cpu_start;
+  time.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return time;
 }
 
 std::string MachineFingerprintJson(const std::string& bullet_version) {

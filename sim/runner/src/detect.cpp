@@ -4,6 +4,7 @@
 #include "affordbench/engine/engine.h"
 #include "affordbench/metrics/store.h"
 #include "affordbench/runner/stages.h"
+#include "affordbench/sim/trial.h"
 
 namespace affordbench::runner {
 
@@ -32,8 +33,12 @@ Detections DetectAffordances(const engine::Model& model, const Scenario& scenari
       detect.steps = scenario.sampler.steps;
       detect.guidance = scenario.sampler.guidance;
       detect.seed = DeriveSeed(scenario.seed, {HashString(object.id)});
-      out.calibration_ms.push_back(MatmulCalibrationMs());  // interleaved: same thread, same load
+      const CalibrationTime calibration = RunMatmulCalibration();  // same thread, same load
+      out.calibration_wall_ms.push_back(1e3 * calibration.wall_s);
+      out.calibration_cpu_ms.push_back(1e3 * calibration.cpu_s);
+      const double cpu_start = ThreadCpuSeconds();
       const engine::Detection detection = model.Detect(object.cloud.points, texts, detect);
+      out.detect_cpu_ms.push_back(1e3 * (ThreadCpuSeconds() - cpu_start));
       out.detect_ms.push_back(detection.timing.total);
       store.PutObjectCloud(run_id, {object.id, object.category, object.cloud.points});
       for (size_t t = 0; t < todo.size(); ++t) {

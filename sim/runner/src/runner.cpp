@@ -29,7 +29,11 @@ double Ratio(double numerator, double denominator) {
 }
 
 // The calibrated speed figures (runner.h) from the interleaved measurements.
-void FillSpeedRatios(const TrialTimings& timings, RunSummary& summary) {
+void FillSpeedRatios(const Detections& detections, const TrialTimings& timings,
+                     RunSummary& summary) {
+  summary.matmul_calibration_ms = Median(detections.calibration_wall_ms);
+  summary.detect_cpu_cost_ratio =
+      Ratio(Median(detections.detect_cpu_ms), Median(detections.calibration_cpu_ms));
   summary.bullet_calibration_ms = 1e3 * Median(timings.calibration_wall_s);
   summary.trial_cost_ratio =
       Ratio(Median(timings.trial_wall_s), Median(timings.calibration_wall_s));
@@ -44,7 +48,8 @@ void FillSpeedRatios(const TrialTimings& timings, RunSummary& summary) {
                      {"matmul_calibration_ms", summary.matmul_calibration_ms},
                      {"trial_cost_ratio", summary.trial_cost_ratio},
                      {"trial_cpu_cost_ratio", summary.trial_cpu_cost_ratio},
-                     {"detect_cost_ratio", summary.detect_cost_ratio}}
+                     {"detect_cost_ratio", summary.detect_cost_ratio},
+                     {"detect_cpu_cost_ratio", summary.detect_cpu_cost_ratio}}
           .dump();
 }
 
@@ -92,7 +97,6 @@ RunSummary RunScenario(const Scenario& scenario, const RunOptions& options) {
   const Detections detections =
       DetectAffordances(*model, scenario, objects, plan, store, run.run_id, options.progress);
   summary.detect_ms_median = Median(detections.detect_ms);
-  summary.matmul_calibration_ms = Median(detections.calibration_ms);
 
   const std::vector<TrialJob> jobs = PlanTrials(scenario, objects, plan, detections.maps,
                                                 run.run_id, store.DoneTrialKeys(run.run_id));
@@ -106,7 +110,7 @@ RunSummary RunScenario(const Scenario& scenario, const RunOptions& options) {
   summary.trials_run_now = static_cast<long>(jobs.size());
   summary.trials_per_s = trial_seconds > 0 ? jobs.size() / trial_seconds : 0.0;
   summary.trials_total = store.TrialCount(run.run_id);
-  FillSpeedRatios(timings, summary);  // the matmul median is in summary already
+  FillSpeedRatios(detections, timings, summary);
   replay.performance_json = summary.performance_json;
   replay.run_digest = summary.run_digest =
       metrics::RunDigest(store.LoadTrials(run.run_id), store.LoadAffordanceMaps(run.run_id),

@@ -57,6 +57,7 @@ struct BenchPerformance {
   double trial_cost_ratio = 0;
   double trial_cpu_cost_ratio = 0;
   double detect_cost_ratio = 0;
+  double detect_cpu_cost_ratio = 0;
 };
 
 struct BenchFacts {

@@ -50,6 +50,7 @@ struct RunSummary {
   double trial_cost_ratio = 0;
   double trial_cpu_cost_ratio = 0;  // the same on thread-CPU time
   double detect_cost_ratio = 0;
+  double detect_cpu_cost_ratio = 0;  // the same on thread-CPU time
   double bullet_calibration_ms = 0;  // medians
   double matmul_calibration_ms = 0;
   std::string performance_json;  // all of the above as stored in run_replay

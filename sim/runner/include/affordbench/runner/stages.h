@@ -116,6 +116,12 @@ struct OpenedRun {
 // store itself refuses other checkpoints, protocols and seeds.
 OpenedRun OpenRunStore(const std::string& store_path, const metrics::RunInfo& info, bool resume);
 
+// The time a calibration took: wall seconds around it and thread-CPU seconds of its work.
+struct CalibrationTime {
+  double wall_s = 0;
+  double cpu_s = 0;
+};
+
 // Predicted maps and poses, per (object id, query text).
 using MapKey = std::pair<std::string, std::string>;
 using AffordanceMaps = std::map<MapKey, metrics::AffordanceMapRecord>;
@@ -123,10 +129,11 @@ using AffordanceMaps = std::map<MapKey, metrics::AffordanceMapRecord>;
 struct Detections {
   AffordanceMaps maps;            // every pair of the plan
   std::vector<double> detect_ms;  // engine latency per object detected by this call
-  // The matrix-product calibration (MatmulCalibrationMs) run just before each of those
+  std::vector<double> detect_cpu_ms;  // the same in thread-CPU time
+  // The matrix-product calibration (RunMatmulCalibration) run just before each of those
   // detections, on the same thread: detection latency as a ratio to it does not depend on how
   // fast or how loaded the machine is.
-  std::vector<double> calibration_ms;
+  std::vector<double> calibration_wall_ms, calibration_cpu_ms;
 };
 
 // (affordbench_runner only: needs the engine.) Re-uses the maps already in the store (resume)
@@ -136,9 +143,9 @@ Detections DetectAffordances(const engine::Model& model, const Scenario& scenari
                              const std::vector<RunObject>& objects, const QueryPlan& plan,
                              metrics::ResultsStore& store, int64_t run_id, bool progress);
 
-// (affordbench_runner only.) The detection calibration: wall milliseconds of a fixed LibTorch
-// float matrix-product chain (128 x 128, 40 products) on the calling thread.
-double MatmulCalibrationMs();
+// (affordbench_runner only.) The detection calibration: a fixed LibTorch float matrix-product
+// chain (128 x 128, 40 products) on the calling thread; wall and thread-CPU seconds.
+CalibrationTime RunMatmulCalibration();
 
 // (affordbench_runner only.) What decides whether another machine can replay a run bit for bit,
 // as JSON: CPU model and SIMD flags (and a digest of all flags), the BLAS and OpenMP libraries
@@ -167,13 +174,9 @@ struct TrialTimings {
 };
 
 // The fixed Bullet calibration: bare stepping (no protocol logic) of one fixed scene (a 40 mm
-// box under a top-down 2F-85, default protocol settings) for kCalibrationSteps steps. Wall
-// seconds around it and thread-CPU seconds of its stepping loop.
+// box under a top-down 2F-85, default protocol settings) for kCalibrationSteps steps (thread-CPU
+// time: of the stepping loop alone).
 inline constexpr long kCalibrationSteps = 300;
-struct CalibrationTime {
-  double wall_s = 0;
-  double cpu_s = 0;
-};
 CalibrationTime RunBulletCalibration(const GripperModel& gripper);
 
 // Receives each finished trial; called concurrently from the worker threads, so it must be
