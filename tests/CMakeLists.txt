@@ -53,11 +53,14 @@ if(TARGET affordbench)
 endif()
 
 # The regression benchmark on the shipped model (scenarios/ci-smoke.yaml against its committed
-# baseline). Serial, so that its trials/s and latency are not measured under the other tests.
+# baseline). Serial, so that its speed is not measured under the other tests. --tolerance 2: the
+# project's CI machine is shared with other jobs, whose load changes during a run
+# (scenarios/README.md: the gated ratios varied up to 1.14x at a steady load).
 if(TARGET affordbench AND EXISTS ${AFFORDBENCH_SOURCE_DIR}/scenarios/ci-smoke.baseline.json)
   add_test(NAME CiSmoke.BenchAgainstCommittedBaseline
     COMMAND affordbench bench ${AFFORDBENCH_SOURCE_DIR}/scenarios/ci-smoke.yaml
-            --baseline ${AFFORDBENCH_SOURCE_DIR}/scenarios/ci-smoke.baseline.json --quiet)
+            --baseline ${AFFORDBENCH_SOURCE_DIR}/scenarios/ci-smoke.baseline.json --tolerance 2
+            --quiet)
   set_tests_properties(CiSmoke.BenchAgainstCommittedBaseline PROPERTIES RUN_SERIAL TRUE
     TIMEOUT 900 ENVIRONMENT "AFFORDBENCH_HOME=${AFFORDBENCH_SOURCE_DIR}")
 endif()

@@ -101,9 +101,10 @@ BenchFacts LoadBenchFacts(const std::string& store_path, const std::string& run_
   facts.model_hash = in.run.info.checkpoint_hash;
   facts.gripper_hash = replay->gripper_hash;
   const json fingerprint = ParseOrThrow(replay->fingerprint_json, store_path, "fingerprint_json");
-  for (const auto& [key, value] : fingerprint.items()) facts.fingerprint[key] = FingerprintValue(value);
-  facts.performance = PerformanceFromJson(
-      ParseOrThrow(replay->performance_json, store_path, "performance_json"));
+  for (const auto& [key, value] : fingerprint.items())
+    facts.fingerprint[key] = FingerprintValue(value);
+  facts.performance =
+      PerformanceFromJson(ParseOrThrow(replay->performance_json, store_path, "performance_json"));
   facts.object_assets = store.LoadObjectAssetHashes(in.run.id);
 
   // Every digest from the stored values, checked against the stored one.
@@ -111,9 +112,9 @@ BenchFacts LoadBenchFacts(const std::string& store_path, const std::string& run_
     const std::string where = "trials[" + t.key.object_id + ", " + t.key.affordance + ", pose " +
                               std::to_string(t.key.pose_index) + "]";
     const auto asset = facts.object_assets.find(t.key.object_id);
-    const std::string input = TrialInputDigest(
-        asset == facts.object_assets.end() ? "" : asset->second, facts.gripper_hash,
-        in.run.info.protocol, t.X_OG);
+    const std::string input =
+        TrialInputDigest(asset == facts.object_assets.end() ? "" : asset->second,
+                         facts.gripper_hash, in.run.info.protocol, t.X_OG);
     const std::string output = TrialOutputDigest(t);
     if (t.input_digest != input || t.output_digest != output) {
       throw InputError(store_path, where,
@@ -121,10 +122,11 @@ BenchFacts LoadBenchFacts(const std::string& store_path, const std::string& run_
                            " digest does not match the stored values: the store was changed "
                            "after the run or is damaged");
     }
-    facts.trials.push_back({t.key.object_id, t.key.affordance, t.key.pose_index,
-                            PoseDigest(t.X_OG), input, output, t.outcome});
+    facts.trials.push_back({t.key.object_id, t.key.affordance, t.key.pose_index, PoseDigest(t.X_OG),
+                            input, output, t.outcome});
   }
-  for (const AffordanceMapRecord& m : in.maps) facts.maps.push_back({m.object_id, m.text, MapDigest(m)});
+  for (const AffordanceMapRecord& m : in.maps)
+    facts.maps.push_back({m.object_id, m.text, MapDigest(m)});
   facts.run_digest = RunDigest(in.trials, in.maps, in.clouds);
   if (facts.run_digest != replay->run_digest) {
     throw InputError(store_path, "run_replay.run_digest",
@@ -164,37 +166,40 @@ std::string BenchFactsToJson(const BenchFacts& f) {
   json doc = {{"format", kBaselineFormat},
               {"version", kBaselineVersion},
               {"scenario", f.scenario},
-              {"protocol", {{"name", f.protocol_name},
-                            {"physics_version", f.physics_version},
-                            {"digest", f.protocol_digest}}},
+              {"protocol",
+               {{"name", f.protocol_name},
+                {"physics_version", f.physics_version},
+                {"digest", f.protocol_digest}}},
               {"model_hash", f.model_hash},
               {"gripper_hash", f.gripper_hash},
               {"fingerprint", f.fingerprint},
               {"run_digest", f.run_digest},
               {"objects", f.object_assets},
               {"affordances", affordances},
-              {"performance", {{"trials_measured", p.trials_measured},
-                               {"trials_per_s", p.trials_per_s},
-                               {"detect_ms", p.detect_ms},
-                               {"bullet_calibration_ms", p.bullet_calibration_ms},
-                               {"matmul_calibration_ms", p.matmul_calibration_ms},
-                               {"trial_cost_ratio", p.trial_cost_ratio},
-                               {"trial_cpu_cost_ratio", p.trial_cpu_cost_ratio},
-                               {"detect_cost_ratio", p.detect_cost_ratio},
-                               {"detect_cpu_cost_ratio", p.detect_cpu_cost_ratio}}},
+              {"performance",
+               {{"trials_measured", p.trials_measured},
+                {"trials_per_s", p.trials_per_s},
+                {"detect_ms", p.detect_ms},
+                {"bullet_calibration_ms", p.bullet_calibration_ms},
+                {"matmul_calibration_ms", p.matmul_calibration_ms},
+                {"trial_cost_ratio", p.trial_cost_ratio},
+                {"trial_cpu_cost_ratio", p.trial_cpu_cost_ratio},
+                {"detect_cost_ratio", p.detect_cost_ratio},
+                {"detect_cpu_cost_ratio", p.detect_cpu_cost_ratio}}},
               {"maps", maps}};
   // One line per trial keeps the file readable and its diffs small.
   std::string text = doc.dump(2);
   text.erase(text.find_last_of('}'));
   while (!text.empty() && (text.back() == '\n' || text.back() == ' ')) text.pop_back();
-  text += ",\n  \"trials_columns\": [\"object\", \"query\", \"pose_index\", \"pose_digest\", "
-          "\"input_digest\", \"output_digest\", \"outcome\"],\n  \"trials\": [";
+  text +=
+      ",\n  \"trials_columns\": [\"object\", \"query\", \"pose_index\", \"pose_digest\", "
+      "\"input_digest\", \"output_digest\", \"outcome\"],\n  \"trials\": [";
   for (size_t i = 0; i < f.trials.size(); ++i) {
     const BenchTrial& t = f.trials[i];
-    text += (i ? ",\n    " : "\n    ") +
-            json::array({t.object, t.query, t.pose_index, t.pose_digest, t.input_digest,
-                         t.output_digest, t.outcome})
-                .dump();
+    text +=
+        (i ? ",\n    " : "\n    ") + json::array({t.object, t.query, t.pose_index, t.pose_digest,
+                                                  t.input_digest, t.output_digest, t.outcome})
+                                         .dump();
   }
   text += "\n  ]\n}\n";
   return text;
@@ -239,8 +244,8 @@ BenchFacts BenchFactsFromJson(const std::string& text, const std::string& file) 
       row.trials = a.at("trials").get<int64_t>();
       row.successes = a.at("successes").get<int64_t>();
       row.consistent = a.at("consistent").get<int64_t>();
-      if (row.trials < 0 || row.successes < 0 || row.successes > row.trials ||
-          row.consistent < 0 || row.consistent > row.successes) {
+      if (row.trials < 0 || row.successes < 0 || row.successes > row.trials || row.consistent < 0 ||
+          row.consistent > row.successes) {
         throw InputError(file, "affordances." + row.text,
                          "expected 0 <= consistent <= successes <= trials");
       }
@@ -251,8 +256,8 @@ BenchFacts BenchFactsFromJson(const std::string& text, const std::string& file) 
     f.performance = PerformanceFromJson(doc.at("performance"));
     field = "maps";
     for (const json& m : doc.at("maps")) {
-      f.maps.push_back({m.at(0).get<std::string>(), m.at(1).get<std::string>(),
-                        m.at(2).get<std::string>()});
+      f.maps.push_back(
+          {m.at(0).get<std::string>(), m.at(1).get<std::string>(), m.at(2).get<std::string>()});
     }
     field = "trials";
     for (const json& t : doc.at("trials")) {
@@ -274,8 +279,8 @@ void CheckComparable(const BenchFacts& baseline, const std::string& file,
   }
   throw InputError(file, "protocol",
                    "recorded with protocol " + baseline.protocol_name + " on physics version " +
-                       std::to_string(baseline.physics_version) + "; this run is " +
-                       protocol_name + " on physics version " + std::to_string(physics_version) +
+                       std::to_string(baseline.physics_version) + "; this run is " + protocol_name +
+                       " on physics version " + std::to_string(physics_version) +
                        ": verdicts of different versions are not comparable (record a new "
                        "baseline with --update-baseline)");
 }
@@ -377,8 +382,9 @@ BenchVerdict CompareBench(const BenchFacts& base, const BenchFacts& now,
             listed.empty() ? "" : "; first:");
     for (const std::string& line : listed) out += line + "\n";
     if (v.digest_expected) {
-      out += "            (same machine and model, so the build changed the engine or the "
-             "physics: the statistical checks decide)\n";
+      out +=
+          "            (same machine and model, so the build changed the engine or the "
+          "physics: the statistical checks decide)\n";
     }
   }
 
@@ -390,8 +396,8 @@ BenchVerdict CompareBench(const BenchFacts& base, const BenchFacts& now,
       fail("pair missing: (" + pair.first + ", " + pair.second + ") had " + std::to_string(n) +
            " trials in the baseline, none now");
     } else if (it->second != n) {
-      fail("trial count differs: (" + pair.first + ", " + pair.second + ") " +
-           std::to_string(n) + " in the baseline, " + std::to_string(it->second) + " now");
+      fail("trial count differs: (" + pair.first + ", " + pair.second + ") " + std::to_string(n) +
+           " in the baseline, " + std::to_string(it->second) + " now");
     }
   }
   for (const auto& [pair, n] : now_pairs) {
@@ -400,7 +406,8 @@ BenchVerdict CompareBench(const BenchFacts& base, const BenchFacts& now,
            " trials, none in the baseline");
     }
   }
-  Appendf(out, "structure:  %zu (object, query) pairs, %zu trials in the baseline; %zu, %zu now%s\n",
+  Appendf(out,
+          "structure:  %zu (object, query) pairs, %zu trials in the baseline; %zu, %zu now%s\n",
           base_pairs.size(), base.trials.size(), now_pairs.size(), now.trials.size(),
           v.failures.empty() ? ": identical" : "");
 
@@ -432,21 +439,25 @@ BenchVerdict CompareBench(const BenchFacts& base, const BenchFacts& now,
   for (Test& t : tests) p_values.push_back(t.p = FisherExactTwoSided(t.k0, t.n0, t.k1, t.n1));
   const std::vector<bool> reject = HolmReject(p_values, options.alpha);
   const double strictest = tests.empty() ? options.alpha : options.alpha / tests.size();
-  Appendf(out,
-          "\n%-18s %-11s %15s %15s %8s  %-22s %s\n", "affordance", "metric", "baseline", "now",
+  Appendf(out, "\n%-18s %-11s %15s %15s %8s  %-22s %s\n", "affordance", "metric", "baseline", "now",
           "p", "detectable change", "verdict");
   for (size_t i = 0; i < tests.size(); ++i) {
     const Test& t = tests[i];
     const DetectableCounts d = SmallestDetectableChange(t.k0, t.n0, strictest);
     char detectable[64];
     const double rate = t.n0 > 0 ? 100.0 * t.k0 / t.n0 : 0.0;
-    std::snprintf(detectable, sizeof(detectable), "%s / %s",
-                  d.k_down >= 0
-                      ? (std::to_string(static_cast<int>(std::lround(100.0 * d.k_down / t.n0 - rate))) + " pp").c_str()
-                      : "none",
-                  d.k_up <= t.n0
-                      ? ("+" + std::to_string(static_cast<int>(std::lround(100.0 * d.k_up / t.n0 - rate))) + " pp").c_str()
-                      : "none");
+    std::snprintf(
+        detectable, sizeof(detectable), "%s / %s",
+        d.k_down >= 0
+            ? (std::to_string(static_cast<int>(std::lround(100.0 * d.k_down / t.n0 - rate))) +
+               " pp")
+                  .c_str()
+            : "none",
+        d.k_up <= t.n0
+            ? ("+" + std::to_string(static_cast<int>(std::lround(100.0 * d.k_up / t.n0 - rate))) +
+               " pp")
+                  .c_str()
+            : "none");
     std::string verdict = "ok";
     if (reject[i]) {
       const bool worse = t.k1 * t.n0 < t.k0 * t.n1;
@@ -493,35 +504,46 @@ BenchVerdict CompareBench(const BenchFacts& base, const BenchFacts& now,
   }
 
   // --- speed, in calibration units ---
-  Appendf(out, "\nspeed in calibration units (tolerance %.2fx):\n", options.speed_tolerance);
+  Appendf(out,
+          "\nspeed in calibration units (trial: per Bullet calibration slice; detection: per "
+          "matrix-product calibration; tolerance %.2fx):\n",
+          options.speed_tolerance);
   struct Speed {
     const char* name;
     double base, now;
-    const char* unit;
+    bool gated;
   };
   const BenchPerformance& pb = base.performance;
   const BenchPerformance& pn = now.performance;
+  // Gated: the ratios measured stable on a loaded machine (scenarios/README.md: max/min over six
+  // ci-smoke runs at load 15 on 2 cores: trial wall 1.14, trial CPU 1.02, detect CPU 1.09).
+  // Detection's wall ratio is shown only: one call per object against a 5 ms calibration varied
+  // 1.9x there.
   const Speed speeds[] = {
-      {"trial cost", pb.trial_cost_ratio, pn.trial_cost_ratio, "Bullet calibration slices"},
-      {"detect cost", pb.detect_cost_ratio, pn.detect_cost_ratio, "matmul calibrations"}};
+      {"trial cost (wall, trials/s)", pb.trial_cost_ratio, pn.trial_cost_ratio, true},
+      {"trial cost (thread CPU)", pb.trial_cpu_cost_ratio, pn.trial_cpu_cost_ratio, true},
+      {"detect cost (thread CPU)", pb.detect_cpu_cost_ratio, pn.detect_cpu_cost_ratio, true},
+      {"detect cost (wall)", pb.detect_cost_ratio, pn.detect_cost_ratio, false}};
   for (const Speed& s : speeds) {
     if (s.base <= 0 || s.now <= 0 || pn.trials_measured == 0) {
-      Appendf(out, "  %-12s not measured in %s\n", s.name, s.base <= 0 ? "the baseline" : "this run");
+      Appendf(out, "  %-28s not measured in %s\n", s.name,
+              s.base <= 0 ? "the baseline" : "this run");
       continue;
     }
     const double factor = s.now / s.base;
-    std::string verdict = "ok";
-    if (factor > options.speed_tolerance) {
+    std::string verdict = s.gated ? "ok" : "(not gated)";
+    if (s.gated && factor > options.speed_tolerance) {
       verdict = "SLOWER";
       char line[200];
       std::snprintf(line, sizeof(line),
-                    "%s slower: %.2f -> %.2f %s (x%.2f, tolerance %.2fx)", s.name, s.base, s.now,
-                    s.unit, factor, options.speed_tolerance);
+                    "%s slower: %.2f -> %.2f calibration units (x%.2f, "
+                    "tolerance %.2fx)",
+                    s.name, s.base, s.now, factor, options.speed_tolerance);
       fail(line);
-    } else if (factor < 1.0 / options.speed_tolerance) {
+    } else if (s.gated && factor < 1.0 / options.speed_tolerance) {
       verdict = "faster: update the baseline with --update-baseline if intended";
     }
-    Appendf(out, "  %-12s %8.2f -> %8.2f %s (x%.2f): %s\n", s.name, s.base, s.now, s.unit, factor,
+    Appendf(out, "  %-28s %8.2f -> %8.2f (x%.2f): %s\n", s.name, s.base, s.now, factor,
             verdict.c_str());
   }
   Appendf(out,

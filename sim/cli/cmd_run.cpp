@@ -150,16 +150,15 @@ void AddRunCommands(CLI::App& app, int& exit_code) {
       return;
     }
     if (baseline->scenario != now.scenario) {
-      throw InputError(args.baseline, "scenario",
-                       "is a baseline of '" + baseline->scenario + "', not of '" + now.scenario +
-                           "'");
+      throw InputError(
+          args.baseline, "scenario",
+          "is a baseline of '" + baseline->scenario + "', not of '" + now.scenario + "'");
     }
     const metrics::BenchVerdict verdict = metrics::CompareBench(*baseline, now, args.options);
     std::printf("\nbench against %s\n%s\n", args.baseline.c_str(), verdict.text.c_str());
     if (verdict.failures.empty()) {
-      std::printf("bench: pass (%s)\n", verdict.bit_identical
-                                              ? "bit-identical"
-                                              : "no change beyond chance or tolerance");
+      std::printf("bench: pass (%s)\n",
+                  verdict.bit_identical ? "bit-identical" : "no change beyond chance or tolerance");
       exit_code = kExitOk;
     } else {
       std::printf("bench: FAIL (%zu)\n", verdict.failures.size());

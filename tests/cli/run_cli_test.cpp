@@ -282,9 +282,8 @@ TEST_F(RunCli, BenchIsBitIdenticalOnARerunAndFailsOnEveryKindOfChange) {
   EXPECT_THAT(r.out, HasSubstr("detectable change"));
 
   // A stored run benches like a fresh one.
-  ASSERT_EQ(Run("run " + dir_ + "/tiny.yaml --out " + dir_ + "/stored --quiet --no-report")
-                .exit_code,
-            0);
+  ASSERT_EQ(
+      Run("run " + dir_ + "/tiny.yaml --out " + dir_ + "/stored --quiet --no-report").exit_code, 0);
   r = Run(bench + baseline + " --store " + dir_ + "/stored/results.sqlite");
   EXPECT_EQ(r.exit_code, 0) << r.out << r.err;
   EXPECT_THAT(r.out, HasSubstr("bench: pass (bit-identical)"));
@@ -330,7 +329,8 @@ TEST_F(RunCli, BenchIsBitIdenticalOnARerunAndFailsOnEveryKindOfChange) {
                                extra[1].get<std::string>() + ") 6 in the baseline, 5 now"));
   // A slower calibrated trial cost than the baseline's (at the default tolerance).
   nlohmann::json faster = b;
-  faster["performance"]["trial_cost_ratio"] = b["performance"]["trial_cost_ratio"].get<double>() / 2;
+  faster["performance"]["trial_cost_ratio"] =
+      b["performance"]["trial_cost_ratio"].get<double>() / 2;
   std::ofstream(dir_ + "/faster.json") << faster.dump(2);
   r = Run("bench " + dir_ + "/tiny.yaml --quiet --baseline " + dir_ + "/faster.json --store " +
           dir_ + "/stored/results.sqlite");
@@ -344,8 +344,9 @@ TEST_F(RunCli, BenchIsBitIdenticalOnARerunAndFailsOnEveryKindOfChange) {
   EXPECT_THAT(r.err, HasSubstr("physics version 1; this run is shake-v2 on physics version 2"));
   // A stored run edited after the fact is refused.
   fs::copy(dir_ + "/stored", dir_ + "/edited", fs::copy_options::recursive);
-  ASSERT_EQ(RunShell("sqlite3 " + dir_ + "/edited/results.sqlite \"UPDATE trials SET outcome = "
-                     "'success'\"",
+  ASSERT_EQ(RunShell("sqlite3 " + dir_ +
+                         "/edited/results.sqlite \"UPDATE trials SET outcome = "
+                         "'success'\"",
                      dir_ + "/q")
                 .exit_code,
             0);

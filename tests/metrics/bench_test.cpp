@@ -1,5 +1,7 @@
 // Replay digests, the two-sided statistics and the regression benchmark's comparison
 // (metrics/bench.h) on small stores made here; each check is shown to fail when it must.
+#include "affordbench/metrics/bench.h"
+
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 #include <sqlite3.h>
@@ -7,7 +9,6 @@
 #include <string>
 
 #include "affordbench/core/error.h"
-#include "affordbench/metrics/bench.h"
 #include "affordbench/metrics/digest.h"
 #include "affordbench/metrics/grasp_stats.h"
 #include "affordbench/metrics/store.h"
@@ -124,9 +125,14 @@ void MakeBenchStore(const std::string& path, int poses = 10) {
   ResultsStore store(path);
   const RunInfo info = TestRun();
   const int64_t run = store.OpenRun(info);
-  RunReplayInfo replay{kGripperHash, "shake-v2", 2, R"({"cpu_model": "Test CPU", "torch": "1"})",
-                       "", R"({"trials_measured": 40, "trial_cost_ratio": 40.0,
-                       "detect_cost_ratio": 12.0, "trials_per_s": 10.0})"};
+  RunReplayInfo replay{kGripperHash,
+                       "shake-v2",
+                       2,
+                       R"({"cpu_model": "Test CPU", "torch": "1"})",
+                       "",
+                       R"({"trials_measured": 40, "trial_cost_ratio": 40.0,
+                       "trial_cpu_cost_ratio": 30.0, "detect_cost_ratio": 12.0,
+                       "detect_cpu_cost_ratio": 9.0, "trials_per_s": 10.0})"};
   store.PutRunReplay(run, replay);
   for (const std::string object : {"knife_1", "mug_1"}) {
     store.PutObjectAssetHash(run, object, "asset-" + object);
@@ -250,13 +256,18 @@ TEST_F(BenchChecks, AMissingPairAndFewerTrialsFail) {
 TEST_F(BenchChecks, ASlowerCalibratedTrialCostFailsAndMachineSpeedDoesNot) {
   BenchFacts now = base_;
   now.performance.trial_cost_ratio = 40.0 * 1.6;
-  EXPECT_THAT(Failures(now), HasSubstr("trial cost slower: 40.00 -> 64.00"));
+  EXPECT_THAT(Failures(now), HasSubstr("trial cost (wall, trials/s) slower: 40.00 -> 64.00"));
   EXPECT_EQ(Failures(now, {0.05, 0.02, 2.0}), "") << "a looser --tolerance passes";
   now = base_;
   now.performance.trials_per_s = 1.0;  // a ten times slower machine, same calibrated cost
   EXPECT_EQ(Failures(now), "");
-  now.performance.detect_cost_ratio = 12.0 * 2;
-  EXPECT_THAT(Failures(now), HasSubstr("detect cost slower"));
+  now.performance.detect_cost_ratio = 12.0 * 2;  // shown, not gated: too noisy (bench.cpp)
+  EXPECT_EQ(Failures(now), "");
+  now.performance.detect_cpu_cost_ratio = 9.0 * 2;
+  EXPECT_THAT(Failures(now), HasSubstr("detect cost (thread CPU) slower"));
+  now = base_;
+  now.performance.trial_cpu_cost_ratio = 30.0 * 1.6;
+  EXPECT_THAT(Failures(now), HasSubstr("trial cost (thread CPU) slower"));
 }
 
 TEST_F(BenchChecks, MapIouIsCheckedBothWays) {

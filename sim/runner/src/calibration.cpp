@@ -1,5 +1,6 @@
 // The detection calibration (a fixed LibTorch matrix product) and the machine fingerprint: the
 // two things of a run that need LibTorch itself rather than the engine (affordbench_runner only).
+#include <ATen/Version.h>
 #include <dlfcn.h>
 #include <gnu/libc-version.h>
 #include <torch/torch.h>
@@ -45,6 +46,17 @@ std::string OpenBlasString(const char* function) {
   return text ? text : "";
 }
 
+// Which vectorised kernels LibTorch's own operators dispatch to on this processor (its run-time
+// choice, overridable with ATEN_CPU_CAPABILITY), as its configuration report says it.
+std::string AtenCpuCapability() {
+  std::istringstream config(at::show_config());
+  for (std::string line; std::getline(config, line);) {
+    const size_t at = line.find("CPU capability usage:");
+    if (at != std::string::npos) return line.substr(at + 22);
+  }
+  return "";
+}
+
 }  // namespace
 
 CalibrationTime RunMatmulCalibration() {
@@ -83,10 +95,9 @@ std::string MachineFingerprintJson(const std::string& bullet_version) {
   std::string simd;
   std::istringstream words(flags);
   for (std::string flag; words >> flag;) {
-    static const std::set<std::string> kSimd = {"sse4_2",   "avx",      "avx2",     "fma",
-                                                "f16c",     "avx512f",  "avx512bw", "avx512vl",
-                                                "avx512dq", "avx512cd", "avx512_vnni",
-                                                "avx512_bf16", "amx_tile"};
+    static const std::set<std::string> kSimd = {
+        "sse4_2",   "avx",      "avx2",     "fma",         "f16c",        "avx512f", "avx512bw",
+        "avx512vl", "avx512dq", "avx512cd", "avx512_vnni", "avx512_bf16", "amx_tile"};
     if (kSimd.count(flag)) simd += (simd.empty() ? "" : " ") + flag;
   }
   fingerprint["cpu_model"] = model;
@@ -97,6 +108,7 @@ std::string MachineFingerprintJson(const std::string& bullet_version) {
   fingerprint["openblas_config"] = OpenBlasString("openblas_get_config");
   fingerprint["openmp_libraries"] = MappedLibraries({"gomp", "iomp", "libomp"});
   fingerprint["torch_version"] = TORCH_VERSION;
+  fingerprint["aten_cpu_capability"] = AtenCpuCapability();
   fingerprint["bullet_version"] = bullet_version;
   fingerprint["glibc_version"] = gnu_get_libc_version();
   fingerprint["compiler"] = __VERSION__;

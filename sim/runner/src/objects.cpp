@@ -10,8 +10,8 @@
 #include "affordbench/core/sampling.h"
 #include "affordbench/metrics/digest.h"
 #include "affordbench/runner/stages.h"
-#include "affordbench/sim/gripper.h"
 #include "affordbench/sim/grasp_sampler.h"
+#include "affordbench/sim/gripper.h"
 
 namespace affordbench::runner {
 namespace {
@@ -60,7 +60,8 @@ std::string ObjectAssetHash(const ObjectAsset& a) {
   }
   d.Add(static_cast<int64_t>(a.parts.size()));
   for (const ConvexPart& part : a.parts) {
-    d.Add(static_cast<int64_t>(part.source_part)).Add(static_cast<int64_t>(part.hull_vertices.size()));
+    d.Add(static_cast<int64_t>(part.source_part))
+        .Add(static_cast<int64_t>(part.hull_vertices.size()));
     for (const Eigen::Vector3d& v : part.hull_vertices) AddVector(d, v);
   }
   d.Add(a.scale).Add(a.density_kg_m3).Add(a.volume_m3).Add(a.mass_kg).Add(a.collision_margin_m);

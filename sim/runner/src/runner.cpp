@@ -104,8 +104,8 @@ RunSummary RunScenario(const Scenario& scenario, const RunOptions& options) {
   TrialTimings timings;
   RunTrials(
       *gripper, scenario.protocol, objects, jobs, run.run_id, threads,
-      [&store](const metrics::TrialRecord& record) { store.InsertTrial(record); },
-      options.progress, &timings);
+      [&store](const metrics::TrialRecord& record) { store.InsertTrial(record); }, options.progress,
+      &timings);
   const double trial_seconds = SecondsSince(trials_start);
   summary.trials_run_now = static_cast<long>(jobs.size());
   summary.trials_per_s = trial_seconds > 0 ? jobs.size() / trial_seconds : 0.0;
@@ -151,6 +151,7 @@ void PrintAffordanceTable(const RunSummary& summary) {
     std::printf("%ld (object, query) pairs skipped: the object has no such labelled affordance\n",
                 summary.pairs_skipped);
   }
+  if (!summary.run_digest.empty()) std::printf("run digest: %s\n", summary.run_digest.c_str());
   if (!summary.store_path.empty()) std::printf("results: %s\n", summary.store_path.c_str());
   if (!summary.report_dir.empty()) {
     std::printf("report:  %s/report.html\n", summary.report_dir.c_str());

@@ -40,8 +40,7 @@ metrics::TrialRecord ToRecord(const TrialResult& result, const metrics::TrialKey
 }
 
 double WallSeconds() {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch())
-      .count();
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
 }
 
 }  // namespace
@@ -76,8 +75,8 @@ void RunTrials(const GripperModel& gripper, const ProtocolParams& protocol,
         const TrialResult result =
             RunTrial(gripper, object.asset, PoseFromXyzwXyz(job.X_OG, "sampled pose"), protocol);
         const double wall_s = WallSeconds() - wall_start, cpu_s = ThreadCpuSeconds() - cpu_start;
-        metrics::TrialRecord record = ToRecord(result, {run_id, object.id, job.text, job.pose_index},
-                                               object, job.kind, job.X_OG);
+        metrics::TrialRecord record = ToRecord(
+            result, {run_id, object.id, job.text, job.pose_index}, object, job.kind, job.X_OG);
         record.input_digest =
             metrics::TrialInputDigest(object.asset_hash, gripper_hash, protocol_text, job.X_OG);
         record.output_digest = metrics::TrialOutputDigest(record);

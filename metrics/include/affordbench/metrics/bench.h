@@ -94,15 +94,15 @@ void CheckComparable(const BenchFacts& baseline, const std::string& file,
                      const std::string& protocol_name, int physics_version);
 
 struct BenchOptions {
-  double alpha = 0.05;          // family-wise false-alarm rate of the rate tests (Holm)
-  double iou_tolerance = 0.02;  // allowed absolute change of an affordance's map IoU
+  double alpha = 0.05;           // family-wise false-alarm rate of the rate tests (Holm)
+  double iou_tolerance = 0.02;   // allowed absolute change of an affordance's map IoU
   double speed_tolerance = 1.5;  // allowed slow-down of a cost ratio (now / baseline)
   int max_listed = 10;           // differing trials listed
 };
 
 struct BenchVerdict {
   bool bit_identical = false;
-  bool digest_expected = false;  // same fingerprint and model: bit-identical replay expected
+  bool digest_expected = false;       // same fingerprint and model: bit-identical replay expected
   std::vector<std::string> failures;  // one line each; empty = pass
   std::string text;                   // the whole printed comparison
 };

@@ -127,8 +127,8 @@ using MapKey = std::pair<std::string, std::string>;
 using AffordanceMaps = std::map<MapKey, metrics::AffordanceMapRecord>;
 
 struct Detections {
-  AffordanceMaps maps;            // every pair of the plan
-  std::vector<double> detect_ms;  // engine latency per object detected by this call
+  AffordanceMaps maps;                // every pair of the plan
+  std::vector<double> detect_ms;      // engine latency per object detected by this call
   std::vector<double> detect_cpu_ms;  // the same in thread-CPU time
   // The matrix-product calibration (RunMatmulCalibration) run just before each of those
   // detections, on the same thread: detection latency as a ratio to it does not depend on how
@@ -149,7 +149,8 @@ CalibrationTime RunMatmulCalibration();
 
 // (affordbench_runner only.) What decides whether another machine can replay a run bit for bit,
 // as JSON: CPU model and SIMD flags (and a digest of all flags), the BLAS and OpenMP libraries
-// loaded and OpenBLAS's kernel choice, the LibTorch, Bullet and glibc versions, the compiler.
+// loaded and OpenBLAS's kernel choice, LibTorch's version and its operators' kernel choice
+// (ATen CPU capability), the Bullet and glibc versions, the compiler.
 std::string MachineFingerprintJson(const std::string& bullet_version);
 
 // One trial to run: a sampled pose of an (object, query) pair.
