@@ -1,5 +1,6 @@
 #include "affordbench/metrics/bench.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdarg>
 #include <cstdio>
@@ -336,15 +337,18 @@ BenchVerdict CompareBench(const BenchFacts& base, const BenchFacts& now,
   } else {
     std::map<TrialKeyTuple, const BenchTrial*> now_trials;
     for (const BenchTrial& t : now.trials) now_trials[{t.object, t.query, t.pose_index}] = &t;
-    std::vector<std::string> listed;
-    int differing = 0;
+    // Trials whose outcome changed are listed first: they are what moves the rates.
+    std::vector<std::string> listed, listed_same_outcome;
+    int differing = 0, outcome_changed = 0;
     for (const BenchTrial& a : base.trials) {
       const auto it = now_trials.find({a.object, a.query, a.pose_index});
       if (it == now_trials.end()) continue;  // the structure check reports it
       const BenchTrial& b = *it->second;
       if (a.input_digest == b.input_digest && a.output_digest == b.output_digest) continue;
       ++differing;
-      if (static_cast<int>(listed.size()) >= options.max_listed) continue;
+      outcome_changed += a.outcome != b.outcome;
+      std::vector<std::string>& list = a.outcome != b.outcome ? listed : listed_same_outcome;
+      if (static_cast<int>(list.size()) >= options.max_listed) continue;
       std::string what;
       if (a.input_digest != b.input_digest) {
         std::vector<std::string> inputs;
@@ -368,8 +372,10 @@ BenchVerdict CompareBench(const BenchFacts& base, const BenchFacts& now,
       char line[512];
       std::snprintf(line, sizeof(line), "  %s · %s · pose %d: %s", a.object.c_str(),
                     a.query.c_str(), a.pose_index, what.c_str());
-      listed.push_back(line);
+      list.push_back(line);
     }
+    listed.insert(listed.end(), listed_same_outcome.begin(), listed_same_outcome.end());
+    listed.resize(std::min<size_t>(listed.size(), options.max_listed));
     std::map<PairKey, std::string> now_maps;
     for (const BenchMap& m : now.maps) now_maps[{m.object, m.text}] = m.digest;
     int maps_differing = 0;
@@ -377,14 +383,21 @@ BenchVerdict CompareBench(const BenchFacts& base, const BenchFacts& now,
       const auto it = now_maps.find({m.object, m.text});
       if (it != now_maps.end() && it->second != m.digest) ++maps_differing;
     }
-    Appendf(out, "replay:     NOT bit-identical: %d of %zu trials and %d of %zu maps differ%s\n",
-            differing, base.trials.size(), maps_differing, base.maps.size(),
+    Appendf(out,
+            "replay:     NOT bit-identical: %d of %zu trials (%d with another outcome) and %d of "
+            "%zu maps differ%s\n",
+            differing, base.trials.size(), outcome_changed, maps_differing, base.maps.size(),
             listed.empty() ? "" : "; first:");
     for (const std::string& line : listed) out += line + "\n";
     if (v.digest_expected) {
-      out +=
-          "            (same machine and model, so the build changed the engine or the "
-          "physics: the statistical checks decide)\n";
+      const bool same_setup = base.protocol_digest == now.protocol_digest &&
+                              base.gripper_hash == now.gripper_hash &&
+                              base.object_assets == now.object_assets;
+      out += same_setup ? "            (same machine, model, protocol, gripper and objects, so the "
+                          "build changed the engine or the physics: the statistical checks "
+                          "decide)\n"
+                        : "            (the protocol parameters, gripper or objects changed: the "
+                          "statistical checks decide)\n";
     }
   }
 

@@ -138,6 +138,11 @@ void AddRunCommands(CLI::App& app, int& exit_code) {
     if (!args.update_baseline) {  // fail before running
       baseline = metrics::BenchFactsFromJson(ReadFileOrThrow(args.baseline), args.baseline);
       metrics::CheckComparable(*baseline, args.baseline, scenario.protocol.name, kPhysicsVersion);
+      if (baseline->scenario != scenario.name) {
+        throw InputError(
+            args.baseline, "scenario",
+            "is a baseline of '" + baseline->scenario + "', not of '" + scenario.name + "'");
+      }
     }
     const metrics::BenchFacts now = args.store.empty()
                                         ? RunForBench(args.run, scenario.name)
@@ -149,11 +154,8 @@ void AddRunCommands(CLI::App& app, int& exit_code) {
       exit_code = kExitOk;
       return;
     }
-    if (baseline->scenario != now.scenario) {
-      throw InputError(
-          args.baseline, "scenario",
-          "is a baseline of '" + baseline->scenario + "', not of '" + now.scenario + "'");
-    }
+    // A stored run may have been made by another build: its own versions count.
+    metrics::CheckComparable(*baseline, args.baseline, now.protocol_name, now.physics_version);
     const metrics::BenchVerdict verdict = metrics::CompareBench(*baseline, now, args.options);
     std::printf("\nbench against %s\n%s\n", args.baseline.c_str(), verdict.text.c_str());
     if (verdict.failures.empty()) {

@@ -289,7 +289,7 @@ TEST_F(BenchChecks, DifferingTrialsAreListedWithWhatChanged) {
   const BenchVerdict v = CompareBench(base_, now, {});
   EXPECT_FALSE(v.bit_identical);
   EXPECT_FALSE(v.digest_expected);
-  EXPECT_THAT(v.text, HasSubstr("2 of 40 trials and 0 of 4 maps differ"));
+  EXPECT_THAT(v.text, HasSubstr("2 of 40 trials (1 with another outcome) and 0 of 4 maps differ"));
   EXPECT_THAT(v.text, HasSubstr("knife_1 · cut · pose 2: same inputs, outputs changed; outcome "
                                 "success -> empty"));
   EXPECT_THAT(v.text, HasSubstr("knife_1 · cut · pose 3: inputs changed (pose bits"));

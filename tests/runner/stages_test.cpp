@@ -10,9 +10,11 @@
 #include <fstream>
 #include <map>
 #include <mutex>
+#include <set>
 #include <stdexcept>
 
 #include "affordbench/core/error.h"
+#include "affordbench/metrics/digest.h"
 #include "affordbench/metrics/report.h"
 #include "affordbench/metrics/store.h"
 #include "affordbench/runner/report_files.h"
@@ -254,12 +256,35 @@ TEST(RunTrials, RecordsDoNotDependOnTheThreadCount) {
     EXPECT_EQ(a.category, "box");
     EXPECT_EQ(a.outcome, b.outcome) << i;
     EXPECT_EQ(a.steps, b.steps) << i;
+    EXPECT_EQ(a.input_digest.size(), 16u);
+    EXPECT_EQ(a.input_digest, b.input_digest) << i;
+    EXPECT_EQ(a.output_digest, b.output_digest) << i;
+    EXPECT_EQ(a.output_digest, metrics::TrialOutputDigest(a)) << i;
     EXPECT_EQ(a.object_translation_m, b.object_translation_m) << i;
     ASSERT_EQ(a.contacts_after_close.size(), b.contacts_after_close.size()) << i;
     for (size_t k = 0; k < a.contacts_after_close.size(); ++k) {
       EXPECT_EQ(a.contacts_after_close[k].p_O, b.contacts_after_close[k].p_O);
       EXPECT_EQ(a.contacts_after_close[k].impulse, b.contacts_after_close[k].impulse);
     }
+  }
+}
+
+TEST(RunTrials, DifferentPosesHaveDifferentDigestsAndEveryTrialIsTimedNextToItsCalibration) {
+  const auto records = RunBoxTrials(1);
+  std::set<std::string> inputs;
+  for (const auto& [i, r] : records) inputs.insert(r.input_digest);
+  EXPECT_EQ(inputs.size(), records.size());
+  TrialTimings timings;
+  RunTrials(
+      *Gripper(), ProtocolParams(), BoxObjects(), BoxJobs(), 7, 2,
+      [](const metrics::TrialRecord&) {}, false, &timings);
+  ASSERT_EQ(timings.trial_wall_s.size(), 4u);
+  ASSERT_EQ(timings.calibration_cpu_s.size(), 4u);
+  for (size_t i = 0; i < 4; ++i) {
+    EXPECT_GT(timings.trial_cpu_s[i], 0.0);
+    EXPECT_GE(timings.trial_wall_s[i], timings.trial_cpu_s[i] * 0.9);
+    EXPECT_GT(timings.calibration_cpu_s[i], 0.0);
+    EXPECT_GE(timings.calibration_wall_s[i], timings.calibration_cpu_s[i] * 0.9);
   }
 }
 
