@@ -335,7 +335,7 @@ TEST_F(RunCli, BenchIsBitIdenticalOnARerunAndFailsOnEveryKindOfChange) {
   r = Run("bench " + dir_ + "/tiny.yaml --quiet --baseline " + dir_ + "/faster.json --store " +
           dir_ + "/stored/results.sqlite");
   EXPECT_EQ(r.exit_code, 1) << r.out << r.err;
-  EXPECT_THAT(r.out, HasSubstr("trial cost slower"));
+  EXPECT_THAT(r.out, HasSubstr("trial cost (wall, trials/s) slower"));
   // Another physics version is refused before anything runs.
   nlohmann::json old_physics = b;
   old_physics["protocol"]["physics_version"] = 1;

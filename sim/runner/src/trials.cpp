@@ -52,7 +52,10 @@ CalibrationTime RunBulletCalibration(const GripperModel& gripper) {
   X_OG.translation() = Eigen::Vector3d(0, 0, 0.13);
   const double start = WallSeconds();
   CalibrationTime time;
-  time.cpu_s = RunBareStepping(gripper, box, X_OG, ProtocolParams(), kCalibrationSteps);
+  // The frozen shake-v1 settings (1 ms steps, 20 solver iterations), not the current
+  // defaults: the calibration must not change when the protocol does.
+  static const ProtocolParams settings = ProtocolParams::ShakeV1();
+  time.cpu_s = RunBareStepping(gripper, box, X_OG, settings, kCalibrationSteps);
   time.wall_s = WallSeconds() - start;
   return time;
 }

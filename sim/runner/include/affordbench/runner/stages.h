@@ -175,7 +175,7 @@ struct TrialTimings {
 };
 
 // The fixed Bullet calibration: bare stepping (no protocol logic) of one fixed scene (a 40 mm
-// box under a top-down 2F-85, default protocol settings) for kCalibrationSteps steps (thread-CPU
+// box under a top-down 2F-85, the frozen shake-v1 settings) for kCalibrationSteps steps (thread-CPU
 // time: of the stepping loop alone).
 inline constexpr long kCalibrationSteps = 300;
 CalibrationTime RunBulletCalibration(const GripperModel& gripper);
