@@ -2,15 +2,19 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <filesystem>
 #include <set>
 
 #include "affordbench/core/error.h"
 #include "affordbench/core/parallel.h"
+#include "affordbench/core/files.h"
 #include "affordbench/core/random.h"
 #include "affordbench/core/sampling.h"
+#include "affordbench/metrics/digest.h"
 #include "affordbench/runner/stages.h"
 #include "affordbench/sim/grasp_sampler.h"
 #include "affordbench/sim/object_check.h"
+#include "affordbench/sim/gripper.h"
 
 namespace affordbench::runner {
 namespace {
@@ -43,7 +47,40 @@ std::vector<Eigen::Vector3f> SampleMeshCloud(const TriangleMesh& mesh, size_t n_
   return out;
 }
 
+void AddVector(metrics::Digest& d, const Eigen::Vector3d& v) {
+  for (int i = 0; i < 3; ++i) d.Add(v[i]);
+}
+
 }  // namespace
+
+=======
+std::string ObjectAssetHash(const ObjectAsset& a) {
+  metrics::Digest d;
+  d.Add(static_cast<int64_t>(a.mesh.vertices.size()));
+  for (const Eigen::Vector3d& v : a.mesh.vertices) AddVector(d, v);
+  d.Add(static_cast<int64_t>(a.mesh.triangles.size()));
+  for (const Eigen::Vector3i& t : a.mesh.triangles) {
+    for (int i = 0; i < 3; ++i) d.Add(static_cast<int64_t>(t[i]));
+  }
+  d.Add(static_cast<int64_t>(a.parts.size()));
+  for (const ConvexPart& part : a.parts) {
+    d.Add(static_cast<int64_t>(part.source_part))
+        .Add(static_cast<int64_t>(part.hull_vertices.size()));
+    for (const Eigen::Vector3d& v : part.hull_vertices) AddVector(d, v);
+  }
+  d.Add(a.scale).Add(a.density_kg_m3).Add(a.volume_m3).Add(a.mass_kg).Add(a.collision_margin_m);
+  AddVector(d, a.p_OCm);
+  for (int i = 0; i < 9; ++i) d.Add(a.I_Cm_O.data()[i]);
+  return d.Hex();
+}
+
+std::string GripperHash(const GripperModel& gripper) {
+  std::error_code error;
+  const std::string text = std::filesystem::is_regular_file(gripper.source(), error)
+                               ? ReadFileOrThrow(gripper.source())
+                               : gripper.source();
+  return metrics::Digest().Add(text).Hex();
+}
 
 std::vector<RunObject> MaterializeObjects(const Scenario& scenario, int threads) {
   // Ids and categories are checked first, in scenario order; then every object is built on
@@ -96,6 +133,7 @@ std::vector<RunObject> MaterializeObjects(const Scenario& scenario, int threads)
           std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)
               .count();
       object.check = CheckObject(object.asset);
+      object.asset_hash = ObjectAssetHash(object.asset);
       object.cloud_seed = DeriveSeed(job.seed, {HashString("cloud")});
       return;
     }
@@ -111,6 +149,7 @@ std::vector<RunObject> MaterializeObjects(const Scenario& scenario, int threads)
     object.asset = std::move(checked.asset);
     object.check = std::move(checked.check);
     object.load_ms = checked.load_ms;
+    object.asset_hash = ObjectAssetHash(object.asset);
     object.labels_file = m.labels;
     object.cloud_seed = DeriveSeed(scenario.seed, {HashString(m.id)});
   });

@@ -26,7 +26,9 @@ class GripperModel;  // gripper.h
 //   1: force-driven prismatic fingers on a multibody (superseded).
 //   2: kinematic gripper links on the URDF linkage, compliant contacts relative to the object's
 //      mass, friction anchors, force-regulated drive (sim/src/physics/README.md).
-constexpr int kPhysicsVersion = 2;
+//   3: version 2 with the adaptive-gain grip-force drive (version 2's secant drive could stall
+//      at 0 N and let the lift load the contacts beyond the protocol's force).
+constexpr int kPhysicsVersion = 3;
 
 // The functional test run after a held grasp (protocol extension `function-v1`, off unless
 // enabled; physics README "Functional test"). Each affordance word maps to one kind
