@@ -341,7 +341,7 @@ TEST_F(RunCli, BenchIsBitIdenticalOnARerunAndFailsOnEveryKindOfChange) {
   old_physics["protocol"]["physics_version"] = 1;
   r = bench_edited("old_physics.json", old_physics);
   EXPECT_EQ(r.exit_code, 2) << r.out << r.err;
-  EXPECT_THAT(r.err, HasSubstr("physics version 1; this run is shake-v2 on physics version " + std::to_string(affordbench::kPhysicsVersion)));
+  EXPECT_THAT(r.err, HasSubstr("physics version 1; this run is shake-v2 on physics version 3"));
   // A stored run edited after the fact is refused.
   fs::copy(dir_ + "/stored", dir_ + "/edited", fs::copy_options::recursive);
   ASSERT_EQ(RunShell("sqlite3 " + dir_ +

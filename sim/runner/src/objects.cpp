@@ -53,7 +53,6 @@ void AddVector(metrics::Digest& d, const Eigen::Vector3d& v) {
 
 }  // namespace
 
-=======
 std::string ObjectAssetHash(const ObjectAsset& a) {
   metrics::Digest d;
   d.Add(static_cast<int64_t>(a.mesh.vertices.size()));
