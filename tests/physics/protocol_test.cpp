@@ -59,7 +59,8 @@ TEST(Protocol, RecordsOfAnotherPhysicsVersionAreRefused) {
   EXPECT_NE(text.find("physics_version: " + std::to_string(kPhysicsVersion)), std::string::npos);
   EXPECT_EQ(ParseProtocol(YAML::Load(text), "run").name, "shake-v2");
   ExpectInputError([] { ParseProtocol(YAML::Load("physics_version: 1"), "old_run.yaml"); },
-                   {"old_run.yaml", "protocol.physics_version", "version 1", "version 2"});
+                   {"old_run.yaml", "protocol.physics_version", "version 1",
+                    "simulates version " + std::to_string(kPhysicsVersion)});
 }
 
 TEST(Protocol, MissingKeysKeepDefaultsAndGivenKeysAreRead) {
