@@ -88,26 +88,28 @@ TEST(FunctionTest, TheTableNamesEachWordOnce) {
   EXPECT_THROW(ParseFunctionalOutcome("maybe", "t"), std::exception);
 }
 
-TEST(FunctionTest, PourPassesHeldByTheHandleAndIsObstructedHeldByTheRim) {
-  const ProceduralObject mug = GenerateProceduralObject("mug", 11, "mug_0");
-  const Tally handle = RunOnPart(mug, "pour", "handle", 3);
+// Held by the handle, `word`'s test passes at least once and is never obstructed; held by
+// `function_part`, every held grasp fails obstructed.
+void ExpectHandlePassesAndFunctionPartIsObstructed(const ProceduralObject& object,
+                                                   const std::string& word,
+                                                   const std::string& function_part) {
+  const Tally handle = RunOnPart(object, word, "handle", 3);
   ASSERT_GE(handle.held, 1);
   EXPECT_GE(handle.pass, 1);
   EXPECT_EQ(handle.obstructed, 0);
-  const Tally rim = RunOnPart(mug, "pour", "rim", 3);
-  ASSERT_GE(rim.held, 1);
-  EXPECT_EQ(rim.obstructed, rim.held);
+  const Tally other = RunOnPart(object, word, function_part, 3);
+  ASSERT_GE(other.held, 1);
+  EXPECT_EQ(other.obstructed, other.held);
+}
+
+TEST(FunctionTest, PourPassesHeldByTheHandleAndIsObstructedHeldByTheRim) {
+  ExpectHandlePassesAndFunctionPartIsObstructed(GenerateProceduralObject("mug", 11, "mug_0"),
+                                                "pour", "rim");
 }
 
 TEST(FunctionTest, CutPassesHeldByTheHandleAndIsObstructedHeldByTheBlade) {
-  const ProceduralObject knife = GenerateProceduralObject("knife", 4, "knife_0");
-  const Tally handle = RunOnPart(knife, "cut", "handle", 3);
-  ASSERT_GE(handle.held, 1);
-  EXPECT_GE(handle.pass, 1);
-  EXPECT_EQ(handle.obstructed, 0);
-  const Tally blade = RunOnPart(knife, "cut", "blade", 3);
-  ASSERT_GE(blade.held, 1);
-  EXPECT_EQ(blade.obstructed, blade.held);
+  ExpectHandlePassesAndFunctionPartIsObstructed(GenerateProceduralObject("knife", 4, "knife_0"),
+                                                "cut", "blade");
 }
 
 TEST(FunctionTest, OffByDefaultAndNotTestedForGraspWords) {

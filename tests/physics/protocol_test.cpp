@@ -116,10 +116,10 @@ TEST(Protocol, FunctionBlockIsOffByDefaultAndRoundTripsWhenEnabled) {
   EXPECT_FALSE(ProtocolParams().function.enabled);
   // A disabled functional test is not written: old runs keep their protocol text.
   EXPECT_EQ(ProtocolToYaml(ProtocolParams()).find("function"), std::string::npos);
-  const ProtocolParams p = ParseProtocol(
-      YAML::Load("function: {name: function-v1, enabled: true, task_force_n: 1.5, "
-                 "contain_cycles: 3}"),
-      "scene.yaml");
+  const ProtocolParams p =
+      ParseProtocol(YAML::Load("function: {name: function-v1, enabled: true, task_force_n: 1.5, "
+                               "contain_cycles: 3}"),
+                    "scene.yaml");
   EXPECT_TRUE(p.function.enabled);
   EXPECT_DOUBLE_EQ(p.function.task_force_n, 1.5);
   EXPECT_EQ(p.function.contain_cycles, 3);

@@ -170,8 +170,9 @@ ProtocolParams ParseProtocol(const YAML::Node& node, const std::string& source,
   if (const YAML::Node name = node["name"]) {
     if (!name.IsScalar() || (name.Scalar() != "shake-v1" && name.Scalar() != "shake-v2")) {
       throw InputError(source, prefix + "name",
-                       "unknown protocol " + Describe(name) + "; expected 'shake-v2' (or the "
-                       "superseded 'shake-v1')");
+                       "unknown protocol " + Describe(name) +
+                           "; expected 'shake-v2' (or the "
+                           "superseded 'shake-v1')");
     }
     if (name.Scalar() == "shake-v1") params = ProtocolParams::ShakeV1();
   }

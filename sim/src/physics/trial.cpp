@@ -142,9 +142,8 @@ FunctionalOutcome RunFunctionTest(TrialWorld& world, const ObjectAsset& object,
       // grasp; pound: along the head's long axis, pushing it up as a nail does.
       Eigen::Vector3d direction_O = task.kind == FunctionKind::kCut ? axes_O.col(1) : axes_O.col(0);
       const Eigen::Vector3d direction_W = X_WO0.linear() * direction_O;
-      const bool flip = task.kind == FunctionKind::kStab
-                            ? direction_W.dot(p_WT - centroid_W0) < 0.0
-                            : direction_W.z() < 0.0;
+      const bool flip = task.kind == FunctionKind::kStab ? direction_W.dot(p_WT - centroid_W0) < 0.0
+                                                         : direction_W.z() < 0.0;
       if (flip) direction_O = -direction_O;
       const bool pound = task.kind == FunctionKind::kPound;
       const double duration = pound ? f.pound_duration_s : f.task_force_s;
@@ -165,8 +164,7 @@ FunctionalOutcome RunFunctionTest(TrialWorld& world, const ObjectAsset& object,
   // A blow-up during the function is counted as a drop: the grasp did not carry the task.
   if (!stable) return FunctionalOutcome::kFailDropped;
   const Eigen::Isometry3d X_GO_end = world.X_WG().inverse() * world.X_WO();
-  const double translation =
-      (X_GO_end * object.p_OCm - X_GO_start * object.p_OCm).norm();
+  const double translation = (X_GO_end * object.p_OCm - X_GO_start * object.p_OCm).norm();
   const double rotation = RotationAngle(X_GO_start.linear().transpose() * X_GO_end.linear());
   const std::array<bool, 2> holding = world.PadsTouching();
   return DecideHeldOutcome(protocol, holding[0], holding[1], translation, rotation) ==
@@ -180,14 +178,22 @@ FunctionalOutcome RunFunctionTest(TrialWorld& world, const ObjectAsset& object,
 FunctionKind FunctionKindOf(const std::string& affordance) {
   // The one table of functional tests (physics README). Grasp-type words need no test.
   static const std::pair<const char*, FunctionKind> kTable[] = {
-      {"pour", FunctionKind::kPour},          {"pour out", FunctionKind::kPour},
-      {"contain", FunctionKind::kContain},    {"store", FunctionKind::kContain},
-      {"cut", FunctionKind::kCut},            {"slice", FunctionKind::kCut},
-      {"stab", FunctionKind::kStab},          {"pound", FunctionKind::kPound},
-      {"strike", FunctionKind::kPound},       {"grasp", FunctionKind::kGraspType},
-      {"grip", FunctionKind::kGraspType},     {"wrap grasp", FunctionKind::kGraspType},
-      {"open", FunctionKind::kGraspType},     {"hold the handle", FunctionKind::kGraspType},
-      {"lift", FunctionKind::kGraspType},     {"hold", FunctionKind::kGraspType},
+      {"pour", FunctionKind::kPour},
+      {"pour out", FunctionKind::kPour},
+      {"contain", FunctionKind::kContain},
+      {"store", FunctionKind::kContain},
+      {"cut", FunctionKind::kCut},
+      {"slice", FunctionKind::kCut},
+      {"stab", FunctionKind::kStab},
+      {"pound", FunctionKind::kPound},
+      {"strike", FunctionKind::kPound},
+      {"grasp", FunctionKind::kGraspType},
+      {"grip", FunctionKind::kGraspType},
+      {"wrap grasp", FunctionKind::kGraspType},
+      {"open", FunctionKind::kGraspType},
+      {"hold the handle", FunctionKind::kGraspType},
+      {"lift", FunctionKind::kGraspType},
+      {"hold", FunctionKind::kGraspType},
       {"grasp to cut", FunctionKind::kGraspType},
   };
   for (const auto& [word, kind] : kTable) {
@@ -231,13 +237,15 @@ const char* FunctionalOutcomeName(FunctionalOutcome outcome) {
 }
 
 FunctionalOutcome ParseFunctionalOutcome(const std::string& text, const std::string& source) {
-  for (FunctionalOutcome o : {FunctionalOutcome::kNotTested, FunctionalOutcome::kPass,
-                              FunctionalOutcome::kFailDropped, FunctionalOutcome::kFailObstructed}) {
+  for (FunctionalOutcome o :
+       {FunctionalOutcome::kNotTested, FunctionalOutcome::kPass, FunctionalOutcome::kFailDropped,
+        FunctionalOutcome::kFailObstructed}) {
     if (text == FunctionalOutcomeName(o)) return o;
   }
   throw InputError(source, "functional_outcome",
-                   "'" + text + "' is not a functional outcome; expected not_tested, pass, "
-                   "fail_dropped or fail_obstructed");
+                   "'" + text +
+                       "' is not a functional outcome; expected not_tested, pass, "
+                       "fail_dropped or fail_obstructed");
 }
 
 TrialResult RunTrial(const GripperModel& gripper, const ObjectAsset& object,
@@ -349,8 +357,8 @@ TrialResult RunTrial(const GripperModel& gripper, const ObjectAsset& object,
                         function->kind != FunctionKind::kUnknown;
   if (protocol.function.enabled && held == Outcome::kSuccess && testable) {
     phase = TrialPhase::kFunction;
-    result.functional_outcome = RunFunctionTest(world, object, protocol, *function, step,
-                                                &result.function_clearance_m);
+    result.functional_outcome =
+        RunFunctionTest(world, object, protocol, *function, step, &result.function_clearance_m);
   }
   return finish(held);
 }

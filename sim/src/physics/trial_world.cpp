@@ -368,7 +368,7 @@ void TrialWorld::MeasureFingerForces() {
   if (!object_body_) return;
   for (int i = 0; i < dispatcher_->getNumManifolds(); ++i) {
     const btPersistentManifold* m = dispatcher_->getManifoldByIndexInternal(i);
-    const btCollisionObject* other = m->getBody0() == object_body_.get() ? m->getBody1()
+    const btCollisionObject* other = m->getBody0() == object_body_.get()   ? m->getBody1()
                                      : m->getBody1() == object_body_.get() ? m->getBody0()
                                                                            : nullptr;
     bool pad = false;

@@ -188,8 +188,8 @@ enum class TrialPhase { kClose, kSettle, kDisturb, kFunction };
 struct TrialTraceRow {
   double t_s = 0.0;  // simulated time at the end of the step
   TrialPhase phase = TrialPhase::kClose;
-  double half_span_m = 0.0;                // pad-centre |x| in G
-  std::array<double, 2> finger_force_n{};  // normal force of each finger on the object
+  double half_span_m = 0.0;                         // pad-centre |x| in G
+  std::array<double, 2> finger_force_n{};           // normal force of each finger on the object
   Eigen::Vector3d p_GCm = Eigen::Vector3d::Zero();  // object centre of mass, G frame
   Eigen::Vector3d v_WCm = Eigen::Vector3d::Zero();  // its velocity, world frame
   Eigen::Vector3d w_WO = Eigen::Vector3d::Zero();   // object angular velocity, world frame
