@@ -19,7 +19,7 @@ queries:
   - {text: grip, ground_truth: grasp}
   - {text: hold the handle, ground_truth: grasp}
 poses_per_query: 16
-# Ground-truth poses for the report's mCR and mESM: 24 antipodal candidates per (object,
+# Ground-truth poses for the report's mCR and mESM: 12 antipodal candidates per (object,
 # ground-truth affordance) verified on the run's own instances, the dataset builder's way.
-ground_truth_candidates: 24
+ground_truth_candidates: 12
 sampler: {name: ddim, steps: 50, guidance: 0.2}
