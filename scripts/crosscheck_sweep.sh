@@ -3,8 +3,8 @@
 # grasps, in one `affordbench crosscheck` call, so that one summary covers them all:
 #   - boxes: a 40 mm cube, a 60 x 30 x 20 mm block, and a knife handle's size
 #     (16 x 100 x 13 mm) at 3 g and at 29 g (the light-object case);
-#   - the nine dev scans ($AFFORDBENCH_REAL_SCANS/dev/*.obj; default ../shared/real-scans next
-#     to the repository), at the default density;
+#   - the real scans in $AFFORDBENCH_REAL_SCANS/dev/*.obj (a folder you provide: the project's
+#     nine dev scans, sim/src/crosscheck/README.md), at the default density;
 #   - every procedural category, two instances each (`run`'s seeds for --seed 1);
 #   - N antipodal candidates per object from the dataset sampler, on the object's collision
 #     hulls (pre-check collisions dropped); the default protocol.
@@ -22,7 +22,7 @@ OUT=${1:-runs/crosscheck_sweep.json}
 CANDIDATES=${2:-10}
 shift $(( $# > 2 ? 2 : $# ))
 BIN=${AFFORDBENCH_BIN:-build/sim/affordbench}
-SCANS=${AFFORDBENCH_REAL_SCANS:-../shared/real-scans}
+SCANS=${AFFORDBENCH_REAL_SCANS:-}
 THREADS=${THREADS:-2}
 
 if [ ! -x "$BIN" ]; then
@@ -33,10 +33,10 @@ objects=(
   --box "0.04 0.04 0.04" --box "0.06 0.03 0.02"
   --box "0.016 0.1 0.013 0.003" --box "0.016 0.1 0.013 0.029"
 )
-if compgen -G "$SCANS/dev/*.obj" >/dev/null; then
+if [ -n "$SCANS" ] && compgen -G "$SCANS/dev/*.obj" >/dev/null; then
   for scan in "$SCANS"/dev/*.obj; do objects+=(--object "$scan"); done
 else
-  echo "crosscheck_sweep: no scans in $SCANS/dev (set AFFORDBENCH_REAL_SCANS); boxes and" \
+  echo "crosscheck_sweep: no scans in \$AFFORDBENCH_REAL_SCANS/dev ('${SCANS}'); boxes and" \
        "procedural objects only" >&2
 fi
 for category in bottle bowl cup hammer kettle knife mug pan scissors screwdriver spatula; do

@@ -129,7 +129,55 @@ int ReadInt(const YAML::Node& node, const std::string& source, const std::string
 }
 
 FunctionProtocol ParseFunctionProtocol(const YAML::Node& node, const std::string& source,
-                                       const std::string& prefix);
+                                       const std::string& prefix) {
+  FunctionProtocol function;
+  if (!node.IsMap()) {
+    throw InputError(source, prefix,
+                     "expected a mapping of functional-test parameters (e.g. {enabled: true})");
+  }
+  for (const auto& entry : node) {
+    const std::string key = entry.first.IsScalar() ? entry.first.Scalar() : "?";
+    const std::string path = prefix + "." + key;
+    const YAML::Node& value = entry.second;
+    bool known = false;
+    if (key == "name") {
+      if (!value.IsScalar() || value.Scalar() != "function-v1") {
+        throw InputError(source, path,
+                         "unknown functional test " + Describe(value) + "; expected 'function-v1'");
+      }
+      known = true;
+    } else if (key == "enabled") {
+      bool enabled = false;
+      if (!value.IsScalar() || !YAML::convert<bool>::decode(value, enabled)) {
+        throw InputError(source, path, "expected true or false, got " + Describe(value));
+      }
+      function.enabled = enabled;
+      known = true;
+    } else if (key == "contain_cycles") {
+      function.contain_cycles = ReadInt(value, source, path, 0);
+      known = true;
+    }
+    for (const FunctionDoubleField& f : kFunctionDoubleFields) {
+      if (key == f.key) {
+        function.*(f.member) = ReadDouble(value, source, path, f.range);
+        known = true;
+      }
+    }
+    if (!known) {
+      std::string keys = "name, enabled, contain_cycles";
+      for (const FunctionDoubleField& f : kFunctionDoubleFields) keys += std::string(", ") + f.key;
+      throw InputError(source, path, "unknown functional-test key; known keys: " + keys);
+    }
+  }
+  return function;
+}
+
+std::string ShortestText(double value) {
+  // Shortest text that reads back to the same double (0.1, not 0.10000000000000001).
+  char number[32];
+  const auto end = std::to_chars(number, number + sizeof(number), value).ptr;
+  return std::string(number, end);
+}
 
 }  // namespace
 
@@ -222,61 +270,6 @@ ProtocolParams ParseProtocol(const YAML::Node& node, const std::string& source,
   }
   return params;
 }
-
-namespace {
-
-FunctionProtocol ParseFunctionProtocol(const YAML::Node& node, const std::string& source,
-                                       const std::string& prefix) {
-  FunctionProtocol function;
-  if (!node.IsMap()) {
-    throw InputError(source, prefix,
-                     "expected a mapping of functional-test parameters (e.g. {enabled: true})");
-  }
-  for (const auto& entry : node) {
-    const std::string key = entry.first.IsScalar() ? entry.first.Scalar() : "?";
-    const std::string path = prefix + "." + key;
-    const YAML::Node& value = entry.second;
-    bool known = false;
-    if (key == "name") {
-      if (!value.IsScalar() || value.Scalar() != "function-v1") {
-        throw InputError(source, path,
-                         "unknown functional test " + Describe(value) + "; expected 'function-v1'");
-      }
-      known = true;
-    } else if (key == "enabled") {
-      bool enabled = false;
-      if (!value.IsScalar() || !YAML::convert<bool>::decode(value, enabled)) {
-        throw InputError(source, path, "expected true or false, got " + Describe(value));
-      }
-      function.enabled = enabled;
-      known = true;
-    } else if (key == "contain_cycles") {
-      function.contain_cycles = ReadInt(value, source, path, 0);
-      known = true;
-    }
-    for (const FunctionDoubleField& f : kFunctionDoubleFields) {
-      if (key == f.key) {
-        function.*(f.member) = ReadDouble(value, source, path, f.range);
-        known = true;
-      }
-    }
-    if (!known) {
-      std::string keys = "name, enabled, contain_cycles";
-      for (const FunctionDoubleField& f : kFunctionDoubleFields) keys += std::string(", ") + f.key;
-      throw InputError(source, path, "unknown functional-test key; known keys: " + keys);
-    }
-  }
-  return function;
-}
-
-std::string ShortestText(double value) {
-  // Shortest text that reads back to the same double (0.1, not 0.10000000000000001).
-  char number[32];
-  const auto end = std::to_chars(number, number + sizeof(number), value).ptr;
-  return std::string(number, end);
-}
-
-}  // namespace
 
 ProtocolParams LoadProtocolFile(const std::string& path) {
   const std::string text = ReadFileOrThrow(path);
