@@ -327,10 +327,12 @@ TEST_F(RunCli, BenchIsBitIdenticalOnARerunAndFailsOnEveryKindOfChange) {
   EXPECT_EQ(r.exit_code, 1) << r.out << r.err;
   EXPECT_THAT(r.out, HasSubstr("trial count differs: (" + extra[0].get<std::string>() + ", " +
                                extra[1].get<std::string>() + ") 6 in the baseline, 5 now"));
-  // A slower calibrated trial cost than the baseline's (at the default tolerance).
+  // A slower calibrated trial cost than the baseline's (at the default tolerance). The baseline
+  // claims ten times the speed: wall ratios on a shared CI machine moved 1.6x between two runs of
+  // this test (Bullet calibration 3.6 -> 8.1 ms), so a factor of 2 made the verdict timing-bound.
   nlohmann::json faster = b;
   faster["performance"]["trial_cost_ratio"] =
-      b["performance"]["trial_cost_ratio"].get<double>() / 2;
+      b["performance"]["trial_cost_ratio"].get<double>() / 10;
   std::ofstream(dir_ + "/faster.json") << faster.dump(2);
   r = Run("bench " + dir_ + "/tiny.yaml --quiet --baseline " + dir_ + "/faster.json --store " +
           dir_ + "/stored/results.sqlite");
