@@ -136,6 +136,18 @@ int main(int argc, char** argv) {
   ObjectLoadOptions load;
   std::vector<std::string> inputs;
   for (int i = 1; i < argc; ++i) {
+    if (std::strcmp(argv[i], "--help") == 0 || std::strcmp(argv[i], "-h") == 0) {
+      std::printf(
+          "usage: hull_fit_bench [--procedural N] [--max-hulls N] [--csv] DIR_OR_MESH...\n"
+          "  For every mesh in the folders (and N instances of each procedural category), the\n"
+          "  collision hull count, the hull-fit shares (surface > 1 mm outside / inside, collision\n"
+          "  surface > 1 mm off), the load CPU time and the mass; then per folder the worst case\n"
+          "  and how many miss the goal (<= 1 %% each way).\n"
+          "  --procedural N  N instances of each procedural category (default 0)\n"
+          "  --max-hulls N   cap on the hulls per object (default: the loader's)\n"
+          "  --csv           comma-separated rows instead of the table\n");
+      return 0;
+    }
     if (std::strcmp(argv[i], "--procedural") == 0 && i + 1 < argc) {
       procedural = std::atoi(argv[++i]);
     } else if (std::strcmp(argv[i], "--max-hulls") == 0 && i + 1 < argc) {

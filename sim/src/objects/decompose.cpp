@@ -222,9 +222,15 @@ class Decomposer {
     // bridging a small concavity is never missed, from every face's centroid (weighted by the
     // face's area); the larger estimate counts.
     const double surface_misfit = sample_area_ * misfits;
-    const double hull_sample_area = SurfaceArea(hull.mesh) / params_.hull_samples;
+    // At least the hull-fit check's sampling density: with a fixed count a large hull's
+    // overhang went unseen (book_holder_2: 1.07 % measured, none estimated).
+    const double hull_area = SurfaceArea(hull.mesh);
+    const int n_hull = std::max(
+        params_.hull_samples,
+        static_cast<int>(std::ceil(params_.hull_sample_density * hull_area / area_)));
+    const double hull_sample_area = hull_area / n_hull;
     double random = 0.0, faces = 0.0;
-    for (const SurfaceSample& q : SampleSurface(hull.mesh, params_.hull_samples, 17)) {
+    for (const SurfaceSample& q : SampleSurface(hull.mesh, n_hull, 17)) {
       if (Overhang(q.p, overhang_tolerance_m_) > 0.0) random += hull_sample_area;
       if (surface_misfit + random > limit) return surface_misfit + random;
     }

@@ -100,6 +100,9 @@ struct DecompositionParams {
   int samples = 40000;                // evaluation samples over the part's surface
   int split_samples = 256;            // of a piece's samples, used to rank candidate cuts
   int hull_samples = 128;             // per piece hull, to find hull faces spanning empty space
+  // ... and at least this many per the part's surface area (the density of the hull-fit check's
+  // 10,000 samples), so that a large hull is sampled as finely as the check samples it.
+  double hull_sample_density = 10000;
   int split_hull_samples = 32;        // the same per candidate half
   double min_piece_size_m = 0.0015;   // no cut closer than this to a piece's material bounds
   double shell_thickness_m = 0.0015;  // open surfaces: hulls extend this far inward
