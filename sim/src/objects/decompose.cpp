@@ -225,9 +225,9 @@ class Decomposer {
     // At least the hull-fit check's sampling density: with a fixed count a large hull's
     // overhang went unseen (book_holder_2: 1.07 % measured, none estimated).
     const double hull_area = SurfaceArea(hull.mesh);
-    const int n_hull = std::max(
-        params_.hull_samples,
-        static_cast<int>(std::ceil(params_.hull_sample_density * hull_area / area_)));
+    const int n_hull =
+        std::max(params_.hull_samples,
+                 static_cast<int>(std::ceil(params_.hull_sample_density * hull_area / area_)));
     const double hull_sample_area = hull_area / n_hull;
     double random = 0.0, faces = 0.0;
     for (const SurfaceSample& q : SampleSurface(hull.mesh, n_hull, 17)) {
