@@ -4,6 +4,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <map>
+#include <memory>
 #include <nlohmann/json.hpp>
 #include <set>
 #include <sstream>
@@ -283,127 +284,163 @@ void InitBackboneAndHead(ModelImpl& impl, const std::string& path) {
   }
 }
 
-}  // namespace
+// A training run: the model, its two optimizers, the training pairs and text table, and the
+// progress a checkpoint stores, shared by the two stages Run() takes in turn (joint epochs of
+// affordance + diffusion loss, then the denoiser alone on cached backbone features).
+class Trainer {
+ public:
+  Trainer(const std::vector<DatasetSample>& train, const std::vector<DatasetSample>& val,
+          const TrainOptions& options)
+      : train_(train), val_(val), options_(options) {
+    if (train.empty()) throw InputError("", "--data", "no training samples");
+    if (options.batch < 1) throw InputError("", "--batch", "expected >= 1");
+    if (options.epochs < 0) throw InputError("", "--epochs", "expected >= 0");
+    CreateOrResumeModel();
+    std::map<std::string, int> text_index;
+    std::vector<std::string> texts;
+    pairs_ = MakePairs(train, config_.length_scale, &text_index, &texts);
+    std::vector<std::string> table = texts;
+    table.push_back("none");
+    text_table_ = impl_->EncodeTexts(table);  // [K+1, Dt], frozen
+    none_index_ = static_cast<int>(texts.size());
+    n_points_ = static_cast<int64_t>(pairs_.front().labels.size());
+    poses_per_pair_ = std::max(1, options.poses_per_pair);
+    steps_per_epoch_ = (static_cast<int64_t>(pairs_.size()) + options.batch - 1) / options.batch;
+    start_ = Clock::now();
+  }
 
-TrainResult Train(const std::vector<DatasetSample>& train, const std::vector<DatasetSample>& val,
-                  const TrainOptions& options) {
-  if (train.empty()) throw InputError("", "--data", "no training samples");
-  if (options.batch < 1) throw InputError("", "--batch", "expected >= 1");
-  if (options.epochs < 0) throw InputError("", "--epochs", "expected >= 0");
-
-  // Model: fresh, or resumed with its optimizer state and progress.
-  ModelConfig config = options.config;
-  std::string encoder_id = options.encoder_id;
-  CheckpointContents resumed;
-  bool resuming = false;
-  if (options.resume && !options.out_path.empty() && std::filesystem::exists(options.out_path)) {
-    resumed = ReadCheckpoint(options.out_path);
-    if (resumed.training_state_json.empty()) {
-      throw InputError(options.out_path, "training_state",
-                       "has no training state (a weights-only checkpoint); cannot --resume");
+  TrainResult Run() {
+    TrainResult result;
+    result.model = model_;
+    ProgressBar bar(
+        "train",
+        static_cast<uint64_t>(std::max(0, options_.epochs - epochs_done_)) * steps_per_epoch_,
+        "steps", options_.progress);
+    for (int epoch = epochs_done_ + 1; epoch <= options_.epochs; ++epoch) {
+      bool out_of_time = false;
+      result.epochs.push_back(RunEpoch(epoch, bar, &out_of_time));
+      if (out_of_time && epoch != options_.epochs) {
+        Log(options_,
+            "time limit reached after epoch " + std::to_string(epoch) + "; resume with --resume");
+        break;
+      }
     }
-    config = resumed.config;
-    encoder_id = resumed.encoder_id;
-    resuming = true;
+    bar.Finish();
+    impl_->network->eval();
+    result.epochs_done = epochs_done_;
+    // A time limit that has already passed still runs (and saves) one pose step.
+    if (epochs_done_ >= options_.epochs && pose_steps_done_ < options_.pose_steps) {
+      RunPoseStage(&result);
+    }
+    impl_->network->eval();
+    result.pose_steps_done = pose_steps_done_;
+    return result;
   }
-  auto encoder = MakeTextEncoder(encoder_id, options.out_path);
-  std::shared_ptr<Model> model = Model::Create(config, encoder, DeriveSeed(options.seed, {1}));
-  ModelImpl& impl = model->impl();
-  config = impl.config;
-  std::vector<std::pair<std::string, torch::Tensor>> params;
-  for (const auto& item : impl.network->named_parameters()) {
-    params.emplace_back(item.key(), item.value());
-  }
-  Adam adam(params, options.lr, options.weight_decay);
-  std::vector<std::pair<std::string, torch::Tensor>> denoiser_params;
-  for (const auto& item : impl.network->denoiser->named_parameters()) {
-    denoiser_params.emplace_back("denoiser." + item.key(), item.value());
-  }
-  Adam pose_adam(denoiser_params, options.pose_lr, options.weight_decay, "optim_pose/");
-  int epochs_done = 0, pose_steps_done = 0;
-  nlohmann::json history = nlohmann::json::array();
-  if (!resuming && !options.init_from.empty()) InitBackboneAndHead(impl, options.init_from);
-  if (resuming) {
-    LoadModelTensors(*impl.network, resumed.tensors, options.out_path);
+
+ private:
+  // A fresh model (optionally with another checkpoint's backbone and head), or the one in
+  // --out with its optimizer state and progress (--resume).
+  void CreateOrResumeModel() {
+    config_ = options_.config;
+    std::string encoder_id = options_.encoder_id;
+    CheckpointContents resumed;
+    const bool resuming =
+        options_.resume && !options_.out_path.empty() && std::filesystem::exists(options_.out_path);
+    if (resuming) {
+      resumed = ReadCheckpoint(options_.out_path);
+      if (resumed.training_state_json.empty()) {
+        throw InputError(options_.out_path, "training_state",
+                         "has no training state (a weights-only checkpoint); cannot --resume");
+      }
+      config_ = resumed.config;
+      encoder_id = resumed.encoder_id;
+    }
+    auto encoder = MakeTextEncoder(encoder_id, options_.out_path);
+    model_ = Model::Create(config_, encoder, DeriveSeed(options_.seed, {1}));
+    impl_ = &model_->impl();
+    config_ = impl_->config;
+    std::vector<std::pair<std::string, torch::Tensor>> params;
+    for (const auto& item : impl_->network->named_parameters()) {
+      params.emplace_back(item.key(), item.value());
+    }
+    adam_ = std::make_unique<Adam>(params, options_.lr, options_.weight_decay);
+    std::vector<std::pair<std::string, torch::Tensor>> denoiser_params;
+    for (const auto& item : impl_->network->denoiser->named_parameters()) {
+      denoiser_params.emplace_back("denoiser." + item.key(), item.value());
+    }
+    pose_adam_ = std::make_unique<Adam>(denoiser_params, options_.pose_lr, options_.weight_decay,
+                                        "optim_pose/");
+    if (!resuming) {
+      if (!options_.init_from.empty()) InitBackboneAndHead(*impl_, options_.init_from);
+      return;
+    }
+    LoadModelTensors(*impl_->network, resumed.tensors, options_.out_path);
     const nlohmann::json state = nlohmann::json::parse(resumed.training_state_json);
-    adam.LoadState(resumed.tensors, state.at("adam_step").get<int64_t>(), options.out_path);
-    epochs_done = state.at("epochs_done").get<int>();
-    pose_steps_done = state.value("pose_steps_done", 0);
-    if (pose_steps_done > 0) {
-      pose_adam.LoadState(resumed.tensors, pose_steps_done, options.out_path);
+    adam_->LoadState(resumed.tensors, state.at("adam_step").get<int64_t>(), options_.out_path);
+    epochs_done_ = state.at("epochs_done").get<int>();
+    pose_steps_done_ = state.value("pose_steps_done", 0);
+    if (pose_steps_done_ > 0) {
+      pose_adam_->LoadState(resumed.tensors, pose_steps_done_, options_.out_path);
     }
-    history = state.value("history", nlohmann::json::array());
-    Log(options, "resuming " + options.out_path + " after epoch " + std::to_string(epochs_done));
+    history_ = state.value("history", nlohmann::json::array());
+    Log(options_, "resuming " + options_.out_path + " after epoch " + std::to_string(epochs_done_));
   }
 
-  std::map<std::string, int> text_index;
-  std::vector<std::string> texts;
-  const std::vector<Pair> pairs = MakePairs(train, config.length_scale, &text_index, &texts);
-  std::vector<std::string> table = texts;
-  table.push_back("none");
-  const torch::Tensor text_table = impl.EncodeTexts(table);  // [K+1, Dt], frozen
-  const int none_index = static_cast<int>(texts.size());
-  const int64_t N = static_cast<int64_t>(pairs.front().labels.size());
-  const int B = options.batch;
-  const int P = std::max(1, options.poses_per_pair);
-  const net::Schedule& sched = impl.schedule;
-  const int64_t steps_per_epoch = (static_cast<int64_t>(pairs.size()) + B - 1) / B;
-
-  TrainResult result;
-  result.model = model;
-  const auto start = Clock::now();
-  auto SaveTrainingCheckpoint = [&] {
-    if (options.out_path.empty()) return;
+  void SaveCheckpoint() const {
+    if (options_.out_path.empty()) return;
     CheckpointContents contents;
-    contents.config = config;
-    contents.encoder_id = impl.encoder->id();
-    contents.tensors = NamedModelTensors(*impl.network);
-    adam.AppendState(&contents.tensors);
-    if (pose_steps_done > 0) pose_adam.AppendState(&contents.tensors);
-    nlohmann::json state = {{"epochs_done", epochs_done},
-                            {"adam_step", adam.step()},
-                            {"pose_steps_done", pose_steps_done},
-                            {"seed", options.seed},
-                            {"batch", B},
-                            {"poses_per_pair", P},
-                            {"history", history}};
+    contents.config = config_;
+    contents.encoder_id = impl_->encoder->id();
+    contents.tensors = NamedModelTensors(*impl_->network);
+    adam_->AppendState(&contents.tensors);
+    if (pose_steps_done_ > 0) pose_adam_->AppendState(&contents.tensors);
+    nlohmann::json state = {{"epochs_done", epochs_done_},
+                            {"adam_step", adam_->step()},
+                            {"pose_steps_done", pose_steps_done_},
+                            {"seed", options_.seed},
+                            {"batch", options_.batch},
+                            {"poses_per_pair", poses_per_pair_},
+                            {"history", history_}};
     contents.training_state_json = state.dump();
-    WriteCheckpoint(options.out_path, contents);
-  };
-  auto OutOfTime = [&] {
-    const double elapsed = std::chrono::duration<double>(Clock::now() - start).count();
-    return options.time_limit_s > 0 && elapsed >= options.time_limit_s;
-  };
-  const int first_epoch = epochs_done + 1;
-  ProgressBar bar(
-      "train", static_cast<uint64_t>(std::max(0, options.epochs - epochs_done)) * steps_per_epoch,
-      "steps", options.progress);
-  for (int epoch = first_epoch; epoch <= options.epochs; ++epoch) {
+    WriteCheckpoint(options_.out_path, contents);
+  }
+
+  bool OutOfTime() const {
+    const double elapsed = std::chrono::duration<double>(Clock::now() - start_).count();
+    return options_.time_limit_s > 0 && elapsed >= options_.time_limit_s;
+  }
+
+  // One pass over the pairs in a seeded order (joint loss, Adam on every parameter), then
+  // validation when due (also when the time limit has passed: the run stops after this epoch),
+  // the history entry and the checkpoint.
+  EpochStats RunEpoch(int epoch, ProgressBar& bar, bool* out_of_time) {
     const auto epoch_start = Clock::now();
-    impl.network->train();
-    SetBatchNormMomentum(*impl.network, std::max(0.1 * std::pow(0.5, (epoch - 1) / 20), 0.01));
-    Rng rng(DeriveSeed(options.seed, {2, static_cast<uint64_t>(epoch)}));
-    std::vector<size_t> order(pairs.size());
+    const int64_t N = n_points_;
+    const int B = options_.batch, P = poses_per_pair_;
+    impl_->network->train();
+    SetBatchNormMomentum(*impl_->network, std::max(0.1 * std::pow(0.5, (epoch - 1) / 20), 0.01));
+    Rng rng(DeriveSeed(options_.seed, {2, static_cast<uint64_t>(epoch)}));
+    std::vector<size_t> order(pairs_.size());
     for (size_t i = 0; i < order.size(); ++i) order[i] = i;
     for (size_t i = order.size(); i > 1; --i) std::swap(order[i - 1], order[rng.UniformInt(i)]);
 
     double sum_aff = 0, sum_pose = 0;
     int64_t n_aff = 0, n_pose = 0, seen = 0;
-    for (int64_t step = 0; step < steps_per_epoch; ++step) {
+    for (int64_t step = 0; step < steps_per_epoch_; ++step) {
       const int64_t begin = step * B;
-      const int64_t count = std::min<int64_t>(B, static_cast<int64_t>(pairs.size()) - begin);
+      const int64_t count = std::min<int64_t>(B, static_cast<int64_t>(pairs_.size()) - begin);
       torch::Tensor xyz = torch::empty({count, N, 3});
       torch::Tensor labels = torch::empty({count, N}, torch::kLong);
       std::vector<int64_t> fg(count), fps_start(count), row_pair;
       std::vector<float> g0;
       for (int64_t b = 0; b < count; ++b) {
-        const Pair& pair = pairs[order[begin + b]];
+        const Pair& pair = pairs_[order[begin + b]];
         float* x = xyz.data_ptr<float>() + b * N * 3;
         std::copy(pair.xyz.begin(), pair.xyz.end(), x);
         std::copy(pair.labels.begin(), pair.labels.end(), labels.data_ptr<int64_t>() + b * N);
         fg[b] = pair.text;
         fps_start[b] = static_cast<int64_t>(rng.UniformInt(static_cast<uint64_t>(N)));
-        const double angle = options.rotate_z ? rng.Uniform(0.0, 2.0 * M_PI) : 0.0;
+        const double angle = options_.rotate_z ? rng.Uniform(0.0, 2.0 * M_PI) : 0.0;
         if (angle != 0.0) RotateZ(angle, x, N, nullptr);
         for (int k = 0; k < (pair.num_poses > 0 ? P : 0); ++k) {
           const size_t j = rng.UniformInt(static_cast<uint64_t>(pair.num_poses));
@@ -415,35 +452,33 @@ TrainResult Train(const std::vector<DatasetSample>& train, const std::vector<Dat
         }
       }
       const torch::Tensor fg_index = torch::tensor(fg, torch::kLong);
-      const torch::Tensor text_fg = text_table.index_select(0, fg_index);
-      const torch::Tensor text_bg = text_table[none_index].unsqueeze(0).expand({count, -1});
+      const torch::Tensor text_fg = text_table_.index_select(0, fg_index);
+      const torch::Tensor text_bg = text_table_[none_index_].unsqueeze(0).expand({count, -1});
 
-      adam.ZeroGrad();
-      const net::PointNetOutput feats = impl.network->backbone->forward(xyz, fps_start);
+      adam_->ZeroGrad();
+      const net::PointNetOutput feats = impl_->network->backbone->forward(xyz, fps_start);
       const torch::Tensor logits =
-          impl.network->head->forward(feats.point_features, text_fg, text_bg);
+          impl_->network->head->forward(feats.point_features, text_fg, text_bg);
       const torch::Tensor loss_aff =
           torch::nll_loss(torch::log_softmax(logits, -1).reshape({-1, 2}), labels.reshape({-1}));
       torch::Tensor loss = loss_aff;
-      double loss_pose_value = 0;
       const int64_t R = static_cast<int64_t>(row_pair.size());
       if (R > 0) {
         const torch::Tensor rows = torch::tensor(row_pair, torch::kLong);
         const torch::Tensor g = torch::from_blob(g0.data(), {R, 7}, torch::kFloat).clone();
         NoiseLevels noise(R);
-        for (int64_t r = 0; r < R; ++r) noise.Draw(r, rng, sched, config.p_uncond);
+        for (int64_t r = 0; r < R; ++r) noise.Draw(r, rng, impl_->schedule, config_.p_uncond);
         const torch::Tensor loss_pose = DiffusionLoss(
-            *impl.network->denoiser, g, feats.global_feature.index_select(0, rows),
+            *impl_->network->denoiser, g, feats.global_feature.index_select(0, rows),
             text_fg.index_select(0, rows), noise,
-            DeriveSeed(options.seed,
+            DeriveSeed(options_.seed,
                        {3, static_cast<uint64_t>(epoch), static_cast<uint64_t>(step)}));
         loss = loss + loss_pose;
-        loss_pose_value = loss_pose.item<double>();
-        sum_pose += loss_pose_value * R;
+        sum_pose += loss_pose.item<double>() * R;
         n_pose += R;
       }
       loss.backward();
-      adam.Step();
+      adam_->Step();
       sum_aff += loss_aff.item<double>() * count;
       n_aff += count;
       seen += count;
@@ -457,66 +492,59 @@ TrainResult Train(const std::vector<DatasetSample>& train, const std::vector<Dat
     stats.loss_pose = n_pose ? sum_pose / n_pose : 0;
     stats.seconds = std::chrono::duration<double>(Clock::now() - epoch_start).count();
     stats.samples_per_s = stats.seconds > 0 ? seen / stats.seconds : 0;
-    result.epochs.push_back(stats);
-    epochs_done = epoch;
-    impl.network->eval();
+    epochs_done_ = epoch;
+    impl_->network->eval();
     nlohmann::json entry = {{"epoch", epoch},
                             {"loss_affordance", stats.loss_affordance},
                             {"loss_pose", stats.loss_pose},
                             {"seconds", stats.seconds}};
-
-    const bool last = epoch == options.epochs;
-    const bool out_of_time = OutOfTime();
-    if (!val.empty() && options.val_every > 0 &&
-        (epoch % options.val_every == 0 || last || out_of_time)) {
-      const EvaluationMetrics m = Validate(*model, val, options);
+    *out_of_time = OutOfTime();
+    if (!val_.empty() && options_.val_every > 0 &&
+        (epoch % options_.val_every == 0 || epoch == options_.epochs || *out_of_time)) {
+      const EvaluationMetrics m = Validate(*model_, val_, options_);
       entry["val"] = {{"acc", Percent(m.affordance.acc)},
                       {"macc", Percent(m.affordance.macc)},
                       {"miou_texts", Percent(m.affordance.miou_texts)},
                       {"mesm", Value(m.poses.mesm)},
                       {"mcr", Percent(m.poses.mcr)}};
-      Log(options, Fmt("epoch %.0f  loss aff %.4f pose %.4f  val acc %.1f miou %.1f", epoch,
-                       stats.loss_affordance, stats.loss_pose, Percent(m.affordance.acc),
-                       Percent(m.affordance.miou_texts)) +
-                       Fmt(" mesm %.3f mcr %.1f (DDIM-20, %.0f poses)", Value(m.poses.mesm),
-                           Percent(m.poses.mcr), options.val_poses));
+      Log(options_, Fmt("epoch %.0f  loss aff %.4f pose %.4f  val acc %.1f miou %.1f", epoch,
+                        stats.loss_affordance, stats.loss_pose, Percent(m.affordance.acc),
+                        Percent(m.affordance.miou_texts)) +
+                        Fmt(" mesm %.3f mcr %.1f (DDIM-20, %.0f poses)", Value(m.poses.mesm),
+                            Percent(m.poses.mcr), options_.val_poses));
     }
-    history.push_back(entry);
-    SaveTrainingCheckpoint();
-    if (out_of_time && !last) {
-      Log(options,
-          "time limit reached after epoch " + std::to_string(epoch) + "; resume with --resume");
-      break;
-    }
+    history_.push_back(entry);
+    SaveCheckpoint();
+    return stats;
   }
-  bar.Finish();
-  impl.network->eval();
-  result.epochs_done = epochs_done;
 
-  // --- pose stage: the denoiser alone on cached global features ------------------------------
-  // A time limit that has already passed still runs (and saves) one pose step.
-  if (epochs_done >= options.epochs && pose_steps_done < options.pose_steps) {
+  // The denoiser alone (its own Adam, cosine-decayed rate) on cached global features of the
+  // frozen backbone at `pose_rotations` azimuths; validation and a checkpoint every
+  // `pose_val_every` steps.
+  void RunPoseStage(TrainResult* result) {
     const auto stage_start = Clock::now();
-    const int R = std::max(1, options.pose_rotations);
-    const torch::Tensor features = CacheGlobalFeatures(impl, train, pairs, R, options.progress);
+    const int R = std::max(1, options_.pose_rotations);
+    const torch::Tensor features =
+        CacheGlobalFeatures(*impl_, train_, pairs_, R, options_.progress);
     std::vector<size_t> with_poses;
-    for (size_t i = 0; i < pairs.size(); ++i) {
-      if (pairs[i].num_poses > 0) with_poses.push_back(i);
+    for (size_t i = 0; i < pairs_.size(); ++i) {
+      if (pairs_[i].num_poses > 0) with_poses.push_back(i);
     }
     if (with_poses.empty()) throw InputError("", "--data", "no training pair has GT poses");
-    Log(options, Fmt("pose stage: %.0f pairs with poses, %.0f azimuths, %.0f rows per step",
-                     with_poses.size(), R, options.pose_batch));
-    ProgressBar pose_bar("pose", options.pose_steps - pose_steps_done, "steps", options.progress);
-    const int64_t rows = std::max(1, options.pose_batch);
+    Log(options_, Fmt("pose stage: %.0f pairs with poses, %.0f azimuths, %.0f rows per step",
+                      with_poses.size(), R, options_.pose_batch));
+    ProgressBar pose_bar("pose", options_.pose_steps - pose_steps_done_, "steps",
+                         options_.progress);
+    const int64_t rows = std::max(1, options_.pose_batch);
     double window_loss = 0;
     int64_t window_n = 0;
-    while (pose_steps_done < options.pose_steps) {
-      Rng rng(DeriveSeed(options.seed, {4, static_cast<uint64_t>(pose_steps_done)}));
+    while (pose_steps_done_ < options_.pose_steps) {
+      Rng rng(DeriveSeed(options_.seed, {4, static_cast<uint64_t>(pose_steps_done_)}));
       std::vector<int64_t> feature_row(rows), text_row(rows);
       std::vector<float> g0(rows * 7);
       NoiseLevels noise(rows);
       for (int64_t r = 0; r < rows; ++r) {
-        const Pair& pair = pairs[with_poses[rng.UniformInt(with_poses.size())]];
+        const Pair& pair = pairs_[with_poses[rng.UniformInt(with_poses.size())]];
         const int azimuth = static_cast<int>(rng.UniformInt(static_cast<uint64_t>(R)));
         const size_t j = rng.UniformInt(static_cast<uint64_t>(pair.num_poses));
         float* pose = g0.data() + r * 7;
@@ -524,56 +552,78 @@ TrainResult Train(const std::vector<DatasetSample>& train, const std::vector<Dat
         if (azimuth != 0) RotateZ(2.0 * M_PI * azimuth / R, nullptr, 0, pose);
         feature_row[r] = static_cast<int64_t>(pair.sample) * R + azimuth;
         text_row[r] = pair.text;
-        noise.Draw(r, rng, sched, config.p_uncond);
+        noise.Draw(r, rng, impl_->schedule, config_.p_uncond);
       }
       const torch::Tensor g = torch::from_blob(g0.data(), {rows, 7}, torch::kFloat).clone();
       const torch::Tensor c = features.index_select(0, torch::tensor(feature_row, torch::kLong));
-      const torch::Tensor text = text_table.index_select(0, torch::tensor(text_row, torch::kLong));
-      pose_adam.ZeroGrad();
+      const torch::Tensor text = text_table_.index_select(0, torch::tensor(text_row, torch::kLong));
+      pose_adam_->ZeroGrad();
       const torch::Tensor loss =
-          DiffusionLoss(*impl.network->denoiser, g, c, text, noise,
-                        DeriveSeed(options.seed, {5, static_cast<uint64_t>(pose_steps_done)}));
+          DiffusionLoss(*impl_->network->denoiser, g, c, text, noise,
+                        DeriveSeed(options_.seed, {5, static_cast<uint64_t>(pose_steps_done_)}));
       loss.backward();
-      const double progress = double(pose_steps_done) / options.pose_steps;
-      pose_adam.set_lr(options.pose_lr * (0.01 + 0.99 * 0.5 * (1.0 + std::cos(M_PI * progress))));
-      pose_adam.Step();
-      ++pose_steps_done;
+      const double progress = double(pose_steps_done_) / options_.pose_steps;
+      pose_adam_->set_lr(options_.pose_lr *
+                         (0.01 + 0.99 * 0.5 * (1.0 + std::cos(M_PI * progress))));
+      pose_adam_->Step();
+      ++pose_steps_done_;
       window_loss += loss.item<double>();
       ++window_n;
       pose_bar.SetStatus(Fmt("loss %.4f", window_loss / window_n));
       pose_bar.Advance();
-      const bool done = pose_steps_done == options.pose_steps;
+      const bool done = pose_steps_done_ == options_.pose_steps;
       const bool out_of_time = OutOfTime();
-      if (pose_steps_done % std::max(1, options.pose_val_every) == 0 || done || out_of_time) {
-        impl.network->eval();
-        nlohmann::json entry = {{"pose_step", pose_steps_done},
+      if (pose_steps_done_ % std::max(1, options_.pose_val_every) == 0 || done || out_of_time) {
+        impl_->network->eval();
+        nlohmann::json entry = {{"pose_step", pose_steps_done_},
                                 {"loss_pose", window_loss / window_n}};
-        result.pose_stage_loss = window_loss / window_n;
-        if (!val.empty() && options.val_every > 0) {
-          const EvaluationMetrics m = Validate(*model, val, options);
+        result->pose_stage_loss = window_loss / window_n;
+        if (!val_.empty() && options_.val_every > 0) {
+          const EvaluationMetrics m = Validate(*model_, val_, options_);
           entry["val"] = {{"mesm", Value(m.poses.mesm)}, {"mcr", Percent(m.poses.mcr)}};
-          Log(options,
+          Log(options_,
               Fmt("pose step %.0f  loss %.4f  val mesm %.3f mcr %.1f (DDIM-20, %.0f poses)",
-                  pose_steps_done, window_loss / window_n, Value(m.poses.mesm),
-                  Percent(m.poses.mcr), options.val_poses));
+                  pose_steps_done_, window_loss / window_n, Value(m.poses.mesm),
+                  Percent(m.poses.mcr), options_.val_poses));
         }
-        history.push_back(entry);
+        history_.push_back(entry);
         window_loss = 0;
         window_n = 0;
-        SaveTrainingCheckpoint();
+        SaveCheckpoint();
         if (out_of_time && !done) {
-          Log(options, "time limit reached after pose step " + std::to_string(pose_steps_done) +
-                           "; resume with --resume");
+          Log(options_, "time limit reached after pose step " + std::to_string(pose_steps_done_) +
+                            "; resume with --resume");
           break;
         }
       }
     }
     pose_bar.Finish();
-    result.pose_stage_seconds = std::chrono::duration<double>(Clock::now() - stage_start).count();
+    result->pose_stage_seconds = std::chrono::duration<double>(Clock::now() - stage_start).count();
   }
-  impl.network->eval();
-  result.pose_steps_done = pose_steps_done;
-  return result;
+
+  const std::vector<DatasetSample>& train_;
+  const std::vector<DatasetSample>& val_;
+  const TrainOptions& options_;
+  ModelConfig config_;
+  std::shared_ptr<Model> model_;
+  ModelImpl* impl_ = nullptr;
+  std::unique_ptr<Adam> adam_, pose_adam_;
+  int epochs_done_ = 0, pose_steps_done_ = 0;
+  nlohmann::json history_ = nlohmann::json::array();
+  std::vector<Pair> pairs_;
+  torch::Tensor text_table_;  // the pairs' texts, then "none"
+  int none_index_ = 0;
+  int64_t n_points_ = 0;
+  int poses_per_pair_ = 1;
+  int64_t steps_per_epoch_ = 0;
+  Clock::time_point start_;
+};
+
+}  // namespace
+
+TrainResult Train(const std::vector<DatasetSample>& train, const std::vector<DatasetSample>& val,
+                  const TrainOptions& options) {
+  return Trainer(train, val, options).Run();
 }
 
 EvaluationMetrics Evaluate(const Model& model, const std::vector<DatasetSample>& samples,
