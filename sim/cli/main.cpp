@@ -1,14 +1,53 @@
 // affordbench: language-conditioned grasp benchmarking (3DAPNet engine + Bullet trials).
+#include <unistd.h>
+
 #include <CLI/CLI.hpp>
+#include <cerrno>
 #include <csignal>
 #include <cstdio>
+#include <cstdlib>
+#include <cstring>
 #include <exception>
 #include <string>
 
 #include "affordbench/core/error.h"
 #include "commands.h"
 
+namespace {
+
+// The engine's floating point depends on the matrix-product kernels OpenBLAS picks for the
+// processor (Haswell on AMD Zen, SkylakeX on Intel AVX-512 parts: different bits, different
+// trials; docs/reproducibility.md). Commands that run the engine pin them to one documented
+// set, Haswell (AVX2 + FMA), and LibTorch's own kernels to avx2, on every processor that has
+// AVX2 and FMA. OpenBLAS reads its choice before main, so the process re-executes itself once
+// with it in the environment (about a second of start-up). A choice already in the
+// environment is kept; AFFORDBENCH_KERNELS=native leaves both to the processor.
+void PinEngineKernels(int argc, char** argv) {
+  if (argc < 2) return;
+  static const char* const kEngineCommands[] = {"run", "bench", "detect", "evaluate", "train"};
+  bool engine_command = false;
+  for (const char* command : kEngineCommands) {
+    engine_command = engine_command || std::strcmp(argv[1], command) == 0;
+  }
+  const char* choice = std::getenv("AFFORDBENCH_KERNELS");
+  if (!engine_command || std::getenv("OPENBLAS_CORETYPE") ||
+      (choice && std::strcmp(choice, "native") == 0)) {
+    return;
+  }
+  if (!__builtin_cpu_supports("avx2") || !__builtin_cpu_supports("fma")) return;
+  setenv("OPENBLAS_CORETYPE", "Haswell", 1);
+  setenv("ATEN_CPU_CAPABILITY", "avx2", 0);
+  execv("/proc/self/exe", argv);
+  std::fprintf(stderr,
+               "affordbench: warning: could not re-execute with pinned kernels (%s); the "
+               "engine's results may differ from another processor's\n",
+               std::strerror(errno));
+}
+
+}  // namespace
+
 int main(int argc, char** argv) {
+  PinEngineKernels(argc, argv);
   // A full disk or `ulimit -f` must be an error message (write() fails with EFBIG and the writer
   // removes its temp file), not death by SIGXFSZ that leaves a partial file behind.
   std::signal(SIGXFSZ, SIG_IGN);

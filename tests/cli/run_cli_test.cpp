@@ -117,6 +117,30 @@ TEST_F(RunCli, SchemaErrorsExitTwoNamingFileAndKeyAndWriteNothing) {
   }
 }
 
+// Engine commands pin OpenBLAS's kernels to Haswell (and ATen's to avx2) on processors with AVX2
+// and FMA, unless the environment chose them (docs/reproducibility.md); the stored fingerprint
+// says which ran. (On the project's AMD EPYC machines OpenBLAS would pick Cooperlake itself.)
+TEST_F(RunCli, EngineKernelsArePinnedUnlessTheEnvironmentChoosesThem) {
+  if (!__builtin_cpu_supports("avx2") || !__builtin_cpu_supports("fma")) {
+    GTEST_SKIP() << "this processor lacks AVX2 or FMA: the kernels are left to it";
+  }
+  const auto core = [&](const std::string& env, const std::string& out) {
+    const Result r =
+        RunShell("env -u OPENBLAS_CORETYPE -u ATEN_CPU_CAPABILITY -u AFFORDBENCH_KERNELS " + env +
+                     " " + AFFORDBENCH_EXE + " run " + dir_ + "/tiny.yaml --out " + dir_ + "/" +
+                     out + " --quiet --no-report",
+                 dir_ + "/cmd");
+    EXPECT_EQ(r.exit_code, 0) << r.err;
+    return RunShell("sqlite3 " + dir_ + "/" + out +
+                        "/results.sqlite \"SELECT json_extract(fingerprint_json, "
+                        "'$.openblas_core') FROM run_replay\"",
+                    dir_ + "/q")
+        .out;
+  };
+  EXPECT_EQ(core("", "pinned"), "Haswell\n");
+  EXPECT_EQ(core("OPENBLAS_CORETYPE=Sandybridge", "chosen"), "Sandybridge\n");
+}
+
 TEST_F(RunCli, OneAndTwoThreadsGiveIdenticalStoresAndAReport) {
   const Result one = Run("run " + dir_ + "/tiny.yaml --out " + dir_ + "/t1 --threads 1 --quiet");
   ASSERT_EQ(one.exit_code, 0) << one.err;
