@@ -98,6 +98,7 @@ BenchFacts LoadBenchFacts(const std::string& store_path, const std::string& run_
   facts.scenario = in.run.info.name;
   facts.protocol_name = replay->protocol_name;
   facts.physics_version = replay->physics_version;
+  facts.function_v1 = report.function_enabled;
   facts.protocol_digest = Digest().Add(in.run.info.protocol).Hex();
   facts.model_hash = in.run.info.checkpoint_hash;
   facts.gripper_hash = replay->gripper_hash;
@@ -141,6 +142,8 @@ BenchFacts LoadBenchFacts(const std::string& store_path, const std::string& run_
     a.trials = g.trials;
     a.successes = g.success.k;
     a.consistent = g.consistent_success.k;
+    a.function_tested = g.functional_success.n;
+    a.functional = g.functional_success.k;
     const auto per_text = report.affordance.per_text.find(g.name);
     if (per_text != report.affordance.per_text.end()) a.map_iou = per_text->second.iou;
     facts.affordances.push_back(a);
@@ -152,14 +155,19 @@ std::string BenchFactsToJson(const BenchFacts& f) {
   json affordances = json::array();
   for (const BenchAffordance& a : f.affordances) {
     const double n = a.trials > 0 ? static_cast<double>(a.trials) : 1.0;
-    affordances.push_back({{"text", a.text},
-                           {"kind", a.kind},
-                           {"trials", a.trials},
-                           {"successes", a.successes},
-                           {"consistent", a.consistent},
-                           {"success_rate", a.successes / n},
-                           {"consistent_rate", a.consistent / n},
-                           {"map_iou", a.map_iou ? json(*a.map_iou) : json(nullptr)}});
+    json row = {{"text", a.text},
+                {"kind", a.kind},
+                {"trials", a.trials},
+                {"successes", a.successes},
+                {"consistent", a.consistent},
+                {"success_rate", a.successes / n},
+                {"consistent_rate", a.consistent / n},
+                {"map_iou", a.map_iou ? json(*a.map_iou) : json(nullptr)}};
+    if (f.function_v1) {
+      row["function_tested"] = a.function_tested;
+      row["functional"] = a.functional;
+    }
+    affordances.push_back(row);
   }
   json maps = json::array();
   for (const BenchMap& m : f.maps) maps.push_back({m.object, m.text, m.digest});
@@ -170,6 +178,7 @@ std::string BenchFactsToJson(const BenchFacts& f) {
               {"protocol",
                {{"name", f.protocol_name},
                 {"physics_version", f.physics_version},
+                {"function_v1", f.function_v1},
                 {"digest", f.protocol_digest}}},
               {"model_hash", f.model_hash},
               {"gripper_hash", f.gripper_hash},
@@ -212,7 +221,7 @@ BenchFacts BenchFactsFromJson(const std::string& text, const std::string& file) 
     throw InputError(file, "format", std::string("expected \"") + kBaselineFormat + "\"");
   }
   const int version = doc.value("version", 0);
-  if (version != kBaselineVersion) {
+  if (version != kBaselineVersion && version != 2) {
     throw InputError(file, "version",
                      "is " + std::to_string(version) + ", this affordbench reads version " +
                          std::to_string(kBaselineVersion) +
@@ -226,6 +235,8 @@ BenchFacts BenchFactsFromJson(const std::string& text, const std::string& file) 
     field = "protocol";
     f.protocol_name = doc.at("protocol").at("name").get<std::string>();
     f.physics_version = doc.at("protocol").at("physics_version").get<int>();
+    // Version 2 predates function-v1: its runs had it off.
+    f.function_v1 = version >= 3 && doc.at("protocol").at("function_v1").get<bool>();
     f.protocol_digest = doc.at("protocol").at("digest").get<std::string>();
     field = "model_hash";
     f.model_hash = doc.at("model_hash").get<std::string>();
@@ -249,6 +260,16 @@ BenchFacts BenchFactsFromJson(const std::string& text, const std::string& file) 
           row.consistent > row.successes) {
         throw InputError(file, "affordances." + row.text,
                          "expected 0 <= consistent <= successes <= trials");
+      }
+      if (f.function_v1) {
+        row.function_tested = a.at("function_tested").get<int64_t>();
+        row.functional = a.at("functional").get<int64_t>();
+        if (row.function_tested < 0 || row.function_tested > row.trials || row.functional < 0 ||
+            row.functional > row.function_tested || row.functional > row.successes) {
+          throw InputError(file, "affordances." + row.text,
+                           "expected 0 <= functional <= successes and functional <= "
+                           "function_tested <= trials");
+        }
       }
       if (a.at("map_iou").is_number()) row.map_iou = a.at("map_iou").get<double>();
       f.affordances.push_back(row);
@@ -274,9 +295,17 @@ BenchFacts BenchFactsFromJson(const std::string& text, const std::string& file) 
 }
 
 void CheckComparable(const BenchFacts& baseline, const std::string& file,
-                     const std::string& protocol_name, int physics_version) {
+                     const std::string& protocol_name, int physics_version, bool function_v1) {
   if (baseline.protocol_name == protocol_name && baseline.physics_version == physics_version) {
-    return;
+    if (baseline.function_v1 == function_v1) return;
+    throw InputError(
+        file, "protocol.function_v1",
+        std::string("recorded with the functional test (function-v1) ") +
+            (baseline.function_v1 ? "enabled" : "off") + "; this run has it " +
+            (function_v1 ? "enabled" : "off") +
+            ": functional success exists on one side only, so the runs are not comparable "
+            "(use a baseline made with the same protocol, or record a new one with "
+            "--update-baseline)");
   }
   throw InputError(file, "protocol",
                    "recorded with protocol " + baseline.protocol_name + " on physics version " +
@@ -307,8 +336,9 @@ BenchVerdict CompareBench(const BenchFacts& base, const BenchFacts& now,
     }
   }
   v.digest_expected = same_model && machine_changes.empty();
-  Appendf(out, "protocol:   %s, physics version %d (same as the baseline)\n",
-          now.protocol_name.c_str(), now.physics_version);
+  Appendf(out, "protocol:   %s%s, physics version %d (same as the baseline)\n",
+          now.protocol_name.c_str(), now.function_v1 ? " + function-v1" : "",
+          now.physics_version);
   if (same_model) {
     Appendf(out, "model:      same checkpoint (%s)\n", now.model_hash.c_str());
   } else {
@@ -442,6 +472,10 @@ BenchVerdict CompareBench(const BenchFacts& base, const BenchFacts& now,
     const BenchAffordance& b = *it->second;
     tests.push_back({a.text, "success", a.successes, a.trials, b.successes, b.trials});
     tests.push_back({a.text, "consistent", a.consistent, a.trials, b.consistent, b.trials});
+    if (base.function_v1 && now.function_v1 && (a.function_tested > 0 || b.function_tested > 0)) {
+      tests.push_back(
+          {a.text, "functional", a.functional, a.function_tested, b.functional, b.function_tested});
+    }
   }
   for (const BenchAffordance& b : now.affordances) {
     bool known = false;

@@ -1,6 +1,8 @@
 #include "affordbench/metrics/digest.h"
 
 #include <algorithm>
+#include <cmath>
+#include <limits>
 #include <cstdio>
 #include <cstring>
 #include <tuple>
@@ -94,6 +96,14 @@ std::string TrialOutputDigest(const TrialRecord& t) {
   d.Add(t.object_translation_m).Add(t.object_rotation_rad).Add(t.sim_time_s).Add(t.steps);
   AddContacts(d, t.contacts_after_close);
   AddContacts(d, t.contacts_final);
+  // The functional verdict only when function-v1 ran: a run without it keeps the digest it had
+  // before the test existed (so its baselines stay bit-identical).
+  if (t.function_enabled()) {
+    d.Add(std::string_view("function-v1")).Add(t.function_test).Add(t.functional_outcome);
+    // NaN (not measured) as one canonical value: the store keeps it as NULL.
+    d.Add(std::isnan(t.function_clearance_m) ? std::numeric_limits<double>::quiet_NaN()
+                                             : t.function_clearance_m);
+  }
   return d.Hex();
 }
 

@@ -213,6 +213,23 @@ ContactCheck CheckContacts(const std::vector<ContactRecord>& contacts, const Clo
   return check;
 }
 
+const std::vector<std::string>& KnownFunctionalVerdicts() {
+  static const std::vector<std::string> verdicts = {kFunctionalPass, kFunctionalFailDropped,
+                                                    kFunctionalFailObstructed,
+                                                    kFunctionalFailOffRegion, kFunctionalNotTested};
+  return verdicts;
+}
+
+std::optional<std::string> FunctionalVerdict(const CheckedTrial& t) {
+  const TrialRecord& trial = *t.trial;
+  if (!trial.function_enabled() || trial.function_test == kFunctionTestUnknown) return std::nullopt;
+  if (!trial.success()) return std::string(kFunctionalNotTested);
+  if (trial.function_test == kFunctionTestGraspType) {
+    return std::string(t.check.both_pads_in_gt ? kFunctionalPass : kFunctionalFailOffRegion);
+  }
+  return trial.functional_outcome;
+}
+
 GroupStats Aggregate(const std::string& name, const std::vector<CheckedTrial>& trials) {
   GroupStats g;
   g.name = name;
@@ -220,8 +237,15 @@ GroupStats Aggregate(const std::string& name, const std::vector<CheckedTrial>& t
   int64_t success = 0, consistent = 0, in_gt = 0, in_pred = 0;
   double pred_sum = 0, gt_sum = 0, agree_sum = 0;
   int64_t pred_n = 0, gt_n = 0, agree_n = 0;
+  int64_t functional = 0, function_tested = 0;
   for (const CheckedTrial& t : trials) {
     ++g.trials;
+    if (t.trial->function_enabled()) ++g.function_trials;
+    if (const std::optional<std::string> verdict = FunctionalVerdict(t)) {
+      ++function_tested;
+      ++g.functional_outcomes[*verdict];
+      functional += *verdict == kFunctionalPass;
+    }
     ++g.outcomes[t.trial->outcome];
     const bool ok = t.trial->success();
     success += ok;
@@ -236,6 +260,10 @@ GroupStats Aggregate(const std::string& name, const std::vector<CheckedTrial>& t
   if (!trials.empty()) g.kind = AffordanceKindName(trials.front().trial->kind);
   g.success = WilsonInterval(success, g.trials);
   g.consistent_success = WilsonInterval(consistent, g.trials);
+  g.functional_success = WilsonInterval(functional, function_tested);
+  if (g.function_trials > 0) {
+    for (const std::string& v : KnownFunctionalVerdicts()) g.functional_outcomes.emplace(v, 0);
+  }
   g.both_pads_in_gt = WilsonInterval(in_gt, g.trials);
   g.both_pads_in_pred = WilsonInterval(in_pred, g.trials);
   if (pred_n > 0) g.contact_in_pred = pred_sum / pred_n;

@@ -10,6 +10,12 @@ const std::vector<std::string>& KnownOutcomes() {
   return outcomes;
 }
 
+const std::vector<std::string>& KnownFunctionalOutcomes() {
+  static const std::vector<std::string> outcomes = {kFunctionalPass, kFunctionalFailDropped,
+                                                    kFunctionalFailObstructed, kFunctionalNotTested};
+  return outcomes;
+}
+
 Rgb8 OutcomeColour(const std::string& outcome) {
   if (outcome == kOutcomeSuccess) return {46, 158, 68};
   if (outcome == kOutcomeSlipped) return {240, 160, 32};

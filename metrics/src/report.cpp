@@ -37,7 +37,7 @@ json ProportionJson(const Proportion& p) {
   return {{"k", p.k}, {"n", p.n}, {"rate", Opt(p.rate)}, {"wilson95", {p.lo, p.hi}}};
 }
 
-json GroupJson(const GroupStats& g, const char* name_key) {
+json GroupJson(const GroupStats& g, const char* name_key, bool function) {
   json j;
   j[name_key] = g.name;
   if (std::string(name_key) == "text") j["kind"] = g.kind;
@@ -53,6 +53,12 @@ json GroupJson(const GroupStats& g, const char* name_key) {
   j["both_pads_in_pred"] = ProportionJson(g.both_pads_in_pred);
   j["trials_with_contacts"] = g.trials_with_contacts;
   j["outcomes"] = g.outcomes;
+  if (function) {  // function-v1 runs only: older reports keep their keys
+    j["functional_success_rate"] = Opt(g.functional_success.rate);
+    j["functional_success_wilson95"] = {g.functional_success.lo, g.functional_success.hi};
+    j["functional_tested"] = g.functional_success.n;
+    j["functional_outcomes"] = g.functional_outcomes;
+  }
   return j;
 }
 
@@ -86,8 +92,10 @@ std::string OutcomeColourCss(const std::string& outcome) {
 }
 
 // Horizontal bars: success rate with its Wilson interval, and affordance-consistent success.
-std::string RateChartSvg(const std::vector<GroupStats>& groups) {
-  const int label_w = 200, bar_w = 620, row_h = 34, top = 28, right = 80;
+// With `function` (function-v1 runs), a third bar: functional success.
+std::string RateChartSvg(const std::vector<GroupStats>& groups, bool function = false) {
+  const int label_w = 200, bar_w = 620, top = 28, right = 80;
+  const int row_h = function ? 44 : 34;
   const int width = label_w + bar_w + right;
   const int height = top + row_h * static_cast<int>(groups.size()) + 24;
   std::ostringstream s;
@@ -103,6 +111,10 @@ std::string RateChartSvg(const std::vector<GroupStats>& groups) {
     << label_w + 16 << "' y='15' class='tick'>success (Wilson 95%)</text><rect x='" << label_w + 170
     << "' y='6' width='12' height='10' fill='#9cc3e6'/><text x='" << label_w + 186
     << "' y='15' class='tick'>affordance-consistent success</text>";
+  if (function) {
+    s << "<rect x='" << label_w + 390 << "' y='6' width='12' height='10' fill='#2e9e44'/><text x='"
+      << label_w + 406 << "' y='15' class='tick'>functional success (function-v1)</text>";
+  }
   for (size_t i = 0; i < groups.size(); ++i) {
     const GroupStats& g = groups[i];
     const double y = top + row_h * static_cast<double>(i);
@@ -116,6 +128,13 @@ std::string RateChartSvg(const std::vector<GroupStats>& groups) {
     s << "<rect x='" << label_w << "' y='" << y + 18 << "' width='" << bar_w * cons
       << "' height='9' fill='#9cc3e6'><title>consistent " << Percent(g.consistent_success.rate)
       << "</title></rect>";
+    if (function && g.functional_success.n > 0) {
+      s << "<rect x='" << label_w << "' y='" << y + 29 << "' width='"
+        << bar_w * g.functional_success.rate.value_or(0)
+        << "' height='9' fill='#2e9e44'><title>functional " << Percent(g.functional_success.rate)
+        << ' ' << Interval(g.functional_success) << ", n=" << g.functional_success.n
+        << "</title></rect>";
+    }
     const double lo = label_w + bar_w * g.success.lo, hi = label_w + bar_w * g.success.hi;
     s << "<line x1='" << lo << "' y1='" << y + 9.5 << "' x2='" << hi << "' y2='" << y + 9.5
       << "' class='ci'/><line x1='" << lo << "' y1='" << y + 5 << "' x2='" << lo << "' y2='"
@@ -166,8 +185,59 @@ std::string OutcomeChartSvg(const std::vector<GroupStats>& groups) {
   return s.str();
 }
 
+// A functional verdict's colour (function-v1 charts).
+std::string FunctionalColourCss(const std::string& verdict) {
+  if (verdict == kFunctionalPass) return "#2e9e44";
+  if (verdict == kFunctionalFailDropped) return "#f0a020";
+  if (verdict == kFunctionalFailObstructed) return "#d6423a";
+  if (verdict == kFunctionalFailOffRegion) return "#5b8fd0";
+  return "#78808f";  // not_tested
+}
+
+// One stacked bar per group with a functional test: the share of each functional verdict.
+std::string FunctionalChartSvg(const std::vector<GroupStats>& groups) {
+  std::vector<const GroupStats*> rows;
+  for (const GroupStats& g : groups) {
+    if (g.functional_success.n > 0) rows.push_back(&g);
+  }
+  const int label_w = 200, bar_w = 620, row_h = 24, top = 30;
+  const int width = label_w + bar_w + 70;
+  const int height = top + row_h * static_cast<int>(rows.size()) + 8;
+  std::ostringstream s;
+  s << "<svg xmlns='http://www.w3.org/2000/svg' class='chart' width='" << width << "' height='"
+    << height << "' viewBox='0 0 " << width << ' ' << height << "' role='img'>";
+  double lx = label_w;
+  for (const std::string& v : KnownFunctionalVerdicts()) {
+    s << "<rect x='" << lx << "' y='6' width='12' height='10' fill='" << FunctionalColourCss(v)
+      << "'/><text x='" << lx + 16 << "' y='15' class='tick'>" << v << "</text>";
+    lx += 30 + 7.0 * static_cast<double>(v.size());
+  }
+  for (size_t i = 0; i < rows.size(); ++i) {
+    const GroupStats& g = *rows[i];
+    const int64_t n = g.functional_success.n;
+    const double y = top + row_h * static_cast<double>(i);
+    s << "<text x='" << label_w - 8 << "' y='" << y + 13 << "' class='label' text-anchor='end'>"
+      << HtmlEscape(g.name) << "</text>";
+    double x = label_w;
+    for (const std::string& v : KnownFunctionalVerdicts()) {
+      const auto found = g.functional_outcomes.find(v);
+      const int64_t count = found == g.functional_outcomes.end() ? 0 : found->second;
+      if (count == 0) continue;
+      const double w = bar_w * static_cast<double>(count) / static_cast<double>(n);
+      s << "<rect x='" << x << "' y='" << y + 2 << "' width='" << w << "' height='15' fill='"
+        << FunctionalColourCss(v) << "'><title>" << HtmlEscape(g.name) << ": " << v << ' '
+        << count << '/' << n << "</title></rect>";
+      x += w;
+    }
+    s << "<text x='" << label_w + bar_w + 8 << "' y='" << y + 14 << "' class='tick'>n=" << n
+      << "</text>";
+  }
+  s << "</svg>";
+  return s.str();
+}
+
 std::string GroupTableHtml(const std::vector<GroupStats>& groups, const std::string& first_col,
-                           bool with_kind) {
+                           bool with_kind, bool function = false) {
   static const std::map<std::string, std::string> kShort = {{kOutcomeSuccess, "succ."},
                                                             {kOutcomeSlipped, "slip."},
                                                             {kOutcomeEmpty, "empty"},
@@ -177,8 +247,12 @@ std::string GroupTableHtml(const std::vector<GroupStats>& groups, const std::str
   h << "<div class='scroll'><table><thead><tr><th>" << first_col << "</th>";
   if (with_kind) h << "<th>kind</th>";
   h << "<th>trials</th><th>success <span class='ci'>[95%]</span></th>"
-       "<th>consistent success <span class='ci'>[95%]</span></th>"
-       "<th title='impulse-weighted share of contacts inside the predicted region'>in pred.</th>"
+       "<th>consistent success <span class='ci'>[95%]</span></th>";
+  if (function) {
+    h << "<th title='function-v1: the grasp lets the object do what the text asks'>functional "
+         "success <span class='ci'>[95%]</span></th>";
+  }
+  h << "<th title='impulse-weighted share of contacts inside the predicted region'>in pred.</th>"
        "<th title='impulse-weighted share of contacts inside the ground-truth grasp region'>in GT "
        "grasp</th>"
        "<th title='share of matched contacts where predicted and GT region agree'>agree</th>";
@@ -193,8 +267,17 @@ std::string GroupTableHtml(const std::vector<GroupStats>& groups, const std::str
     if (with_kind) h << g.kind << "</td><td>";
     h << g.trials << "</td><td>" << Percent(g.success.rate) << " <span class='ci'>"
       << Interval(g.success) << "</span></td><td>" << Percent(g.consistent_success.rate)
-      << " <span class='ci'>" << Interval(g.consistent_success) << "</span></td><td>"
-      << Percent(g.contact_in_pred) << "</td><td>" << Percent(g.contact_in_gt) << "</td><td>"
+      << " <span class='ci'>" << Interval(g.consistent_success) << "</span></td><td>";
+    if (function) {
+      if (g.functional_success.n > 0) {
+        h << Percent(g.functional_success.rate) << " <span class='ci'>"
+          << Interval(g.functional_success) << "</span>";
+      } else {
+        h << "<span class='ci'>no test</span>";
+      }
+      h << "</td><td>";
+    }
+    h << Percent(g.contact_in_pred) << "</td><td>" << Percent(g.contact_in_gt) << "</td><td>"
       << Percent(g.contact_agreement) << "</td>";
     for (const std::string& o : KnownOutcomes()) {
       auto it = g.outcomes.find(o);
@@ -377,6 +460,7 @@ Report ComputeReport(ReportInputs inputs) {
   r.by_affordance = AggregateBy(GroupBy::kAffordance, r.checked);
   r.by_category = AggregateBy(GroupBy::kCategory, r.checked);
   r.by_object = AggregateBy(GroupBy::kObject, r.checked);
+  r.function_enabled = r.overall.function_trials > 0;
 
   std::vector<MaskPair> masks;
   std::vector<PosePair> poses;
@@ -412,6 +496,18 @@ std::string GraspRegionNote(const Report& r) {
          "part one holds to use it.";
 }
 
+// What functional success means (function-v1 runs only).
+std::string FunctionNote() {
+  return "Functional success (function-v1) = the grasp held and lets the object do what the "
+         "text asks: for grasp-type words it is affordance-consistent success; for pour, "
+         "contain, cut, stab and pound the functional test run after the shake passed "
+         "(physics README). Its denominator is every trial of the affordance, so it never "
+         "exceeds success; words without a test show \"no test\". Failures: fail_dropped (the "
+         "test shook the object loose), fail_obstructed (the gripper covers the word's region), "
+         "fail_off_region (grasp-type: held off the grasp region), not_tested (the grasp failed "
+         "first, or no ground-truth region).";
+}
+
 }  // namespace
 
 std::string ReportJson(const Report& r) {
@@ -430,17 +526,18 @@ std::string ReportJson(const Report& r) {
               {"binary_version", run.binary_version},
               {"schema_version", r.inputs.run.schema_version},
               {"created_utc", run.created_utc}};
-  j["overall"] = GroupJson(r.overall, "name");
+  j["function_v1"] = r.function_enabled;
+  j["overall"] = GroupJson(r.overall, "name", r.function_enabled);
   j["affordances"] = json::array();
   for (const GroupStats& g : r.by_affordance) {
-    json a = GroupJson(g, "text");
+    json a = GroupJson(g, "text", r.function_enabled);
     a["grasp_region_is_region"] = r.grasp_region_is_region.count(g.name) > 0;
     j["affordances"].push_back(std::move(a));
   }
   j["categories"] = json::array();
-  for (const GroupStats& g : r.by_category) j["categories"].push_back(GroupJson(g, "category"));
+  for (const GroupStats& g : r.by_category) j["categories"].push_back(GroupJson(g, "category", r.function_enabled));
   j["objects"] = json::array();
-  for (const GroupStats& g : r.by_object) j["objects"].push_back(GroupJson(g, "object"));
+  for (const GroupStats& g : r.by_object) j["objects"].push_back(GroupJson(g, "object", r.function_enabled));
   j["object_checks"] = json::array();
   j["warnings"] = json::array();
   for (const ObjectCheckRecord& c : r.inputs.object_checks) {
@@ -500,7 +597,11 @@ std::string TrialsCsv(const Report& r) {
   s << "run,object_id,category,affordance,kind,pose_index,qx,qy,qz,qw,tx,ty,tz,outcome,"
        "contacts_after_close,contacts_matched,share_in_pred,share_in_gt,both_pads_in_pred,"
        "both_pads_in_gt,consistent_success,object_translation_m,object_rotation_rad,sim_time_s,"
-       "wall_time_s,steps\n";
+       "wall_time_s,steps"
+    << (r.function_enabled ? ",function_test,functional_outcome,function_clearance_m,"
+                             "functional_verdict,functional_success"
+                           : "")
+    << "\n";
   for (const CheckedTrial& ct : r.checked) {
     const TrialRecord& t = *ct.trial;
     s << CsvField(r.inputs.run.info.name) << ',' << CsvField(t.key.object_id) << ','
@@ -512,7 +613,15 @@ std::string TrialsCsv(const Report& r) {
       << int(ct.check.both_pads_in_pred) << ',' << int(ct.check.both_pads_in_gt) << ','
       << int(t.success() && ct.check.both_pads_in_gt) << ',' << Fixed(t.object_translation_m, 6)
       << ',' << Fixed(t.object_rotation_rad, 6) << ',' << Fixed(t.sim_time_s, 4) << ','
-      << Fixed(t.wall_time_s, 4) << ',' << t.steps << '\n';
+      << Fixed(t.wall_time_s, 4) << ',' << t.steps;
+    if (r.function_enabled) {
+      const std::optional<std::string> verdict = FunctionalVerdict(ct);
+      s << ',' << CsvField(t.function_test) << ',' << t.functional_outcome << ','
+        << (std::isnan(t.function_clearance_m) ? "" : Fixed(t.function_clearance_m, 6)) << ','
+        << verdict.value_or("") << ','
+        << (verdict ? std::to_string(int(*verdict == kFunctionalPass)) : "");
+    }
+    s << '\n';
   }
   return s.str();
 }
@@ -529,16 +638,27 @@ std::string SummaryMarkdown(const Report& r) {
   const GroupStats& o = r.overall;
   s << "**" << o.trials << " trials**: success " << Percent(o.success.rate) << " "
     << Interval(o.success) << ", affordance-consistent success "
-    << Percent(o.consistent_success.rate) << " " << Interval(o.consistent_success)
-    << " (Wilson 95%).\n\n";
+    << Percent(o.consistent_success.rate) << " " << Interval(o.consistent_success);
+  if (r.function_enabled) {
+    s << ", functional success " << Percent(o.functional_success.rate) << " "
+      << Interval(o.functional_success) << " (function-v1, over the "
+      << o.functional_success.n << " trials with a functional test)";
+  }
+  s << " (Wilson 95%).\n\n";
   auto table = [&](const std::vector<GroupStats>& groups, const char* col) {
-    s << "| " << col << " | trials | success | 95% | consistent | 95% | in pred | in GT |\n";
-    s << "|---|---:|---:|---:|---:|---:|---:|---:|\n";
+    const bool f = r.function_enabled;
+    s << "| " << col << " | trials | success | 95% | consistent | 95% | "
+      << (f ? "functional | 95% | " : "") << "in pred | in GT |\n";
+    s << "|---|---:|---:|---:|---:|---:|" << (f ? "---:|---:|" : "") << "---:|---:|\n";
     for (const GroupStats& g : groups) {
       s << "| " << MdEscape(g.name) << " | " << g.trials << " | " << Percent(g.success.rate)
         << " | " << Interval(g.success) << " | " << Percent(g.consistent_success.rate) << " | "
-        << Interval(g.consistent_success) << " | " << Percent(g.contact_in_pred) << " | "
-        << Percent(g.contact_in_gt) << " |\n";
+        << Interval(g.consistent_success) << " | ";
+      if (f) {
+        s << (g.functional_success.n > 0 ? Percent(g.functional_success.rate) : "no test")
+          << " | " << (g.functional_success.n > 0 ? Interval(g.functional_success) : "") << " | ";
+      }
+      s << Percent(g.contact_in_pred) << " | " << Percent(g.contact_in_gt) << " |\n";
     }
     s << "\n";
   };
@@ -546,6 +666,26 @@ std::string SummaryMarkdown(const Report& r) {
   table(r.by_affordance, "affordance");
   if (!r.grasp_region_is_region.empty()) {
     s << GraspRegionNote(r) << "\n\n";
+  }
+  if (r.function_enabled) {
+    s << FunctionNote() << "\n\n## Functional outcomes (function-v1)\n\n| affordance |";
+    for (const std::string& v : KnownFunctionalVerdicts()) s << " " << v << " |";
+    s << "\n|---|";
+    for (size_t i = 0; i < KnownFunctionalVerdicts().size(); ++i) s << "---:|";
+    s << "\n";
+    for (const GroupStats& g : r.by_affordance) {
+      s << "| " << MdEscape(g.name) << " |";
+      if (g.functional_success.n == 0) {
+        for (size_t i = 0; i < KnownFunctionalVerdicts().size(); ++i) s << " - |";
+      } else {
+        for (const std::string& v : KnownFunctionalVerdicts()) {
+          const auto it = g.functional_outcomes.find(v);
+          s << " " << (it == g.functional_outcomes.end() ? 0 : it->second) << " |";
+        }
+      }
+      s << "\n";
+    }
+    s << "\n";
   }
   s << "## Per category\n\n";
   table(r.by_category, "category");
@@ -613,6 +753,10 @@ std::string ReportHtml(const Report& r, const std::vector<Picture>& pictures) {
   card(Percent(o.success.rate), "success " + Interval(o.success));
   card(Percent(o.consistent_success.rate),
        "affordance-consistent success " + Interval(o.consistent_success));
+  if (r.function_enabled) {
+    card(Percent(o.functional_success.rate),
+         "functional success (function-v1) " + Interval(o.functional_success));
+  }
   card(Percent(o.contact_in_gt), "contact impulse in GT grasp region");
   card(Percent(r.affordance.miou_texts), "mIoU of predicted maps (mean over texts)");
   h << "</div><p class='note'>Intervals are Wilson 95% score intervals (in %). "
@@ -620,17 +764,20 @@ std::string ReportHtml(const Report& r, const std::vector<Picture>& pictures) {
        "(contacts after the close, each matched to the nearest cloud point within 5 "
        "mm).</p></section>";
 
-  h << "<section id='affordances'><h2>Per affordance</h2>" << RateChartSvg(r.by_affordance)
-    << GroupTableHtml(r.by_affordance, "affordance", true)
+  h << "<section id='affordances'><h2>Per affordance</h2>"
+    << RateChartSvg(r.by_affordance, r.function_enabled)
+    << GroupTableHtml(r.by_affordance, "affordance", true, r.function_enabled)
     << "<p class='note'>kind: <i>grasp</i> words are a grasp (the text's region is where to "
        "hold); <i>function</i> words name what a part does, so contacts are expected in the GT "
        "grasp region and <i>not</i> in the predicted function region.</p>";
   if (!r.grasp_region_is_region.empty()) {
     h << "<p class='note'>" << HtmlEscape(GraspRegionNote(r)) << "</p>";
   }
+  if (r.function_enabled) h << "<p class='note'>" << HtmlEscape(FunctionNote()) << "</p>";
   h << "</section>";
-  h << "<section id='categories'><h2>Per category</h2>" << RateChartSvg(r.by_category)
-    << GroupTableHtml(r.by_category, "category", false) << "</section>";
+  h << "<section id='categories'><h2>Per category</h2>"
+    << RateChartSvg(r.by_category, r.function_enabled)
+    << GroupTableHtml(r.by_category, "category", false, r.function_enabled) << "</section>";
 
   const std::vector<ObjectCheckRecord>& checks = r.inputs.object_checks;
   if (!checks.empty()) {
@@ -688,6 +835,15 @@ std::string ReportHtml(const Report& r, const std::vector<Picture>& pictures) {
   outcome_rows.insert(outcome_rows.end(), r.by_affordance.begin(), r.by_affordance.end());
   h << "<section id='outcomes'><h2>Outcome breakdown</h2>" << OutcomeChartSvg(outcome_rows)
     << "</section>";
+  if (r.function_enabled) {
+    h << "<section id='functional'><h2>Functional outcomes (function-v1)</h2>"
+      << FunctionalChartSvg(outcome_rows)
+      << "<p class='note'>Why functional tests failed, over each affordance's trials with a "
+         "functional test: fail_dropped (the test shook the object loose), fail_obstructed (the "
+         "gripper covers the word's region), fail_off_region (grasp-type words: held off the "
+         "grasp region), not_tested (the grasp failed first, or no ground-truth "
+         "region).</p></section>";
+  }
 
   // Pictures, grouped in order of first appearance.
   std::vector<std::string> groups;
@@ -758,7 +914,8 @@ std::string ReportHtml(const Report& r, const std::vector<Picture>& pictures) {
     << " (object, text) pairs have ground-truth poses.</p></section>";
 
   h << "<section><details><summary>Per object (" << r.by_object.size() << ")</summary>"
-    << GroupTableHtml(r.by_object, "object", false) << "</details></section>";
+    << GroupTableHtml(r.by_object, "object", false, r.function_enabled)
+    << "</details></section>";
   h << "<p class='note'>Store " << HtmlEscape(r.inputs.store_path) << ", run id " << r.inputs.run.id
     << ", schema version " << r.inputs.run.schema_version
     << ". Generated by affordbench report; self-contained (no network).</p>";

@@ -2,7 +2,9 @@
 
 #include <sqlite3.h>
 
+#include <cmath>
 #include <cstring>
+#include <limits>
 #include <map>
 #include <nlohmann/json.hpp>
 
@@ -158,6 +160,17 @@ CREATE TABLE IF NOT EXISTS trial_digests(
   output_digest TEXT NOT NULL);
 )SQL";
 
+// Version 5: the functional test of each trial (function-v1), in a table of its own. A trial
+// without a row (older stores, or a run without function-v1) has the test off.
+constexpr const char* kFunctionSchema = R"SQL(
+CREATE TABLE IF NOT EXISTS trial_functions(
+  trial_id INTEGER PRIMARY KEY REFERENCES trials(trial_id),
+  function_test TEXT NOT NULL,
+  functional_outcome TEXT NOT NULL
+    CHECK(functional_outcome IN ('not_tested', 'pass', 'fail_dropped', 'fail_obstructed')),
+  function_clearance_m REAL);
+)SQL";
+
 // A prepared statement with 1-based binds and 0-based column reads.
 class Stmt {
  public:
@@ -183,6 +196,11 @@ class Stmt {
     Check(sqlite3_bind_double(stmt_, i, v));
     return *this;
   }
+  Stmt& BindNull(int i) {
+    Check(sqlite3_bind_null(stmt_, i));
+    return *this;
+  }
+  bool IsNull(int c) const { return sqlite3_column_type(stmt_, c) == SQLITE_NULL; }
   Stmt& BindBlob(int i, const void* data, size_t bytes) {
     // A zero-length blob must still be a blob, not NULL (the columns are NOT NULL).
     static const char kEmpty = 0;
@@ -344,6 +362,7 @@ ResultsStore::ResultsStore(const std::string& path, Mode mode)
         if (version < 2) Exec(kCrosscheckSchema);
         if (version < 3) Exec(kObjectChecksSchema);
         if (version < 4) Exec(kReplaySchema);
+        if (version < 5) Exec(kFunctionSchema);
         Exec(("PRAGMA user_version = " + std::to_string(kStoreSchemaVersion)).c_str());
         tx.Commit();
         version = kStoreSchemaVersion;
@@ -352,6 +371,8 @@ ResultsStore::ResultsStore(const std::string& path, Mode mode)
     }
     Stmt replay(db_, path_, "SELECT 1 FROM sqlite_master WHERE name = 'trial_digests'");
     has_replay_ = replay.Step();
+    Stmt functions(db_, path_, "SELECT 1 FROM sqlite_master WHERE name = 'trial_functions'");
+    has_functions_ = functions.Step();
   } catch (...) {
     sqlite3_close(db_);
     db_ = nullptr;
@@ -596,6 +617,22 @@ bool ResultsStore::InsertTrialLocked(const TrialRecord& t) {
     d.Bind(3, t.output_digest.empty() ? TrialOutputDigest(t) : t.output_digest);
     d.Step();
   }
+  if (t.function_enabled()) {
+    if (!has_functions_) {
+      throw InputError(path_, "trial_functions",
+                       "this store predates schema version 5 and was opened read-only");
+    }
+    Stmt f(db_, path_,
+           "INSERT INTO trial_functions(trial_id, function_test, functional_outcome, "
+           "function_clearance_m) VALUES (?,?,?,?)");
+    f.Bind(1, trial_id).Bind(2, t.function_test).Bind(3, t.functional_outcome);
+    if (std::isnan(t.function_clearance_m)) {
+      f.BindNull(4);  // not measured
+    } else {
+      f.Bind(4, t.function_clearance_m);
+    }
+    f.Step();
+  }
   return true;
 }
 
@@ -674,6 +711,21 @@ std::vector<TrialRecord> ResultsStore::LoadTrials(int64_t run_id) const {
     k.impulse = c.Real(9);
     TrialRecord& t = trials[it->second];
     (c.Text(1) == "final" ? t.contacts_final : t.contacts_after_close).push_back(k);
+  }
+  if (has_functions_) {
+    Stmt f(db_, path_,
+           "SELECT f.trial_id, f.function_test, f.functional_outcome, f.function_clearance_m "
+           "FROM trial_functions f JOIN trials t ON t.trial_id = f.trial_id WHERE t.run_id = ?");
+    f.Bind(1, run_id);
+    while (f.Step()) {
+      auto it = by_id.find(f.Int(0));
+      if (it == by_id.end()) continue;
+      TrialRecord& t = trials[it->second];
+      t.function_test = f.Text(1);
+      t.functional_outcome = f.Text(2);
+      t.function_clearance_m =
+          f.IsNull(3) ? std::numeric_limits<double>::quiet_NaN() : f.Real(3);
+    }
   }
   // A trial of an older store has no stored output digest: it is recomputed from the stored
   // columns (the same values, so the same digest); its input digest stays empty.

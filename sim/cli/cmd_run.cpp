@@ -105,10 +105,12 @@ void AddRunCommands(CLI::App& app, int& exit_code) {
       "bench",
       "Regression benchmark: run a scenario afresh (or take a stored run, --store) and compare "
       "it with a baseline: replay digests first (bit-identical, or the first differing trials), "
-      "then the (object, query) pairs and trial counts (exactly), per-affordance success and "
-      "consistent success (two-sided Fisher exact tests, Holm), map IoU (either way) and speed "
+      "then the (object, query) pairs and trial counts (exactly), per-affordance success, "
+      "consistent success and (function-v1) functional success (two-sided Fisher exact tests, "
+      "Holm), map IoU (either way) and speed "
       "in calibration units. Exit 1 if anything changed beyond chance or tolerance; exit 2 if "
-      "the baseline was recorded with another protocol or physics version.");
+      "the baseline was recorded with another protocol or physics version, or with the "
+      "functional test (function-v1) on one side only.");
   AddRunOptions(bench, bench_args->run);
   bench->add_option("--baseline", bench_args->baseline, "baseline JSON")->required();
   bench->add_option("--store", bench_args->store,
@@ -137,7 +139,8 @@ void AddRunCommands(CLI::App& app, int& exit_code) {
     std::optional<metrics::BenchFacts> baseline;
     if (!args.update_baseline) {  // fail before running
       baseline = metrics::BenchFactsFromJson(ReadFileOrThrow(args.baseline), args.baseline);
-      metrics::CheckComparable(*baseline, args.baseline, scenario.protocol.name, kPhysicsVersion);
+      metrics::CheckComparable(*baseline, args.baseline, scenario.protocol.name, kPhysicsVersion,
+                               scenario.protocol.function.enabled);
       if (baseline->scenario != scenario.name) {
         throw InputError(
             args.baseline, "scenario",
@@ -155,7 +158,8 @@ void AddRunCommands(CLI::App& app, int& exit_code) {
       return;
     }
     // A stored run may have been made by another build: its own versions count.
-    metrics::CheckComparable(*baseline, args.baseline, now.protocol_name, now.physics_version);
+    metrics::CheckComparable(*baseline, args.baseline, now.protocol_name, now.physics_version,
+                             now.function_v1);
     const metrics::BenchVerdict verdict = metrics::CompareBench(*baseline, now, args.options);
     std::printf("\nbench against %s\n%s\n", args.baseline.c_str(), verdict.text.c_str());
     if (verdict.failures.empty()) {

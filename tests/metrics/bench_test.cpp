@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 #include <sqlite3.h>
 
+#include <nlohmann/json.hpp>
 #include <string>
 
 #include "affordbench/core/error.h"
@@ -120,8 +121,9 @@ TEST(Statistics, SmallestDetectableChangeIsTheFirstSignificantCount) {
 constexpr const char* kGripperHash = "gripper-hash";
 
 // A complete schema-v3 run: objects mug_1 and knife_1, texts grasp and cut, `poses` trials per
-// pair (success on even pose indices), as the runner writes it.
-void MakeBenchStore(const std::string& path, int poses = 10) {
+// pair (success on even pose indices), as the runner writes it. With `function` (function-v1
+// on), cut's held trials pass their test on pose indices 0, 4, 8 and are dropped otherwise.
+void MakeBenchStore(const std::string& path, int poses = 10, bool function = false) {
   ResultsStore store(path);
   const RunInfo info = TestRun();
   const int64_t run = store.OpenRun(info);
@@ -150,6 +152,13 @@ void MakeBenchStore(const std::string& path, int poses = 10) {
       store.PutAffordanceMap(run, map);
       for (int i = 0; i < poses; ++i) {
         TrialRecord t = TestTrial(run, object, text, i);
+        if (function) {
+          t.function_test = text == "cut" ? "cut" : kFunctionTestGraspType;
+          if (text == "cut" && t.success()) {
+            t.functional_outcome = i % 4 == 0 ? kFunctionalPass : kFunctionalFailDropped;
+            t.function_clearance_m = 0.015;
+          }
+        }
         t.input_digest = TrialInputDigest("asset-" + object, kGripperHash, info.protocol, t.X_OG);
         t.output_digest = TrialOutputDigest(t);
         store.InsertTrial(t);
@@ -306,12 +315,68 @@ TEST_F(BenchChecks, AnotherProtocolOrPhysicsVersionIsRefused) {
               HasSubstr("not comparable"));
 }
 
+TEST(Bench, FunctionalSuccessIsGuardedByTheSameFisherTest) {
+  TempDir dir;
+  MakeBenchStore(dir / "f.sqlite", 10, true);
+  const BenchFacts base = LoadBenchFacts(dir / "f.sqlite", "run-a");
+  EXPECT_TRUE(base.function_v1);
+  ASSERT_EQ(base.affordances[0].text, "cut");
+  EXPECT_EQ(base.affordances[0].function_tested, 20);
+  EXPECT_EQ(base.affordances[0].functional, 6);  // poses 0, 4, 8 of both objects
+  // grasp-type: functional success is consistent success.
+  EXPECT_EQ(base.affordances[1].functional, base.affordances[1].consistent);
+  const BenchFacts back = BenchFactsFromJson(BenchFactsToJson(base), "f.json");
+  EXPECT_TRUE(back.function_v1);
+  EXPECT_EQ(back.affordances[0].functional, 6);
+  EXPECT_EQ(back.affordances[0].function_tested, 20);
+  BenchVerdict v = CompareBench(back, base, {});
+  EXPECT_TRUE(v.failures.empty()) << v.text;
+  EXPECT_THAT(v.text, HasSubstr("cut                functional"));
+  EXPECT_THAT(v.text, HasSubstr("shake-v2 + function-v1"));
+  BenchFacts now = base;
+  now.affordances[0].functional = 0;  // 6/20 -> 0/20, p = 0.02 alone; Holm over 6 tests
+  now.affordances[0].successes = 10;
+  now.affordances[0].function_tested = 20;
+  v = CompareBench(base, now, {0.2});
+  EXPECT_THAT(v.failures.empty() ? "" : v.failures[0],
+              HasSubstr("cut functional worse: 6/20  30.0% -> 0/20   0.0%"));
+  // The digests of a run with the test depend on its verdicts; without it they do not.
+  MakeBenchStore(dir / "off.sqlite");
+  EXPECT_NE(LoadBenchFacts(dir / "off.sqlite", "run-a").run_digest, base.run_digest);
+}
+
+TEST(Bench, ABaselineWithFunctionV1OnOneSideOnlyIsRefused) {
+  TempDir dir;
+  MakeBenchStore(dir / "on.sqlite", 4, true);
+  MakeBenchStore(dir / "off.sqlite", 4);
+  const BenchFacts on = LoadBenchFacts(dir / "on.sqlite", "run-a");
+  const BenchFacts off = LoadBenchFacts(dir / "off.sqlite", "run-a");
+  EXPECT_FALSE(off.function_v1);
+  EXPECT_NO_THROW(CheckComparable(on, "on.json", "shake-v2", 2, true));
+  EXPECT_NO_THROW(CheckComparable(off, "off.json", "shake-v2", 2, false));
+  EXPECT_THAT(ErrorOf([&] { CheckComparable(on, "on.json", "shake-v2", 2, false); }),
+              HasSubstr("on.json: protocol.function_v1: recorded with the functional test "
+                        "(function-v1) enabled; this run has it off"));
+  EXPECT_THAT(ErrorOf([&] { CheckComparable(off, "off.json", "shake-v2", 2, true); }),
+              HasSubstr("recorded with the functional test (function-v1) off; this run has it "
+                        "enabled"));
+  // A version-2 baseline predates function-v1: read as off.
+  nlohmann::json doc = nlohmann::json::parse(BenchFactsToJson(off));
+  doc["version"] = 2;
+  doc["protocol"].erase("function_v1");
+  const BenchFacts v2 = BenchFactsFromJson(doc.dump(), "v2.json");
+  EXPECT_FALSE(v2.function_v1);
+  EXPECT_EQ(v2.run_digest, off.run_digest);
+  EXPECT_THAT(ErrorOf([&] { CheckComparable(v2, "v2.json", "shake-v2", 2, true); }),
+              HasSubstr("not comparable"));
+}
+
 TEST(Bench, ABaselineOfTheOldFormatOrMalformedIsAClearError) {
   EXPECT_THAT(ErrorOf([] {
                 BenchFactsFromJson(R"({"format": "affordbench-bench-baseline", "version": 1})",
                                    "old.json");
               }),
-              HasSubstr("old.json: version: is 1, this affordbench reads version 2"));
+              HasSubstr("old.json: version: is 1, this affordbench reads version 3"));
   EXPECT_THAT(ErrorOf([] { BenchFactsFromJson("{\"format\": 3", "broken.json"); }),
               HasSubstr("broken.json"));
   EXPECT_THAT(ErrorOf([] {

@@ -22,8 +22,9 @@ std::string Slurp(const std::string& path) {
   return s.str();
 }
 
-// A store with two objects, two texts (one grasp-type, one function-type) and 6 trials.
-std::string MakeStore(const TempDir& dir) {
+// A store with two objects, two texts (one grasp-type, one function-type) and 6 trials. With
+// `function`, the run had function-v1 enabled: the held cut trial failed its test obstructed.
+std::string MakeStore(const TempDir& dir, bool function = false) {
   const std::string path = dir / "results.sqlite";
   ResultsStore store(path);
   const int64_t run = store.OpenRun(TestRun());
@@ -61,6 +62,13 @@ std::string MakeStore(const TempDir& dir) {
     b.p_O = Eigen::Vector3d(x1, 0, 0);
     b.impulse = 1;
     t.contacts_after_close = {a, b};
+    if (function) {
+      t.function_test = text == "cut" ? "cut" : kFunctionTestGraspType;
+      if (text == "cut" && outcome == kOutcomeSuccess) {
+        t.functional_outcome = kFunctionalFailObstructed;
+        t.function_clearance_m = 0.004;
+      }
+    }
     store.InsertTrial(t);
   };
   // grasp the handle: 2 successes, one with both pads on points 0/1 (GT grasp region), one slip.
@@ -156,6 +164,71 @@ TEST(Report, WritesJsonCsvMarkdownAndHtmlWithARowPerAffordance) {
   const std::string csv = Slurp(out + "/trials.csv");
   EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), 7);  // header + 6 trials
   EXPECT_NE(Slurp(out + "/summary.md").find("| grasp the handle | 3 | 66.7%"), std::string::npos);
+}
+
+TEST(Report, WithoutFunctionV1NoReportShowsFunctionalSuccess) {
+  TempDir dir;
+  const Report r = ComputeReport(LoadReportInputs(MakeStore(dir)));
+  EXPECT_FALSE(r.function_enabled);
+  EXPECT_EQ(r.by_affordance[0].functional_success.n, 0);
+  const nlohmann::json j = nlohmann::json::parse(ReportJson(r));
+  EXPECT_EQ(j["function_v1"], false);
+  EXPECT_FALSE(j["affordances"][0].contains("functional_success_rate"));
+  EXPECT_EQ(TrialsCsv(r).find("function"), std::string::npos);
+  EXPECT_EQ(SummaryMarkdown(r).find("unctional"), std::string::npos);
+  EXPECT_EQ(ReportHtml(r, {}).find("unctional"), std::string::npos);
+}
+
+TEST(Report, WithFunctionV1EveryFormatShowsFunctionalSuccessAndWhyTestsFailed) {
+  TempDir dir;
+  const Report r = ComputeReport(LoadReportInputs(MakeStore(dir, true)));
+  ASSERT_TRUE(r.function_enabled);
+  const GroupStats& cut = r.by_affordance[0];
+  const GroupStats& grasp = r.by_affordance[1];
+  // cut: held once on the handle (consistent) but the test failed obstructed; the other two
+  // never held, so they were not tested. Denominator: all three trials.
+  EXPECT_EQ(cut.success.k, 1);
+  EXPECT_EQ(cut.consistent_success.k, 1);
+  EXPECT_EQ(cut.functional_success.k, 0);
+  EXPECT_EQ(cut.functional_success.n, 3);
+  EXPECT_EQ(cut.functional_outcomes.at("fail_obstructed"), 1);
+  EXPECT_EQ(cut.functional_outcomes.at("not_tested"), 2);
+  // grasp-type: functional success is consistent success; the held off-region grasp says so.
+  EXPECT_EQ(grasp.functional_success.k, grasp.consistent_success.k);
+  EXPECT_EQ(grasp.functional_success.n, 3);
+  EXPECT_EQ(grasp.functional_outcomes.at("pass"), 1);
+  EXPECT_EQ(grasp.functional_outcomes.at("fail_off_region"), 1);
+  EXPECT_EQ(grasp.functional_outcomes.at("not_tested"), 1);
+  EXPECT_EQ(r.overall.functional_success.k, 1);
+  EXPECT_EQ(r.overall.functional_success.n, 6);
+
+  const nlohmann::json j = nlohmann::json::parse(ReportJson(r));
+  EXPECT_EQ(j["function_v1"], true);
+  EXPECT_EQ(j["affordances"][0]["functional_success_rate"], 0.0);
+  EXPECT_EQ(j["affordances"][0]["functional_tested"], 3);
+  EXPECT_EQ(j["affordances"][0]["functional_outcomes"]["fail_obstructed"], 1);
+  EXPECT_DOUBLE_EQ(j["affordances"][1]["functional_success_rate"].get<double>(), 1.0 / 3);
+  EXPECT_TRUE(j["affordances"][1]["functional_success_wilson95"].is_array());
+
+  const std::string csv = TrialsCsv(r);
+  EXPECT_NE(csv.find(",steps,function_test,functional_outcome,function_clearance_m,"
+                     "functional_verdict,functional_success\n"),
+            std::string::npos);
+  EXPECT_NE(csv.find(",cut,fail_obstructed,0.004000,fail_obstructed,0\n"), std::string::npos);
+  EXPECT_NE(csv.find(",grasp-type,not_tested,,fail_off_region,0\n"), std::string::npos);
+
+  const std::string md = SummaryMarkdown(r);
+  EXPECT_NE(md.find("| consistent | 95% | functional | 95% |"), std::string::npos);
+  EXPECT_NE(md.find("| cut | 3 | 33.3% | [6.1, 79.2] | 33.3% | [6.1, 79.2] | 0.0% | [0.0, 56.1] |"),
+            std::string::npos)
+      << md;
+  EXPECT_NE(md.find("functional success 16.7%"), std::string::npos);
+  EXPECT_NE(md.find("| cut | 0 | 0 | 1 | 0 | 2 |"), std::string::npos) << md;
+
+  const std::string html = ReportHtml(r, {});
+  EXPECT_NE(html.find("functional success <span class='ci'>[95%]</span>"), std::string::npos);
+  EXPECT_NE(html.find("<h2>Functional outcomes (function-v1)</h2>"), std::string::npos);
+  EXPECT_NE(html.find("cut: fail_obstructed 1/3"), std::string::npos);
 }
 
 TEST(Report, ARunWithoutTrialsStillWritesEveryFile) {

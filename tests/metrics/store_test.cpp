@@ -6,9 +6,12 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <cmath>
 #include <fstream>
+#include <map>
 
 #include "affordbench/core/error.h"
+#include "affordbench/metrics/digest.h"
 #include "metrics/test_fixtures.h"
 
 namespace affordbench::metrics {
@@ -106,6 +109,92 @@ TEST(ResultsStore, CloudsAndMapsRoundTrip) {
   EXPECT_EQ(maps[0].gt_grasp_region, m.gt_grasp_region);
   EXPECT_EQ(maps[0].gt_poses, m.gt_poses);
   EXPECT_TRUE(maps[0].predicted_poses.empty());
+}
+
+// Schema v5: each trial's functional test (function-v1) round-trips; a trial run without it
+// reads back with the test off.
+TEST(ResultsStore, FunctionalOutcomesRoundTripAndATrialWithoutTheTestReadsOff) {
+  TempDir dir;
+  ResultsStore store(dir / "r.sqlite");
+  EXPECT_EQ(testing::UserVersion(dir / "r.sqlite"), 5);
+  const int64_t run = store.OpenRun(TestRun());
+  TrialRecord pour = TestTrial(run, "mug_1", "pour", 0);
+  pour.function_test = "pour";
+  pour.functional_outcome = kFunctionalFailObstructed;
+  pour.function_clearance_m = 0.0031;
+  pour.output_digest = TrialOutputDigest(pour);
+  TrialRecord grasp = TestTrial(run, "mug_1", "grasp", 1);
+  grasp.function_test = kFunctionTestGraspType;  // not tested: clearance not measured (NaN)
+  grasp.output_digest = TrialOutputDigest(grasp);
+  const TrialRecord off = TestTrial(run, "mug_1", "open", 2);
+  for (const TrialRecord* t : {&pour, &grasp, &off}) ASSERT_TRUE(store.InsertTrial(*t));
+  std::map<std::string, TrialRecord> back;
+  for (const TrialRecord& t : store.LoadTrials(run)) back[t.key.affordance] = t;
+  ASSERT_EQ(back.size(), 3u);
+  EXPECT_EQ(back["pour"].function_test, "pour");
+  EXPECT_EQ(back["pour"].functional_outcome, "fail_obstructed");
+  EXPECT_DOUBLE_EQ(back["pour"].function_clearance_m, 0.0031);
+  EXPECT_EQ(back["pour"].output_digest, TrialOutputDigest(back["pour"]));
+  EXPECT_EQ(back["pour"].output_digest, pour.output_digest);
+  EXPECT_EQ(back["grasp"].function_test, "grasp-type");
+  EXPECT_EQ(back["grasp"].functional_outcome, "not_tested");
+  EXPECT_TRUE(std::isnan(back["grasp"].function_clearance_m));
+  EXPECT_EQ(back["grasp"].output_digest, grasp.output_digest);
+  EXPECT_FALSE(back["open"].function_enabled());
+  EXPECT_EQ(back["open"].functional_outcome, "not_tested");
+  // The verdict enters the output digest only when the test ran.
+  TrialRecord stripped = pour;
+  stripped.function_test = kFunctionTestNone;
+  EXPECT_NE(TrialOutputDigest(stripped), pour.output_digest);
+  stripped.functional_outcome = kFunctionalPass;
+  EXPECT_EQ(TrialOutputDigest(stripped), TrialOutputDigest(TestTrial(run, "mug_1", "pour", 0)));
+}
+
+// A schema-v4 store (before trial_functions) reads with every trial's function test off, and
+// opened for writing gains the table without touching its trials.
+TEST(ResultsStore, AVersion4StoreReadsWithEveryFunctionTestOff) {
+  TempDir dir;
+  const std::string path = dir / "v4.sqlite";
+  std::string digest;
+  {
+    ResultsStore store(path);
+    const int64_t run = store.OpenRun(TestRun());
+    const TrialRecord t = TestTrial(run, "mug_1", "pour", 0);
+    digest = TrialOutputDigest(t);
+    ASSERT_TRUE(store.InsertTrial(t));
+  }
+  // What a version-4 binary wrote: the same tables but trial_functions, user_version 4.
+  sqlite3* db = nullptr;
+  ASSERT_EQ(sqlite3_open(path.c_str(), &db), SQLITE_OK);
+  ASSERT_EQ(sqlite3_exec(db, "DROP TABLE trial_functions; PRAGMA user_version = 4", nullptr,
+                         nullptr, nullptr),
+            SQLITE_OK);
+  sqlite3_close(db);
+  {
+    ResultsStore store(path, ResultsStore::Mode::kReadOnly);
+    const std::vector<TrialRecord> trials = store.LoadTrials(store.FindRun("").id);
+    ASSERT_EQ(trials.size(), 1u);
+    EXPECT_EQ(trials[0].function_test, kFunctionTestNone);
+    EXPECT_EQ(trials[0].functional_outcome, kFunctionalNotTested);
+    EXPECT_TRUE(std::isnan(trials[0].function_clearance_m));
+    EXPECT_EQ(trials[0].output_digest, digest);
+  }
+  EXPECT_EQ(testing::UserVersion(path), 4);
+  {
+    ResultsStore store(path);  // upgraded in place
+    const int64_t run = store.FindRun("").id;
+    TrialRecord t = TestTrial(run, "mug_1", "pour", 1);
+    t.function_test = "pour";
+    t.functional_outcome = kFunctionalPass;
+    t.function_clearance_m = 0.02;
+    ASSERT_TRUE(store.InsertTrial(t));
+    const std::vector<TrialRecord> trials = store.LoadTrials(run);
+    ASSERT_EQ(trials.size(), 2u);
+    EXPECT_FALSE(trials[0].function_enabled());
+    EXPECT_EQ(trials[0].output_digest, digest);
+    EXPECT_EQ(trials[1].functional_outcome, kFunctionalPass);
+  }
+  EXPECT_EQ(testing::UserVersion(path), 5);
 }
 
 TEST(ResultsStore, NewerSchemaVersionIsAClearInputError) {

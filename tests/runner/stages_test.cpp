@@ -6,6 +6,7 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -435,6 +436,113 @@ TEST(RunTrials, TheFirstErrorStopsTheWorkersAndIsRethrownAsIs) {
     EXPECT_THAT(e.what(), HasSubstr("disk full"));
   }
   EXPECT_EQ(calls, 1);
+}
+
+// function-v1 end to end through the trial stage: a mug's verified handle grasps (the ground
+// truth of pour and grasp) trialled for `pour` and `grasp` with the test enabled, stored, read
+// back and reported.
+TEST(RunTrials, WithFunctionV1EveryRecordCarriesItsTestAndTheStatsAddUp) {
+  Scenario s = TestScenario(
+      "objects:\n  - generated: {category: mug, seed: 3}\nqueries: [grasp, pour]\n"
+      "ground_truth_candidates: 12\nprotocol: {function: {enabled: true}}\n");
+  ASSERT_TRUE(s.protocol.function.enabled);
+  std::vector<RunObject> objects = MaterializeObjects(s);
+  MakeClouds(objects);
+  const QueryPlan plan = PlanQueries(s, objects);
+  const PosesByPair truth = VerifyGroundTruthPoses(s, objects, plan, *Gripper(), {}, 2, false);
+  AffordanceMaps maps;
+  for (const QueryPair& pair : plan.pairs) {
+    const std::string& text = s.queries[pair.query].text;
+    metrics::AffordanceMapRecord& m = maps[{objects[pair.object].id, text}];
+    m.kind = text == "pour" ? metrics::AffordanceKind::kFunction : metrics::AffordanceKind::kGrasp;
+    m.predicted_poses = truth.at({objects[pair.object].id, text});
+    ASSERT_FALSE(m.predicted_poses.empty()) << text;
+  }
+  const std::vector<TrialJob> jobs = PlanTrials(s, objects, plan, maps, 1, {});
+  EXPECT_EQ(FunctionTestOf(jobs.front()), "grasp-type");
+  EXPECT_EQ(FunctionTestOf(jobs.back()), "pour");
+
+  TempDir dir;
+  const std::string path = dir / "results.sqlite";
+  {
+    metrics::ResultsStore store(path);
+    const int64_t run = store.OpenRun(MakeRunInfo(s, "function", "ckpt"));
+    for (const RunObject& object : objects) {
+      store.PutObjectCloud(run, {object.id, object.category, object.cloud.points});
+    }
+    for (const QueryPair& pair : plan.pairs) {
+      const std::string& text = s.queries[pair.query].text;
+      metrics::AffordanceMapRecord m = maps.at({objects[pair.object].id, text});
+      m.object_id = objects[pair.object].id;
+      m.text = text;
+      const AffordanceLabels& labels = objects[pair.object].cloud.affordances[pair.gt_affordance];
+      m.predicted = m.gt_region = labels.region;
+      m.gt_grasp_region = labels.grasp_region;
+      store.PutAffordanceMap(run, m);
+    }
+    RunTrials(
+        *Gripper(), s.protocol, objects, jobs, run, 2,
+        [&store](const metrics::TrialRecord& r) { store.InsertTrial(r); }, false);
+  }
+  const metrics::Report report = metrics::ComputeReport(metrics::LoadReportInputs(path));
+  ASSERT_EQ(report.inputs.trials.size(), jobs.size());
+  EXPECT_TRUE(report.function_enabled);
+  int pour_tested = 0;
+  for (const metrics::TrialRecord& t : report.inputs.trials) {
+    EXPECT_EQ(t.function_test, t.key.affordance == "pour" ? "pour" : "grasp-type");
+    if (t.key.affordance == "grasp" || !t.success()) {
+      EXPECT_EQ(t.functional_outcome, metrics::kFunctionalNotTested);
+    } else {
+      ++pour_tested;  // held pour grasps ran the test and measured the clearance
+      EXPECT_NE(t.functional_outcome, metrics::kFunctionalNotTested);
+      EXPECT_TRUE(std::isfinite(t.function_clearance_m));
+    }
+  }
+  EXPECT_GT(pour_tested, 0);
+  ASSERT_EQ(report.by_affordance.size(), 2u);
+  for (const metrics::GroupStats& g : report.by_affordance) {
+    EXPECT_EQ(g.function_trials, g.trials) << g.name;
+    EXPECT_EQ(g.functional_success.n, g.trials) << g.name;  // both words have a test
+    EXPECT_LE(g.functional_success.k, g.success.k) << g.name;
+    int64_t verdicts = 0;
+    for (const auto& [verdict, count] : g.functional_outcomes) verdicts += count;
+    EXPECT_EQ(verdicts, g.trials) << g.name;
+    EXPECT_EQ(g.functional_outcomes.at(metrics::kFunctionalNotTested),
+              g.trials - g.success.k) << g.name;
+  }
+  // Grasp-type: functional success is affordance-consistent success.
+  EXPECT_EQ(report.by_affordance[0].name, "grasp");
+  EXPECT_EQ(report.by_affordance[0].functional_success.k,
+            report.by_affordance[0].consistent_success.k);
+  // Handle grasps leave the rim free: most held ones pour.
+  const metrics::GroupStats& pour = report.by_affordance[1];
+  EXPECT_GT(pour.functional_outcomes.at(metrics::kFunctionalPass), 0);
+  const std::vector<AffordanceRow> rows = SummariseRun(report);
+  EXPECT_EQ(rows[1].functional, pour.functional_success.k);
+  EXPECT_EQ(rows[1].function_tested, pour.trials);
+
+  // The same jobs with the test off: no function test on any record, and the shake's verdicts
+  // and every other output unchanged.
+  Scenario off = s;
+  off.protocol.function.enabled = false;
+  std::map<metrics::TrialKey, metrics::TrialRecord> off_records;
+  std::mutex mutex;
+  RunTrials(
+      *Gripper(), off.protocol, objects, jobs, 1, 2,
+      [&](const metrics::TrialRecord& r) {
+        std::lock_guard<std::mutex> lock(mutex);
+        off_records[r.key] = r;
+      },
+      false);
+  for (const metrics::TrialRecord& on : report.inputs.trials) {
+    const metrics::TrialRecord& r = off_records.at(on.key);
+    EXPECT_EQ(r.function_test, metrics::kFunctionTestNone);
+    EXPECT_EQ(r.outcome, on.outcome);
+    EXPECT_EQ(r.contacts_final.size(), on.contacts_final.size());
+    EXPECT_EQ(r.object_translation_m, on.object_translation_m);
+    EXPECT_EQ(r.output_digest, metrics::TrialOutputDigest(r));
+    EXPECT_NE(r.output_digest, on.output_digest);  // the verdict enters only when enabled
+  }
 }
 
 // --- SummariseRun and WriteRunReport ---

@@ -26,11 +26,12 @@ std::shared_ptr<engine::Model> TinyModel() {
 }
 
 // A scenario file written to `dir` (RunScenario reads its text for the run's hash).
-Scenario WriteScenario(const TempDir& dir, const std::string& model_path) {
+Scenario WriteScenario(const TempDir& dir, const std::string& model_path,
+                       const std::string& extra = "") {
   const std::string yaml = "name: tiny\nseed: 3\nmodel: " + model_path +
                            "\nobjects:\n  - generated: {category: mug, count: 2, seed: 9}\n"
                            "queries: [grasp, pour, cut]\nposes_per_query: 3\n"
-                           "sampler: {name: ddim, steps: 5}\n";
+                           "sampler: {name: ddim, steps: 5}\n" + extra;
   std::ofstream(dir / "tiny.yaml") << yaml;
   return LoadScenario(dir / "tiny.yaml");
 }
@@ -90,6 +91,37 @@ TEST(RunScenario, RunsEveryStageAndAResumedRunOnlyReportsWhatIsStored) {
   EXPECT_EQ(resumed.trials_total, 12);
   EXPECT_EQ(resumed.trials_run_now, 0);
   EXPECT_EQ(resumed.affordances[1].successes, first.affordances[1].successes);
+}
+
+TEST(RunScenario, WithFunctionV1TheRunStoresAndReportsEveryTrialsFunctionalTest) {
+  TempDir dir;
+  TinyModel()->Save(dir / "tiny.abck");
+  const Scenario s =
+      WriteScenario(dir, dir / "tiny.abck", "protocol: {function: {enabled: true}}\n");
+  ASSERT_TRUE(s.protocol.function.enabled);
+  RunOptions options;
+  options.out_dir = dir / "out";
+  options.threads = 2;
+  options.progress = false;
+  const RunSummary summary = RunScenario(s, options);
+  EXPECT_EQ(summary.trials_total, 12);
+  ASSERT_EQ(summary.affordances.size(), 2u);
+  for (const AffordanceRow& row : summary.affordances) {
+    EXPECT_EQ(row.function_trials, row.trials) << row.text;
+    EXPECT_EQ(row.function_tested, row.trials) << row.text;  // grasp-type and pour both have one
+    EXPECT_LE(row.functional, row.successes) << row.text;
+    long verdicts = 0;
+    for (const auto& [verdict, count] : row.functional_outcomes) verdicts += count;
+    EXPECT_EQ(verdicts, row.trials) << row.text;
+  }
+  const metrics::ResultsStore store(summary.store_path, metrics::ResultsStore::Mode::kReadOnly);
+  for (const metrics::TrialRecord& t : store.LoadTrials(store.FindRun("tiny").id)) {
+    EXPECT_EQ(t.function_test, t.key.affordance == "pour" ? "pour" : "grasp-type");
+    if (!t.success()) EXPECT_EQ(t.functional_outcome, metrics::kFunctionalNotTested);
+  }
+  std::ifstream json(dir / "out/report/report.json");
+  const std::string text((std::istreambuf_iterator<char>(json)), {});
+  EXPECT_NE(text.find("\"functional_success_rate\""), std::string::npos);
 }
 
 }  // namespace

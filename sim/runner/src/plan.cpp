@@ -28,7 +28,8 @@ std::vector<TrialJob> PlanTrials(const Scenario& scenario, const std::vector<Run
     const metrics::AffordanceMapRecord& map = maps.at({id, text});
     for (int i = 0; i < static_cast<int>(map.predicted_poses.size()); ++i) {
       if (done.count({run_id, id, text, i})) continue;
-      jobs.push_back({pair.object, text, map.kind, i, map.predicted_poses[i]});
+      jobs.push_back({pair.object, text, map.kind, i, map.predicted_poses[i],
+                      scenario.queries[pair.query].ground_truth, pair.gt_affordance});
     }
   }
   return jobs;

@@ -140,19 +140,47 @@ RunSummary RunScenario(const Scenario& scenario, const RunOptions& options) {
 }
 
 void PrintAffordanceTable(const RunSummary& summary) {
-  std::printf("\n%-22s %-8s %7s  %-22s  %-22s  %s\n", "affordance", "kind", "trials",
-              "success [95% CI]", "consistent [95% CI]", "map IoU");
+  // The third rate only for a run with function-v1 enabled.
+  bool function = false;
+  for (const AffordanceRow& row : summary.affordances) function |= row.function_trials > 0;
+  std::printf("\n%-22s %-8s %7s  %-22s  %-22s  %s", "affordance", "kind", "trials",
+              "success [95% CI]", "consistent [95% CI]", function ? "functional [95% CI]     " : "");
+  std::printf("%s\n", "map IoU");
+  auto rate = [](long k, long n, double lo, double hi) {
+    char text[64];
+    std::snprintf(text, sizeof(text), "%5.1f%% [%4.1f, %5.1f]", 100.0 * k / std::max(1L, n),
+                  100 * lo, 100 * hi);
+    return std::string(text);
+  };
+  std::string why;  // why functional tests failed, per affordance
   for (const AffordanceRow& row : summary.affordances) {
-    char success[64], consistent[64];
-    const double n = std::max<long>(1, row.trials);
-    std::snprintf(success, sizeof(success), "%5.1f%% [%4.1f, %5.1f]", 100.0 * row.successes / n,
-                  100 * row.success_lo, 100 * row.success_hi);
-    std::snprintf(consistent, sizeof(consistent), "%5.1f%% [%4.1f, %5.1f]",
-                  100.0 * row.consistent / n, 100 * row.consistent_lo, 100 * row.consistent_hi);
+    const std::string success = rate(row.successes, row.trials, row.success_lo, row.success_hi);
+    const std::string consistent =
+        rate(row.consistent, row.trials, row.consistent_lo, row.consistent_hi);
+    std::string functional;
+    if (function) {
+      functional = row.function_tested > 0 ? rate(row.functional, row.function_tested,
+                                                   row.functional_lo, row.functional_hi)
+                                           : std::string("no test");
+      char padded[64];
+      std::snprintf(padded, sizeof(padded), "%-22s  ", functional.c_str());
+      functional = padded;
+      if (row.function_tested > 0 && row.functional < row.function_tested) {
+        why += "  " + row.text + ":";
+        for (const auto& [verdict, count] : row.functional_outcomes) {
+          if (verdict != "pass" && count > 0) why += " " + verdict + " " + std::to_string(count);
+        }
+        why += "\n";
+      }
+    }
     char iou[16] = "-";
     if (row.map_iou >= 0) std::snprintf(iou, sizeof(iou), "%5.1f%%", 100 * row.map_iou);
-    std::printf("%-22s %-8s %7ld  %-22s  %-22s  %s\n", row.text.c_str(), row.kind.c_str(),
-                row.trials, success, consistent, iou);
+    std::printf("%-22s %-8s %7ld  %-22s  %-22s  %s%s\n", row.text.c_str(), row.kind.c_str(),
+                row.trials, success.c_str(), consistent.c_str(), functional.c_str(), iou);
+  }
+  if (!why.empty()) {
+    std::printf("\nfunctional tests failed (function-v1; not_tested = the grasp failed first or no ground-truth region):\n%s",
+                why.c_str());
   }
   std::printf("\n%ld trials (%ld run now, %.1f trials/s), median detect %.0f ms, %.1f s in total\n",
               summary.trials_total, summary.trials_run_now, summary.trials_per_s,

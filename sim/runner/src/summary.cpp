@@ -17,6 +17,14 @@ std::vector<AffordanceRow> SummariseRun(const metrics::Report& report) {
     row.success_hi = g.success.hi;
     row.consistent_lo = g.consistent_success.lo;
     row.consistent_hi = g.consistent_success.hi;
+    row.function_trials = g.function_trials;
+    row.function_tested = g.functional_success.n;
+    row.functional = g.functional_success.k;
+    row.functional_lo = g.functional_success.lo;
+    row.functional_hi = g.functional_success.hi;
+    for (const auto& [verdict, count] : g.functional_outcomes) {
+      row.functional_outcomes[verdict] = count;
+    }
     const auto text_metrics = report.affordance.per_text.find(g.name);
     if (text_metrics != report.affordance.per_text.end() && text_metrics->second.iou) {
       row.map_iou = *text_metrics->second.iou;

@@ -1,5 +1,7 @@
 // Stage: the shake-v2 trials of the planned jobs, on worker threads.
 #include <chrono>
+#include <map>
+#include <tuple>
 #include <mutex>
 
 #include "affordbench/core/parallel.h"
@@ -33,11 +35,43 @@ metrics::TrialRecord ToRecord(const TrialResult& result, const metrics::TrialKey
   return record;
 }
 
+// FunctionTestOf's kind.
+FunctionKind KindOfJob(const TrialJob& job) {
+  const FunctionKind kind = FunctionKindOf(job.text);
+  return kind == FunctionKind::kUnknown ? FunctionKindOf(job.ground_truth) : kind;
+}
+
+// The functional test of each (object, ground-truth affordance, kind): the points of the
+// word's region (the labelled cloud's `region`, O frame). Built once, shared by the workers.
+using TaskKey = std::tuple<int, int, FunctionKind>;
+std::map<TaskKey, FunctionTask> FunctionTasks(const std::vector<RunObject>& objects,
+                                              const std::vector<TrialJob>& jobs) {
+  std::map<TaskKey, FunctionTask> tasks;
+  for (const TrialJob& job : jobs) {
+    const FunctionKind kind = KindOfJob(job);
+    const TaskKey key{job.object, job.gt_affordance, kind};
+    if (tasks.count(key)) continue;
+    FunctionTask& task = tasks[key];
+    task.kind = kind;
+    const LabelledCloud& cloud = objects[job.object].cloud;
+    if (job.gt_affordance < 0 || job.gt_affordance >= static_cast<int>(cloud.affordances.size())) {
+      continue;  // no ground truth: no region, not tested
+    }
+    const std::vector<uint8_t>& region = cloud.affordances[job.gt_affordance].region;
+    for (size_t i = 0; i < region.size() && i < cloud.points.size(); ++i) {
+      if (region[i]) task.region_points_O.push_back(cloud.points[i].cast<double>());
+    }
+  }
+  return tasks;
+}
+
 double WallSeconds() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
 }
 
 }  // namespace
+
+std::string FunctionTestOf(const TrialJob& job) { return FunctionKindName(KindOfJob(job)); }
 
 CalibrationTime RunBulletCalibration(const GripperModel& gripper) {
   static const ObjectAsset box = BoxObject(Eigen::Vector3d(0.04, 0.04, 0.04));
@@ -61,6 +95,9 @@ void RunTrials(const GripperModel& gripper, const ProtocolParams& protocol,
   const std::string gripper_hash = GripperHash(gripper);
   const std::string protocol_text = ProtocolToYaml(protocol);
   std::mutex timings_mutex;
+  const bool function_enabled = protocol.function.enabled;
+  const std::map<TaskKey, FunctionTask> tasks =
+      function_enabled ? FunctionTasks(objects, jobs) : std::map<TaskKey, FunctionTask>();
   ProgressBar bar("trials", jobs.size(), "trials", progress);
   // An error is rethrown as is: an InputError (disk full) stays exit 2.
   ParallelFor(
@@ -69,11 +106,19 @@ void RunTrials(const GripperModel& gripper, const ProtocolParams& protocol,
         const TrialJob& job = jobs[j];
         const RunObject& object = objects[job.object];
         const double wall_start = WallSeconds(), cpu_start = ThreadCpuSeconds();
-        const TrialResult result =
-            RunTrial(gripper, object.asset, PoseFromXyzwXyz(job.X_OG, "sampled pose"), protocol);
+        const FunctionTask* task = nullptr;
+        if (function_enabled) task = &tasks.at({job.object, job.gt_affordance, KindOfJob(job)});
+        const TrialResult result = RunTrial(
+            gripper, object.asset, PoseFromXyzwXyz(job.X_OG, "sampled pose"), protocol, nullptr,
+            task);
         const double wall_s = WallSeconds() - wall_start, cpu_s = ThreadCpuSeconds() - cpu_start;
         metrics::TrialRecord record = ToRecord(
             result, {run_id, object.id, job.text, job.pose_index}, object, job.kind, job.X_OG);
+        if (task) {
+          record.function_test = FunctionKindName(task->kind);
+          record.functional_outcome = FunctionalOutcomeName(result.functional_outcome);
+          record.function_clearance_m = result.function_clearance_m;
+        }
         record.input_digest =
             metrics::TrialInputDigest(object.asset_hash, gripper_hash, protocol_text, job.X_OG);
         record.output_digest = metrics::TrialOutputDigest(record);

@@ -1,11 +1,13 @@
 // The regression benchmark's comparison (`affordbench bench`): what a run is, as its baseline
 // file keeps it (BenchFacts), and the verdict of a run against a baseline. Order of the checks
 // (metrics/README.md §"The regression benchmark"):
-//   1. versions: protocol name and physics version must be equal (else InputError: refused);
+//   1. versions: protocol name, physics version and whether function-v1 ran must be equal
+//      (else InputError: refused);
 //   2. replay: the run digests; equal = bit-identical, else the first differing trials/maps;
 //   3. structure: the (object, query) pairs and each pair's trial count must be equal;
-//   4. quality, two-sided: Fisher's exact test per affordance on success and on consistent
-//      success, Holm across all of them; map IoU within a tolerance either way;
+//   4. quality, two-sided: Fisher's exact test per affordance on success, on consistent
+//      success and (function-v1 runs) on functional success, Holm across all of them; map IoU
+//      within a tolerance either way;
 //   5. speed: trial and detection cost in calibration units (ratios) within a tolerance.
 // Which of 2 and 4 decides depends on the machines: equal fingerprints and models expect
 // bit-identical replay; otherwise the statistical checks apply.
@@ -20,7 +22,9 @@
 namespace affordbench::metrics {
 
 inline constexpr const char* kBaselineFormat = "affordbench-bench-baseline";
-inline constexpr int kBaselineVersion = 2;  // 1: rates and Wilson intervals only (refused)
+// 1: rates and Wilson intervals only (refused); 2: replay digests (read: function-v1 off);
+// 3: whether function-v1 ran, and each affordance's functional success.
+inline constexpr int kBaselineVersion = 3;
 
 struct BenchTrial {
   std::string object;
@@ -44,6 +48,8 @@ struct BenchAffordance {
   int64_t trials = 0;
   int64_t successes = 0;
   int64_t consistent = 0;
+  int64_t function_tested = 0;  // function-v1: trials with a functional test (0: off / no test)
+  int64_t functional = 0;       // ... whose functional verdict is pass
   std::optional<double> map_iou;  // pooled foreground IoU; nullopt without ground truth
 };
 
@@ -64,6 +70,7 @@ struct BenchFacts {
   std::string scenario;  // run name
   std::string protocol_name;
   int physics_version = 0;
+  bool function_v1 = false;     // the run's protocol enabled the functional test
   std::string protocol_digest;  // of the protocol text (every parameter)
   std::string model_hash;       // checkpoint
   std::string gripper_hash;
@@ -87,11 +94,13 @@ BenchFacts LoadBenchFacts(const std::string& store_path, const std::string& run_
 std::string BenchFactsToJson(const BenchFacts& facts);
 BenchFacts BenchFactsFromJson(const std::string& text, const std::string& file);
 
-// Throws InputError (naming `file`) if a run of `protocol_name` / `physics_version` cannot be
-// compared with the baseline's: verdicts of different protocol or physics versions differ by
-// construction.
+// Throws InputError (naming `file`) if a run of `protocol_name` / `physics_version` /
+// `function_v1` cannot be compared with the baseline's: verdicts of different protocol or
+// physics versions differ by construction, and a run with the functional test has a rate the
+// other lacks.
 void CheckComparable(const BenchFacts& baseline, const std::string& file,
-                     const std::string& protocol_name, int physics_version);
+                     const std::string& protocol_name, int physics_version,
+                     bool function_v1 = false);
 
 struct BenchOptions {
   double alpha = 0.05;           // family-wise false-alarm rate of the rate tests (Holm)

@@ -39,7 +39,9 @@ std::string TrialInputDigest(const std::string& object_asset_hash, const std::st
 
 // A trial's deterministic outputs: outcome, spawn_penetration_m, opening_after_close_m,
 // object_translation_m, object_rotation_rad, sim_time_s, steps and every contact of both phases
-// (pad, p_O, n_O, impulse, in order). Not wall_time_s.
+// (pad, p_O, n_O, impulse, in order); when function-v1 was enabled (function_test is not "none")
+// also function_test, functional_outcome and function_clearance_m (so a run without it keeps
+// its digest). Not wall_time_s.
 std::string TrialOutputDigest(const TrialRecord& trial);
 
 // An (object, text) map: kind, predicted mask, scores, ground-truth masks, ground-truth and

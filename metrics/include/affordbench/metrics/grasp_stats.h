@@ -114,6 +114,20 @@ struct CheckedTrial {
   ContactCheck check;
 };
 
+// The functional verdict of a checked trial (metrics/README.md "Functional success"): nullopt
+// when the trial has no functional test (function-v1 off, or a word the table does not know);
+// otherwise one of KnownFunctionalVerdicts():
+//   pass             the shake succeeded and: grasp-type words, both pads in the ground-truth
+//                    grasp region (= affordance-consistent success); tested words, the test's
+//                    stored outcome is pass
+//   fail_dropped     the test ran and the object was dropped (or moved beyond the thresholds)
+//   fail_obstructed  the gripper was too close to the word's region
+//   fail_off_region  grasp-type word: held, but not with both pads in the grasp region
+//   not_tested       the shake failed, or (no ground-truth region) no test could run
+inline constexpr const char* kFunctionalFailOffRegion = "fail_off_region";
+const std::vector<std::string>& KnownFunctionalVerdicts();
+std::optional<std::string> FunctionalVerdict(const CheckedTrial& trial);
+
 // Aggregate over a group of trials (one affordance, one category, one object, or all).
 struct GroupStats {
   std::string name;
@@ -122,6 +136,13 @@ struct GroupStats {
   std::map<std::string, int64_t> outcomes;  // outcome -> count (every known outcome present)
   Proportion success;
   Proportion consistent_success;  // success and both pads in the GT grasp region
+  // Functional success (function-v1): verdict pass, over the group's trials that have a
+  // functional test (for an affordance with a test: all of its trials, so it never exceeds
+  // success); n == 0 when function-v1 was off or no word of the group has a test.
+  Proportion functional_success;
+  int64_t function_trials = 0;  // trials of the group run with function-v1 enabled
+  std::map<std::string, int64_t> functional_outcomes;  // verdict -> count (all present when
+                                                       // function_trials > 0), tested trials
   Proportion both_pads_in_gt;
   Proportion both_pads_in_pred;
   std::optional<double> contact_in_pred;  // mean share over trials with contacts

@@ -9,6 +9,7 @@
 #include <Eigen/Core>
 #include <array>
 #include <cstdint>
+#include <limits>
 #include <string>
 #include <tuple>
 #include <vector>
@@ -34,6 +35,22 @@ struct Rgb8 {
   uint8_t r = 0, g = 0, b = 0;
 };
 Rgb8 OutcomeColour(const std::string& outcome);
+
+/// The functional test of a trial (protocol extension function-v1; sim's FunctionKindName and
+/// FunctionalOutcomeName write these strings). `function_test` is kFunctionTestNone when the
+/// run's protocol did not enable function-v1 (every trial of such a run, and every trial of a
+/// store older than schema v5); otherwise the word's kind: "grasp-type" (no extra test:
+/// functional success is affordance-consistent success), "unknown" (no test, never guessed),
+/// or a tested kind ("pour", "contain", "cut", "stab", "pound").
+inline constexpr const char* kFunctionTestNone = "none";
+inline constexpr const char* kFunctionTestGraspType = "grasp-type";
+inline constexpr const char* kFunctionTestUnknown = "unknown";
+inline constexpr const char* kFunctionalNotTested = "not_tested";
+inline constexpr const char* kFunctionalPass = "pass";
+inline constexpr const char* kFunctionalFailDropped = "fail_dropped";
+inline constexpr const char* kFunctionalFailObstructed = "fail_obstructed";
+/// The stored functional outcomes, in report order.
+const std::vector<std::string>& KnownFunctionalOutcomes();
 
 /// "grasp": the text *is* a grasp (grasp, wrap grasp, open, lift); "function": it names what a
 /// part does (cut, pour, contain), and the pads should hold another part (docs/design.md §5).
@@ -81,8 +98,13 @@ struct TrialRecord {
   // Replay digests (digest.h; store schema v3, empty in older stores' trials).
   std::string input_digest;   // TrialInputDigest: object, gripper, protocol, pose bits
   std::string output_digest;  // TrialOutputDigest: every deterministic output
+  // The functional test (store schema v5, table trial_functions; older stores: off).
+  std::string function_test = kFunctionTestNone;         // the word's kind, or "none" (off)
+  std::string functional_outcome = kFunctionalNotTested;  // one of KnownFunctionalOutcomes()
+  double function_clearance_m = std::numeric_limits<double>::quiet_NaN();  // NaN: not measured
 
   bool success() const { return outcome == kOutcomeSuccess; }
+  bool function_enabled() const { return function_test != kFunctionTestNone; }
 };
 
 /// An object's point cloud as the model saw it (what the pictures and the contact check need).

@@ -51,6 +51,10 @@ struct Report {
   /// Function words whose labels give no separate grasp region (grasp region = region, as a 3DAP
   /// import has): their consistent success means both pads on the word's own region.
   std::set<std::string> grasp_region_is_region;
+  /// The run had function-v1 enabled (its trials carry a function test): the reports show the
+  /// third rate, functional success, and why functional tests failed. Off: the reports are
+  /// exactly what they were before function-v1 existed.
+  bool function_enabled = false;
 };
 Report ComputeReport(ReportInputs inputs);
 

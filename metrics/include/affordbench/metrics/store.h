@@ -23,13 +23,14 @@ struct sqlite3;
 
 namespace affordbench::metrics {
 
-// Version 4: the schema in metrics/README.md (version 1, plus the crosscheck tables in 2, the
-// `object_checks` table in 3, and the replay-digest tables run_replay, object_assets,
-// trial_digests in 4). An older store is read as before (no object checks; no digests:
-// LoadTrials recomputes output digests from the stored columns, LoadRunReplay is empty) and
+// Version 5: the schema in metrics/README.md (version 1, plus the crosscheck tables in 2, the
+// `object_checks` table in 3, the replay-digest tables run_replay, object_assets,
+// trial_digests in 4, and the functional tests' table trial_functions in 5). An older store is
+// read as before (no object checks; no digests: LoadTrials recomputes output digests from the
+// stored columns, LoadRunReplay is empty; every trial's function test off) and
 // upgraded in place (the new, empty tables) when opened for writing. A store written by a newer
 // binary (higher PRAGMA user_version) is refused with InputError rather than misread.
-inline constexpr int kStoreSchemaVersion = 4;
+inline constexpr int kStoreSchemaVersion = 5;
 
 struct StoredCrosscheck {
   int64_t id = 0;
@@ -112,7 +113,8 @@ class ResultsStore {
   sqlite3* db_ = nullptr;
   bool read_only_ = false;
   bool has_object_checks_ = false;  // the table exists (version >= 3, or upgraded)
-  bool has_replay_ = false;  // the schema-v3 tables exist (not in an older store read-only)
+  bool has_replay_ = false;  // the schema-v4 tables exist (not in an older store read-only)
+  bool has_functions_ = false;  // the schema-v5 table trial_functions exists
   mutable std::mutex mutex_;
 };
 

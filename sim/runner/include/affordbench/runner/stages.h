@@ -194,6 +194,10 @@ struct TrialJob {
   metrics::AffordanceKind kind = metrics::AffordanceKind::kGrasp;
   int pose_index = 0;               // among the pair's sampled poses
   Pose7 X_OG{0, 0, 0, 1, 0, 0, 0};  // [qx,qy,qz,qw,tx,ty,tz], scalar last
+  /// The functional test's inputs (function-v1): the query's ground-truth word (the query's
+  /// `ground_truth`) and its index in the object's cloud.affordances (-1: no ground truth).
+  std::string ground_truth;
+  int gt_affordance = -1;
 };
 
 /// Every sampled pose of every planned pair whose key is not in `done`, in plan order.
@@ -219,7 +223,9 @@ CalibrationTime RunBulletCalibration(const GripperModel& gripper);
 using TrialSink = std::function<void(const metrics::TrialRecord&)>;
 
 // Runs the jobs on `threads` worker threads (each trial builds its own Bullet world, so the
-// records do not depend on the thread count or order). Each record carries its input digest
+// records do not depend on the thread count or order). With the protocol's function-v1 enabled,
+// each trial gets its functional test (FunctionTaskOf) and its record the test's kind,
+// outcome and clearance; otherwise the record's function_test is "none". Each record carries its input digest
 // (object asset_hash, GripperHash, ProtocolToYaml, pose) and output digest (metrics/digest.h).
 // With `timings`, every trial is timed and followed by a Bullet calibration slice on the same
 // worker (interleaved, so both see the same machine load). The first exception stops the
@@ -228,6 +234,12 @@ void RunTrials(const GripperModel& gripper, const ProtocolParams& protocol,
                const std::vector<RunObject>& objects, const std::vector<TrialJob>& jobs,
                int64_t run_id, int threads, const TrialSink& sink, bool progress,
                TrialTimings* timings = nullptr);
+
+/// The functional test's kind for a job, as sim's FunctionKindName writes it: the kind of the
+/// query text (FunctionKindOf), or, for a text the table does not know, of its ground-truth
+/// word (the scenario says what the text means; nothing is guessed). "unknown" when neither is
+/// in the table.
+std::string FunctionTestOf(const TrialJob& job);
 
 /// A row of the per-affordance summary printed at the end of a run and compared by `bench`.
 struct AffordanceRow {
@@ -238,6 +250,13 @@ struct AffordanceRow {
   long consistent = 0;                    // success and both pads in the ground-truth grasp region
   double success_lo = 0, success_hi = 1;  // Wilson 95 %
   double consistent_lo = 0, consistent_hi = 1;
+  /// Functional success (function-v1): verdict pass over the trials with a functional test;
+  /// function_tested == 0 when the run had function-v1 off or the word has no test.
+  long function_trials = 0;  // trials run with function-v1 enabled (0: the run had it off)
+  long function_tested = 0;
+  long functional = 0;
+  double functional_lo = 0, functional_hi = 1;
+  std::map<std::string, long> functional_outcomes;  // verdict -> count (metrics' names)
   /// Foreground IoU of the predicted map vs the ground-truth region, pooled over the
   /// affordance's (object, query) pairs; < 0 when undefined (no ground truth).
   double map_iou = -1;
