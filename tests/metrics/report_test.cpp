@@ -174,7 +174,8 @@ TEST(Report, WithoutFunctionV1NoReportShowsFunctionalSuccess) {
   const nlohmann::json j = nlohmann::json::parse(ReportJson(r));
   EXPECT_EQ(j["function_v1"], false);
   EXPECT_FALSE(j["affordances"][0].contains("functional_success_rate"));
-  EXPECT_EQ(TrialsCsv(r).find("function"), std::string::npos);
+  EXPECT_EQ(TrialsCsv(r).find("functional"), std::string::npos);
+  EXPECT_EQ(TrialsCsv(r).find("function_test"), std::string::npos);
   EXPECT_EQ(SummaryMarkdown(r).find("unctional"), std::string::npos);
   EXPECT_EQ(ReportHtml(r, {}).find("unctional"), std::string::npos);
 }

@@ -127,7 +127,9 @@ TEST(ResultsStore, FunctionalOutcomesRoundTripAndATrialWithoutTheTestReadsOff) {
   grasp.function_test = kFunctionTestGraspType;  // not tested: clearance not measured (NaN)
   grasp.output_digest = TrialOutputDigest(grasp);
   const TrialRecord off = TestTrial(run, "mug_1", "open", 2);
-  for (const TrialRecord* t : {&pour, &grasp, &off}) ASSERT_TRUE(store.InsertTrial(*t));
+  ASSERT_TRUE(store.InsertTrial(pour));
+  ASSERT_TRUE(store.InsertTrial(grasp));
+  ASSERT_TRUE(store.InsertTrial(off));
   std::map<std::string, TrialRecord> back;
   for (const TrialRecord& t : store.LoadTrials(run)) back[t.key.affordance] = t;
   ASSERT_EQ(back.size(), 3u);
