@@ -24,6 +24,7 @@ namespace {
 
 namespace fs = std::filesystem;
 using ::testing::HasSubstr;
+using ::testing::Not;
 using namespace clitest;  // Result, Slurp, MakeTempDir, SharedTinyWorld
 
 // The trials of a store without timings, one line each, in key order: what must not depend on
@@ -265,8 +266,9 @@ TEST_F(RunCli, BenchIsBitIdenticalOnARerunAndFailsOnEveryKindOfChange) {
   const nlohmann::json b = nlohmann::json::parse(Slurp(baseline));
   ASSERT_EQ(b["affordances"].size(), 3u);
   ASSERT_EQ(b["trials"].size(), 25u);
-  ASSERT_EQ(b["version"], 2);
+  ASSERT_EQ(b["version"], 3);
   EXPECT_EQ(b["protocol"]["name"], "shake-v2");
+  EXPECT_EQ(b["protocol"]["function_v1"], false);
   EXPECT_GT(b["performance"]["trial_cost_ratio"].get<double>(), 0.0);
   EXPECT_GT(b["performance"]["detect_cost_ratio"].get<double>(), 0.0);
   EXPECT_FALSE(b["fingerprint"]["cpu_model"].get<std::string>().empty());
@@ -344,6 +346,24 @@ TEST_F(RunCli, BenchIsBitIdenticalOnARerunAndFailsOnEveryKindOfChange) {
   r = bench_edited("old_physics.json", old_physics);
   EXPECT_EQ(r.exit_code, 2) << r.out << r.err;
   EXPECT_THAT(r.err, HasSubstr("physics version 1; this run is shake-v2 on physics version 3"));
+  // A baseline made with function-v1 against a run without it, and a run with it against a
+  // baseline without it (refused before the run starts): functional success exists on one side.
+  nlohmann::json with_function = b;
+  with_function["protocol"]["function_v1"] = true;
+  for (auto& a : with_function["affordances"]) {
+    a["function_tested"] = a["trials"];
+    a["functional"] = 0;
+  }
+  r = bench_edited("with_function.json", with_function);
+  EXPECT_EQ(r.exit_code, 2) << r.out << r.err;
+  EXPECT_THAT(r.err, HasSubstr("with_function.json: protocol.function_v1: recorded with the "
+                               "functional test (function-v1) enabled; this run has it off"));
+  WriteScenario("tiny-function.yaml",
+                "poses_per_query: 5\nprotocol: {function: {enabled: true}}\n");
+  r = Run("bench " + dir_ + "/tiny-function.yaml --quiet --baseline " + baseline);
+  EXPECT_EQ(r.exit_code, 2) << r.out << r.err;
+  EXPECT_THAT(r.err, HasSubstr("function-v1) off; this run has it enabled"));
+  EXPECT_THAT(r.out, Not(HasSubstr("trials/s")));  // nothing ran
   // A stored run edited after the fact is refused.
   fs::copy(dir_ + "/stored", dir_ + "/edited", fs::copy_options::recursive);
   ASSERT_EQ(RunShell("sqlite3 " + dir_ +
