@@ -23,3 +23,6 @@ poses_per_query: 16
 # ground-truth affordance) verified on the run's own instances, the dataset builder's way.
 ground_truth_candidates: 12
 sampler: {name: ddim, steps: 50, guidance: 0.2}
+# The functional test after the shake (function-v1, physics README "Functional test"): pour,
+# cut and pound get a test; the grasp-type words' functional success is consistent success.
+protocol: {function: {enabled: true}}

@@ -337,8 +337,7 @@ BenchVerdict CompareBench(const BenchFacts& base, const BenchFacts& now,
   }
   v.digest_expected = same_model && machine_changes.empty();
   Appendf(out, "protocol:   %s%s, physics version %d (same as the baseline)\n",
-          now.protocol_name.c_str(), now.function_v1 ? " + function-v1" : "",
-          now.physics_version);
+          now.protocol_name.c_str(), now.function_v1 ? " + function-v1" : "", now.physics_version);
   if (same_model) {
     Appendf(out, "model:      same checkpoint (%s)\n", now.model_hash.c_str());
   } else {

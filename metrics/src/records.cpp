@@ -11,8 +11,8 @@ const std::vector<std::string>& KnownOutcomes() {
 }
 
 const std::vector<std::string>& KnownFunctionalOutcomes() {
-  static const std::vector<std::string> outcomes = {kFunctionalPass, kFunctionalFailDropped,
-                                                    kFunctionalFailObstructed, kFunctionalNotTested};
+  static const std::vector<std::string> outcomes = {
+      kFunctionalPass, kFunctionalFailDropped, kFunctionalFailObstructed, kFunctionalNotTested};
   return outcomes;
 }
 

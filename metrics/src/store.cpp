@@ -723,8 +723,7 @@ std::vector<TrialRecord> ResultsStore::LoadTrials(int64_t run_id) const {
       TrialRecord& t = trials[it->second];
       t.function_test = f.Text(1);
       t.functional_outcome = f.Text(2);
-      t.function_clearance_m =
-          f.IsNull(3) ? std::numeric_limits<double>::quiet_NaN() : f.Real(3);
+      t.function_clearance_m = f.IsNull(3) ? std::numeric_limits<double>::quiet_NaN() : f.Real(3);
     }
   }
   // A trial of an older store has no stored output digest: it is recomputed from the stored

@@ -16,8 +16,8 @@
 
 #include "affordbench/core/error.h"
 #include "affordbench/core/pose.h"
-#include "affordbench/metrics/grasp_stats.h"
 #include "affordbench/metrics/digest.h"
+#include "affordbench/metrics/grasp_stats.h"
 #include "affordbench/metrics/report.h"
 #include "affordbench/metrics/store.h"
 #include "affordbench/runner/report_files.h"
@@ -507,8 +507,8 @@ TEST(RunTrials, WithFunctionV1EveryRecordCarriesItsTestAndTheStatsAddUp) {
     int64_t verdicts = 0;
     for (const auto& [verdict, count] : g.functional_outcomes) verdicts += count;
     EXPECT_EQ(verdicts, g.trials) << g.name;
-    EXPECT_EQ(g.functional_outcomes.at(metrics::kFunctionalNotTested),
-              g.trials - g.success.k) << g.name;
+    EXPECT_EQ(g.functional_outcomes.at(metrics::kFunctionalNotTested), g.trials - g.success.k)
+        << g.name;
   }
   // Grasp-type: functional success is affordance-consistent success.
   EXPECT_EQ(report.by_affordance[0].name, "grasp");

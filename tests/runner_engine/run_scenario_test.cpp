@@ -31,7 +31,8 @@ Scenario WriteScenario(const TempDir& dir, const std::string& model_path,
   const std::string yaml = "name: tiny\nseed: 3\nmodel: " + model_path +
                            "\nobjects:\n  - generated: {category: mug, count: 2, seed: 9}\n"
                            "queries: [grasp, pour, cut]\nposes_per_query: 3\n"
-                           "sampler: {name: ddim, steps: 5}\n" + extra;
+                           "sampler: {name: ddim, steps: 5}\n" +
+                           extra;
   std::ofstream(dir / "tiny.yaml") << yaml;
   return LoadScenario(dir / "tiny.yaml");
 }

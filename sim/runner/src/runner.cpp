@@ -4,8 +4,8 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
-#include <set>
 #include <nlohmann/json.hpp>
+#include <set>
 #include <thread>
 
 #include "affordbench/core/files.h"
@@ -144,7 +144,8 @@ void PrintAffordanceTable(const RunSummary& summary) {
   bool function = false;
   for (const AffordanceRow& row : summary.affordances) function |= row.function_trials > 0;
   std::printf("\n%-22s %-8s %7s  %-22s  %-22s  %s", "affordance", "kind", "trials",
-              "success [95% CI]", "consistent [95% CI]", function ? "functional [95% CI]     " : "");
+              "success [95% CI]", "consistent [95% CI]",
+              function ? "functional [95% CI]     " : "");
   std::printf("%s\n", "map IoU");
   auto rate = [](long k, long n, double lo, double hi) {
     char text[64];
@@ -160,7 +161,7 @@ void PrintAffordanceTable(const RunSummary& summary) {
     std::string functional;
     if (function) {
       functional = row.function_tested > 0 ? rate(row.functional, row.function_tested,
-                                                   row.functional_lo, row.functional_hi)
+                                                  row.functional_lo, row.functional_hi)
                                            : std::string("no test");
       char padded[64];
       std::snprintf(padded, sizeof(padded), "%-22s  ", functional.c_str());
@@ -179,8 +180,10 @@ void PrintAffordanceTable(const RunSummary& summary) {
                 row.trials, success.c_str(), consistent.c_str(), functional.c_str(), iou);
   }
   if (!why.empty()) {
-    std::printf("\nfunctional tests failed (function-v1; not_tested = the grasp failed first or no ground-truth region):\n%s",
-                why.c_str());
+    std::printf(
+        "\nfunctional tests failed (function-v1; not_tested = the grasp failed first or no "
+        "ground-truth region):\n%s",
+        why.c_str());
   }
   std::printf("\n%ld trials (%ld run now, %.1f trials/s), median detect %.0f ms, %.1f s in total\n",
               summary.trials_total, summary.trials_run_now, summary.trials_per_s,

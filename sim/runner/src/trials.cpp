@@ -1,8 +1,8 @@
 // Stage: the shake-v2 trials of the planned jobs, on worker threads.
 #include <chrono>
 #include <map>
-#include <tuple>
 #include <mutex>
+#include <tuple>
 
 #include "affordbench/core/parallel.h"
 #include "affordbench/core/progress.h"
@@ -108,9 +108,9 @@ void RunTrials(const GripperModel& gripper, const ProtocolParams& protocol,
         const double wall_start = WallSeconds(), cpu_start = ThreadCpuSeconds();
         const FunctionTask* task = nullptr;
         if (function_enabled) task = &tasks.at({job.object, job.gt_affordance, KindOfJob(job)});
-        const TrialResult result = RunTrial(
-            gripper, object.asset, PoseFromXyzwXyz(job.X_OG, "sampled pose"), protocol, nullptr,
-            task);
+        const TrialResult result =
+            RunTrial(gripper, object.asset, PoseFromXyzwXyz(job.X_OG, "sampled pose"), protocol,
+                     nullptr, task);
         const double wall_s = WallSeconds() - wall_start, cpu_s = ThreadCpuSeconds() - cpu_start;
         metrics::TrialRecord record = ToRecord(
             result, {run_id, object.id, job.text, job.pose_index}, object, job.kind, job.X_OG);

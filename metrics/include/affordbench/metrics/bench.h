@@ -48,8 +48,8 @@ struct BenchAffordance {
   int64_t trials = 0;
   int64_t successes = 0;
   int64_t consistent = 0;
-  int64_t function_tested = 0;  // function-v1: trials with a functional test (0: off / no test)
-  int64_t functional = 0;       // ... whose functional verdict is pass
+  int64_t function_tested = 0;    // function-v1: trials with a functional test (0: off / no test)
+  int64_t functional = 0;         // ... whose functional verdict is pass
   std::optional<double> map_iou;  // pooled foreground IoU; nullopt without ground truth
 };
 

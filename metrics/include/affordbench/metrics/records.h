@@ -99,7 +99,7 @@ struct TrialRecord {
   std::string input_digest;   // TrialInputDigest: object, gripper, protocol, pose bits
   std::string output_digest;  // TrialOutputDigest: every deterministic output
   // The functional test (store schema v5, table trial_functions; older stores: off).
-  std::string function_test = kFunctionTestNone;         // the word's kind, or "none" (off)
+  std::string function_test = kFunctionTestNone;          // the word's kind, or "none" (off)
   std::string functional_outcome = kFunctionalNotTested;  // one of KnownFunctionalOutcomes()
   double function_clearance_m = std::numeric_limits<double>::quiet_NaN();  // NaN: not measured
 

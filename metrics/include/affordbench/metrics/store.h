@@ -113,8 +113,8 @@ class ResultsStore {
   sqlite3* db_ = nullptr;
   bool read_only_ = false;
   bool has_object_checks_ = false;  // the table exists (version >= 3, or upgraded)
-  bool has_replay_ = false;  // the schema-v4 tables exist (not in an older store read-only)
-  bool has_functions_ = false;  // the schema-v5 table trial_functions exists
+  bool has_replay_ = false;         // the schema-v4 tables exist (not in an older store read-only)
+  bool has_functions_ = false;      // the schema-v5 table trial_functions exists
   mutable std::mutex mutex_;
 };
 

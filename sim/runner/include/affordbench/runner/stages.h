@@ -66,7 +66,7 @@ struct RunObject {
   std::optional<ProceduralObject> procedural;  // generated objects: parts and affordance specs
   std::string labels_file;                     // mesh objects: labelled PLY cloud in O, or empty
   uint64_t cloud_seed = 0;                     // seeds the cloud's surface samples
-  std::string asset_hash;  ///< ObjectAssetHash(asset): enters input digests
+  std::string asset_hash;                      ///< ObjectAssetHash(asset): enters input digests
   /// MakeClouds.
   LabelledCloud cloud;    // what the engine sees and the contact check matches against (O)
   bool labelled = false;  // the cloud carries ground-truth affordances
@@ -225,11 +225,11 @@ using TrialSink = std::function<void(const metrics::TrialRecord&)>;
 // Runs the jobs on `threads` worker threads (each trial builds its own Bullet world, so the
 // records do not depend on the thread count or order). With the protocol's function-v1 enabled,
 // each trial gets its functional test (FunctionTaskOf) and its record the test's kind,
-// outcome and clearance; otherwise the record's function_test is "none". Each record carries its input digest
-// (object asset_hash, GripperHash, ProtocolToYaml, pose) and output digest (metrics/digest.h).
-// With `timings`, every trial is timed and followed by a Bullet calibration slice on the same
-// worker (interleaved, so both see the same machine load). The first exception stops the
-// workers and is rethrown as is (an InputError such as a full disk stays an InputError).
+// outcome and clearance; otherwise the record's function_test is "none". Each record carries its
+// input digest (object asset_hash, GripperHash, ProtocolToYaml, pose) and output digest
+// (metrics/digest.h). With `timings`, every trial is timed and followed by a Bullet calibration
+// slice on the same worker (interleaved, so both see the same machine load). The first exception
+// stops the workers and is rethrown as is (an InputError such as a full disk stays an InputError).
 void RunTrials(const GripperModel& gripper, const ProtocolParams& protocol,
                const std::vector<RunObject>& objects, const std::vector<TrialJob>& jobs,
                int64_t run_id, int threads, const TrialSink& sink, bool progress,
