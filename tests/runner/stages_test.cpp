@@ -326,8 +326,8 @@ std::vector<TrialJob> BoxJobs() {
   std::vector<TrialJob> jobs;
   const double offsets[] = {0.0, 0.004, 0.09, -0.09};
   for (int i = 0; i < 4; ++i) {
-    jobs.push_back(
-        {0, "grasp", metrics::AffordanceKind::kGrasp, i, Pose7{1, 0, 0, 0, offsets[i], 0, 0.13}});
+    jobs.push_back({0, "grasp", metrics::AffordanceKind::kGrasp, i,
+                    Pose7{1, 0, 0, 0, offsets[i], 0, 0.13}, "grasp", -1});
   }
   return jobs;
 }

@@ -118,7 +118,9 @@ TEST(RunScenario, WithFunctionV1TheRunStoresAndReportsEveryTrialsFunctionalTest)
   const metrics::ResultsStore store(summary.store_path, metrics::ResultsStore::Mode::kReadOnly);
   for (const metrics::TrialRecord& t : store.LoadTrials(store.FindRun("tiny").id)) {
     EXPECT_EQ(t.function_test, t.key.affordance == "pour" ? "pour" : "grasp-type");
-    if (!t.success()) EXPECT_EQ(t.functional_outcome, metrics::kFunctionalNotTested);
+    if (!t.success()) {
+      EXPECT_EQ(t.functional_outcome, metrics::kFunctionalNotTested);
+    }
   }
   std::ifstream json(dir / "out/report/report.json");
   const std::string text((std::istreambuf_iterator<char>(json)), {});
