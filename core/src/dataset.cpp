@@ -182,7 +182,7 @@ void WriteDatasetManifest(const DatasetManifest& manifest) {
   const std::string path = manifest.dir + "/manifest.json";
   json j;
   j["format"] = kDatasetFormat;
-  j["version"] = kDatasetFormatVersion;  // the fields below are version 2's
+  j["version"] = kDatasetFormatVersion;  // the fields below are version 3's
   j["gripper"] = manifest.gripper;
   j["seed"] = manifest.seed;
   j["source"] = manifest.source;
@@ -192,11 +192,29 @@ void WriteDatasetManifest(const DatasetManifest& manifest) {
   j["heldout_categories"] = manifest.heldout_categories;
   json objects = json::array();
   for (const auto& o : manifest.objects) {
+    if (o.origin.kind != "procedural" && o.origin.kind != "mesh" &&
+        o.origin.kind != "3dap-import") {
+      throw InputError(path, "objects." + o.id + ".origin.kind",
+                       "'" + o.origin.kind + "' (version 3 records every object's origin)");
+    }
+    json origin = {{"kind", o.origin.kind}};
+    if (o.origin.kind == "procedural") {
+      origin["generator"] = o.origin.generator;
+      origin["seed"] = o.origin.seed;
+    } else if (o.origin.kind == "mesh") {
+      origin["path"] = o.origin.path;
+      origin["content_hash"] = o.origin.content_hash;
+      origin["hash_algorithm"] = o.origin.hash_algorithm;
+      origin["parts_rule"] = o.origin.parts_rule;
+    } else if (!o.origin.path.empty()) {
+      origin["path"] = o.origin.path;
+    }
     objects.push_back({{"id", o.id},
                        {"category", o.category},
                        {"split", o.split},
                        {"cloud", o.cloud_file},
-                       {"grasps", o.grasps_file}});
+                       {"grasps", o.grasps_file},
+                       {"origin", std::move(origin)}});
   }
   j["objects"] = std::move(objects);
   WriteFileAtomic(path, j.dump(1) + "\n");
@@ -267,6 +285,26 @@ DatasetManifest LoadDatasetManifest(const std::string& dir) {
       throw InputError(path, where, "file paths must be relative to the dataset folder");
     }
     if (!ids.insert(e.id).second) throw InputError(path, where + ".id", "duplicate " + e.id);
+    if (m.version >= 3) {
+      const std::string w = where + ".origin";
+      const json& origin = Field(path, objects[i], "origin", json::value_t::object, where);
+      e.origin.kind = StringField(path, origin, "kind", w);
+      if (e.origin.kind == "procedural") {
+        e.origin.generator = StringField(path, origin, "generator", w);
+        e.origin.seed =
+            Field(path, origin, "seed", json::value_t::number_integer, w).get<uint64_t>();
+      } else if (e.origin.kind == "mesh") {
+        e.origin.path = StringField(path, origin, "path", w);
+        e.origin.content_hash = StringField(path, origin, "content_hash", w);
+        e.origin.hash_algorithm = StringField(path, origin, "hash_algorithm", w);
+        e.origin.parts_rule = StringField(path, origin, "parts_rule", w);
+      } else if (e.origin.kind == "3dap-import") {
+        if (origin.contains("path")) e.origin.path = StringField(path, origin, "path", w);
+      } else {
+        throw InputError(path, w + ".kind",
+                         "'" + e.origin.kind + "'; expected procedural, mesh or 3dap-import");
+      }
+    }
     m.objects.push_back(e);
   }
   return m;

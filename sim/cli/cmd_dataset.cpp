@@ -1,14 +1,21 @@
-// `affordbench dataset build` and `affordbench dataset stats` (the importer lives in
+// `affordbench dataset build`, `dataset stats` and `dataset label` (the importer lives in
 // cmd_import.cpp and adds itself to the same `dataset` subcommand).
 #include <CLI/CLI.hpp>
 #include <cstdio>
+#include <filesystem>
 #include <iostream>
 #include <nlohmann/json.hpp>
 
 #include "affordbench/core/dataset.h"
 #include "affordbench/core/error.h"
+#include "affordbench/core/files.h"
+#include "affordbench/core/parallel.h"
+#include "affordbench/core/progress.h"
+#include "affordbench/core/random.h"
+#include "affordbench/metrics/digest.h"
 #include "affordbench/sim/dataset_builder.h"
 #include "affordbench/sim/gripper.h"
+#include "affordbench/sim/object_check.h"
 #include "affordbench/sim/trial.h"
 #include "commands.h"
 
@@ -33,6 +40,10 @@ void PrintStatsText(const DatasetStats& s, const std::string& dir) {
               s.gripper.c_str());
   std::printf("  splits:");
   for (const auto& [split, n] : s.split_objects) std::printf(" %s %d", split.c_str(), n);
+  std::printf("\n  origins:");
+  for (const auto& [kind, n] : s.origin_objects) {
+    std::printf(" %s %d", kind.empty() ? "unrecorded" : kind.c_str(), n);
+  }
   std::printf("\n\n  %-12s %7s %10s %7s %9s %8s %7s  %s\n", "category", "objects", "candidates",
               "trials", "successes", "success%", "poses", "poses per affordance");
   for (const auto& [category, c] : s.by_category) {
@@ -59,6 +70,9 @@ nlohmann::json StatsJson(const DatasetStats& s) {
   j["points_per_cloud"] = s.points_per_cloud;
   j["gripper"] = s.gripper;
   j["splits"] = s.split_objects;
+  nlohmann::json origins = nlohmann::json::object();
+  for (const auto& [kind, n] : s.origin_objects) origins[kind.empty() ? "unrecorded" : kind] = n;
+  j["origins"] = std::move(origins);
   nlohmann::json categories = nlohmann::json::object();
   for (const auto& [name, c] : s.by_category) {
     categories[name] = {
@@ -86,18 +100,41 @@ void AddDatasetCommands(CLI::App& app, int& exit_code) {
   struct BuildArgs {
     DatasetBuildOptions options;
     std::string protocol_file;
+    std::string meshes, mesh_scale = "m", mesh_up = "z";
+    bool no_part_labels = false;
     bool quiet = false;
   };
   auto build_args = std::make_shared<BuildArgs>();
   CLI::App* build = dataset->add_subcommand(
       "build",
-      "Generate procedural objects, sample labelled 2048-point clouds and antipodal candidates, "
-      "verify them with shake-v2 trials, and keep per affordance the poses whose contacts on both "
-      "pads lie on its grasp region. Deterministic for a seed, whatever --threads.");
+      "Generate procedural objects (and load --meshes), sample labelled 2048-point clouds and "
+      "antipodal candidates, verify them with shake-v2 trials, and keep per affordance the poses "
+      "whose contacts on both pads lie on its grasp region. Deterministic for a seed, whatever "
+      "--threads.");
   build->add_option("--out", build_args->options.out_dir, "Output folder (created)")->required();
-  build->add_option("--objects", build_args->options.objects, "Number of objects")
-      ->check(CLI::Range(1, 1000000))
+  build
+      ->add_option("--objects", build_args->options.objects,
+                   "Number of procedural objects (0: only --meshes)")
+      ->check(CLI::Range(0, 1000000))
       ->capture_default_str();
+  build->add_option(
+      "--meshes", build_args->meshes,
+      "Mesh files to build beside the procedural objects (split train): a folder of "
+      ".obj/.ply/.stl, or a text file with one `PATH [category=C] [scale=S] [up=A] [mass_kg=M]` "
+      "a line. Category: the file-name stem without a trailing _N (mug_2.obj -> mug). Each is "
+      "loaded and checked as a scenario's mesh: entry; the manifest records its path and hash");
+  build
+      ->add_option("--mesh-scale", build_args->mesh_scale,
+                   "the meshes' unit: m, cm, mm, in or a factor (a list's scale= overrides)")
+      ->capture_default_str();
+  build
+      ->add_option("--mesh-up", build_args->mesh_up,
+                   "the meshes' up axis: z, y, x, -z, -y, -x (a list's up= overrides)")
+      ->capture_default_str();
+  build->add_flag("--strict", build_args->options.strict_meshes,
+                  "a mesh's plausibility warning (size, mass, hull fit) is an error (exit 2)");
+  build->add_flag("--no-part-labels", build_args->no_part_labels,
+                  "do not label mesh objects' parts by the geometric rules (grasp only)");
   build
       ->add_option("--candidates", build_args->options.candidates,
                    "Antipodal candidates per object (pre-check survivors are trialled)")
@@ -115,17 +152,127 @@ void AddDatasetCommands(CLI::App& app, int& exit_code) {
   build->callback([build_args, &exit_code] {
     DatasetBuildOptions options = build_args->options;
     options.progress = !build_args->quiet;
+    options.part_labels = !build_args->no_part_labels;
     if (!build_args->protocol_file.empty()) {
       options.protocol = LoadProtocolFile(build_args->protocol_file);
+    }
+    if (!build_args->meshes.empty()) {
+      ObjectLoadOptions load;
+      load.scale = ParseScale(build_args->mesh_scale, "--mesh-scale");
+      UpAxisRotation(build_args->mesh_up, "--mesh-up");
+      load.up = build_args->mesh_up;
+      options.meshes = ReadMeshInputs(build_args->meshes, load);
     }
     const auto gripper = GripperModel::Load(GripperModel::DefaultUrdfPath());
     const DatasetBuildSummary s = BuildDataset(options, *gripper);
     std::fprintf(stderr,
-                 "dataset build: %d objects, %ld candidates, %ld trials, %ld successes (%.1f%%), "
-                 "%ld verified affordance-specific poses in %.1f s -> %s\n",
-                 s.objects, s.candidates, s.trials, s.successes,
+                 "dataset build: %d objects (%d from meshes), %ld candidates, %ld trials, %ld "
+                 "successes (%.1f%%), %ld verified affordance-specific poses in %.1f s -> %s\n",
+                 s.objects, s.mesh_objects, s.candidates, s.trials, s.successes,
                  s.trials ? 100.0 * s.successes / s.trials : 0.0, s.poses, s.seconds,
                  options.out_dir.c_str());
+    exit_code = kExitOk;
+  });
+
+  struct LabelArgs {
+    std::string meshes, out, mesh_scale = "m", mesh_up = "z";
+    uint64_t seed = 1;
+    int threads = 0;
+    bool quiet = false;
+  };
+  auto label_args = std::make_shared<LabelArgs>();
+  CLI::App* label = dataset->add_subcommand(
+      "label",
+      "Label meshes for evaluation only (never added to a dataset): for each mesh a 2048-point "
+      "cloud with the geometric part rules' affordance labels, OUT/<stem>.ply in the file's axes "
+      "(a scenario mesh: entry's `labels:`), and OUT/labels.json naming the rule and the parts "
+      "each mesh got. A mesh no rule fits gets `grasp` on the whole object.");
+  label
+      ->add_option("--meshes", label_args->meshes,
+                   "A folder of .obj/.ply/.stl or a list file "
+                   "(as for `dataset build --meshes`)")
+      ->required();
+  label->add_option("--out", label_args->out, "Output folder (created)")->required();
+  label->add_option("--mesh-scale", label_args->mesh_scale, "the meshes' unit")
+      ->capture_default_str();
+  label->add_option("--mesh-up", label_args->mesh_up, "the meshes' up axis")->capture_default_str();
+  label->add_option("--seed", label_args->seed, "Cloud sampling seed")->capture_default_str();
+  label->add_option("--threads", label_args->threads, "Worker threads (0 = all cores)")
+      ->check(CLI::Range(0, 1024))
+      ->capture_default_str();
+  label->add_flag("--quiet", label_args->quiet, "No progress bar");
+  label->callback([label_args, &exit_code] {
+    ObjectLoadOptions load;
+    load.scale = ParseScale(label_args->mesh_scale, "--mesh-scale");
+    UpAxisRotation(label_args->mesh_up, "--mesh-up");
+    load.up = label_args->mesh_up;
+    const std::vector<MeshInput> meshes = ReadMeshInputs(label_args->meshes, load);
+    struct Labelled {
+      LabelledCloud cloud;
+      MeshPartLabels labels;
+      std::string hash;
+    };
+    std::vector<Labelled> out(meshes.size());
+    ProgressBar bar("dataset label", meshes.size(), "meshes", !label_args->quiet);
+    ParallelFor(
+        meshes.size(), label_args->threads > 0 ? label_args->threads : 0,
+        [&](size_t k) {
+          const MeshInput& m = meshes[k];
+          out[k].hash = metrics::Digest().Add(ReadFileOrThrow(m.path)).Hex();
+          const ObjectAsset asset = LoadObjectMesh(m.path, m.load);
+          DatasetBuildOptions defaults;
+          out[k].cloud = MeshObjectCloud(
+              m.id, m.category, asset.mesh,
+              DeriveSeed(label_args->seed, {HashString("label"), HashString(m.id)}),
+              defaults.dense_samples, defaults.points_per_cloud, true, nullptr, &out[k].labels);
+          // Back to the file's axes (metres), as a scenario's `labels:` is read.
+          const Eigen::Matrix3f R_FO = asset.R_OF.transpose().cast<float>();
+          for (Eigen::Vector3f& p : out[k].cloud.points) p = R_FO * p;
+          for (Eigen::Vector3f& n : out[k].cloud.normals) n = R_FO * n;
+        },
+        [&] { bar.Advance(); });
+    bar.Finish();
+    CreateDirectories(label_args->out, "--out");
+    nlohmann::json summary;
+    summary["format"] = "affordbench-mesh-labels";
+    summary["version"] = 1;
+    summary["seed"] = label_args->seed;
+    summary["note"] = "evaluation data: never train on these meshes";
+    nlohmann::json objects = nlohmann::json::array();
+    for (size_t k = 0; k < meshes.size(); ++k) {
+      const std::string stem = std::filesystem::path(meshes[k].path).stem().string();
+      const std::string cloud_file = stem + ".ply";
+      WriteCloudPly(label_args->out + "/" + cloud_file, out[k].cloud);
+      // Share of the surface samples per part.
+      const MeshPartLabels& labels = out[k].labels;
+      std::vector<long> per_part(labels.object.parts.size(), 0);
+      for (int p : labels.part) ++per_part[p];
+      nlohmann::json parts = nlohmann::json::object();
+      for (size_t p = 0; p < per_part.size(); ++p) {
+        parts[labels.object.parts[p].name] =
+            labels.part.empty() ? 0.0 : static_cast<double>(per_part[p]) / labels.part.size();
+      }
+      nlohmann::json affordances = nlohmann::json::object();
+      for (const AffordanceLabels& a : out[k].cloud.affordances) {
+        long region = 0, grasp_region = 0;
+        for (uint8_t v : a.region) region += v;
+        for (uint8_t v : a.grasp_region) grasp_region += v;
+        affordances[a.text] = {{"region_points", region}, {"grasp_region_points", grasp_region}};
+      }
+      objects.push_back({{"mesh", meshes[k].path},
+                         {"content_hash", out[k].hash},
+                         {"hash_algorithm", "affordbench-digest64"},
+                         {"id", meshes[k].id},
+                         {"category", meshes[k].category},
+                         {"rule", out[k].labels.rule},
+                         {"part_share", parts},
+                         {"labels", cloud_file},
+                         {"affordances", affordances}});
+      std::fprintf(stderr, "%s: %s %s\n", meshes[k].path.c_str(), labels.rule.c_str(),
+                   parts.dump().c_str());
+    }
+    summary["objects"] = std::move(objects);
+    WriteFileAtomic(label_args->out + "/labels.json", summary.dump(1) + "\n");
     exit_code = kExitOk;
   });
 

@@ -53,7 +53,8 @@ class DatasetFormatTest : public ::testing::Test {
     m.heldout_phrasings["grasp"] = {"hold", "grip"};
     m.heldout_categories = {"kettle"};
     m.objects.push_back(
-        {"mug_0000", "mug", "train", "objects/mug_0000.ply", "objects/mug_0000.grasps.json"});
+        {"mug_0000", "mug", "train", "objects/mug_0000.ply", "objects/mug_0000.grasps.json", {}});
+    m.objects.back().origin = {"procedural", "procedural/mug", 7, "", "", "", ""};
     WriteDatasetManifest(m);
     return m;
   }
@@ -81,7 +82,7 @@ TEST_F(DatasetFormatTest, ManifestRoundTrips) {
 
 TEST_F(DatasetFormatTest, TheGripperIsRecordedAndVersionOneManifestsReadAsTheyWereMeant) {
   DatasetManifest written = WriteTiny();
-  EXPECT_EQ(LoadDatasetManifest(dir_).version, 2);
+  EXPECT_EQ(LoadDatasetManifest(dir_).version, 3);
   EXPECT_EQ(LoadDatasetManifest(dir_).gripper, kGripperRobotiq2f85);
   written.gripper = kGripperFrankaHand;
   WriteDatasetManifest(written);
@@ -101,7 +102,7 @@ TEST_F(DatasetFormatTest, TheGripperIsRecordedAndVersionOneManifestsReadAsTheyWe
   // still loads.
   WriteTiny();
   std::string manifest = ReadFileOrThrow(dir_ + "/manifest.json");
-  const size_t at = manifest.find("\"version\": 2");
+  const size_t at = manifest.find("\"version\": 3");
   ASSERT_NE(at, std::string::npos);
   manifest.replace(at, 12, "\"version\": 1");
   WriteText("manifest.json", manifest);
@@ -112,6 +113,63 @@ TEST_F(DatasetFormatTest, TheGripperIsRecordedAndVersionOneManifestsReadAsTheyWe
       "source": "procedural", "gripper": "panda", "points_per_cloud": 3, "affordances": [],
       "heldout_phrasings": {}, "heldout_categories": [], "objects": []})");
   EXPECT_THROW(LoadDatasetManifest(dir_), InputError);
+}
+
+TEST_F(DatasetFormatTest, OriginsRoundTripAndVersionTwoManifestsReadWithoutThem) {
+  DatasetManifest m = WriteTiny();
+  m.objects[0].origin = {"procedural", "procedural/mug", 18446744073709551557ull, "", "", "", ""};
+  DatasetObjectEntry scan{
+      "mesh_cup_2", "cup", "train", "objects/mesh_cup_2.ply", "objects/mesh_cup_2.grasps.json", {}};
+  scan.origin = {
+      "mesh",          "", 0, "/data/scans/cup_2.obj", "0123456789abcdef", "affordbench-digest64",
+      "open_container"};
+  m.objects.push_back(scan);
+  WriteDatasetManifest(m);
+  DatasetManifest read = LoadDatasetManifest(dir_);
+  EXPECT_EQ(read.version, 3);
+  ASSERT_EQ(read.objects.size(), 2u);
+  EXPECT_EQ(read.objects[0].origin.kind, "procedural");
+  EXPECT_EQ(read.objects[0].origin.generator, "procedural/mug");
+  EXPECT_EQ(read.objects[0].origin.seed, 18446744073709551557ull);
+  const ObjectOrigin& o = read.objects[1].origin;
+  EXPECT_EQ(o.kind, "mesh");
+  EXPECT_EQ(o.path, "/data/scans/cup_2.obj");
+  EXPECT_EQ(o.content_hash, "0123456789abcdef");
+  EXPECT_EQ(o.hash_algorithm, "affordbench-digest64");
+  EXPECT_EQ(o.parts_rule, "open_container");
+  // A version-2 manifest (no origins) reads, its objects' origins empty.
+  WriteText("manifest.json", R"({"format": "affordbench-dataset", "version": 2, "seed": 1,
+      "source": "procedural", "gripper": "robotiq-2f85", "points_per_cloud": 3,
+      "affordances": ["grasp"], "heldout_phrasings": {}, "heldout_categories": [],
+      "objects": [{"id": "mug_0000", "category": "mug", "split": "train",
+                   "cloud": "objects/mug_0000.ply", "grasps": "objects/mug_0000.grasps.json"}]})");
+  read = LoadDatasetManifest(dir_);
+  EXPECT_EQ(read.version, 2);
+  ASSERT_EQ(read.objects.size(), 1u);
+  EXPECT_EQ(read.objects[0].origin.kind, "");
+  EXPECT_EQ(LoadDatasetSplit(read, "train").size(), 1u);
+  // Version 3 requires the origin, with a known kind and its fields.
+  auto fails = [&](const std::string& object_json, const std::string& fragment) {
+    WriteText("manifest.json", R"({"format": "affordbench-dataset", "version": 3, "seed": 1,
+        "source": "procedural", "gripper": "robotiq-2f85", "points_per_cloud": 3,
+        "affordances": [], "heldout_phrasings": {}, "heldout_categories": [],
+        "objects": [{"id": "a", "category": "mug", "split": "train", "cloud": "a.ply",
+                     "grasps": "a.json")" +
+                                   object_json + "}]}");
+    try {
+      LoadDatasetManifest(dir_);
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find(fragment), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find("manifest.json"), std::string::npos) << e.what();
+      return;
+    }
+    ADD_FAILURE() << "no error for " << object_json;
+  };
+  fails("", "objects[0].origin: missing");
+  fails(R"(, "origin": {"kind": "scan"})", "objects[0].origin.kind");
+  fails(R"(, "origin": {"kind": "mesh", "path": "x.obj"})", "objects[0].origin.content_hash");
+  fails(R"(, "origin": {"kind": "procedural", "generator": "procedural/mug", "seed": "7"})",
+        "objects[0].origin.seed");
 }
 
 TEST_F(DatasetFormatTest, GraspsRoundTripExactly) {

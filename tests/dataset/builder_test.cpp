@@ -67,8 +67,8 @@ TEST(Builder, VerifiedPosesReproduceTheirOutcomeWhenReRun) {
   DatasetBuildOptions options;
   options.candidates = 12;
   PlannedObject planned;
-  planned.entry = {"mug_0000", "mug", "train", "objects/mug_0000.ply",
-                   "objects/mug_0000.grasps.json"};
+  planned.entry = {
+      "mug_0000", "mug", "train", "objects/mug_0000.ply", "objects/mug_0000.grasps.json", {}};
   planned.seed = 5;
   const ObjectBuildResult r = BuildDatasetObject(planned, *gripper, options);
   ASSERT_EQ(r.cloud.size(), 2048u);

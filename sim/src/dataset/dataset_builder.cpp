@@ -2,11 +2,14 @@
 
 #include <algorithm>
 #include <atomic>
+#include <cctype>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <mutex>
 #include <set>
+#include <sstream>
 #include <thread>
 
 #include "affordbench/core/error.h"
@@ -15,8 +18,10 @@
 #include "affordbench/core/pose.h"
 #include "affordbench/core/progress.h"
 #include "affordbench/core/random.h"
+#include "affordbench/metrics/digest.h"
 #include "affordbench/sim/gripper.h"
 #include "affordbench/sim/object.h"
+#include "affordbench/sim/object_check.h"
 #include "affordbench/sim/procedural.h"
 
 namespace affordbench {
@@ -31,7 +36,9 @@ namespace {
 
 void CheckOptions(const DatasetBuildOptions& o) {
   if (o.out_dir.empty()) throw InputError("--out", "", "an output folder is required");
-  if (o.objects < 1) throw InputError("--objects", "", "expected at least 1 object");
+  if (o.objects < 0 || (o.objects == 0 && o.meshes.empty())) {
+    throw InputError("--objects", "", "expected at least 1 object (0 only with --meshes)");
+  }
   if (o.candidates < 0) throw InputError("--candidates", "", "expected a count >= 0");
   if (o.threads < 0) throw InputError("--threads", "", "expected a count >= 0 (0 = all cores)");
   if (o.points_per_cloud < 1 || o.dense_samples < o.points_per_cloud) {
@@ -45,7 +52,137 @@ void CheckOptions(const DatasetBuildOptions& o) {
   }
 }
 
+bool IsMeshFile(const std::filesystem::path& p) {
+  std::string ext = p.extension().string();
+  for (char& ch : ext) ch = static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
+  return ext == ".obj" || ext == ".ply" || ext == ".stl";
+}
+
+std::string SafeId(const std::string& stem) {
+  std::string id = "mesh_";
+  for (char ch : stem) {
+    id += std::isalnum(static_cast<unsigned char>(ch)) || ch == '_' || ch == '-' ? ch : '_';
+  }
+  return id;
+}
+
 }  // namespace
+
+std::string MeshCategoryFromStem(const std::string& stem) {
+  const size_t underscore = stem.find_last_of('_');
+  if (underscore == std::string::npos || underscore == 0 || underscore + 1 == stem.size()) {
+    return stem;
+  }
+  for (size_t k = underscore + 1; k < stem.size(); ++k) {
+    if (!std::isdigit(static_cast<unsigned char>(stem[k]))) return stem;
+  }
+  return stem.substr(0, underscore);
+}
+
+std::vector<MeshInput> ReadMeshInputs(const std::string& dir_or_list,
+                                      const ObjectLoadOptions& defaults) {
+  namespace fs = std::filesystem;
+  std::vector<MeshInput> meshes;
+  auto add = [&](const fs::path& file, const std::string& where) {
+    MeshInput m;
+    m.path = file.string();
+    m.where = where;
+    const std::string stem = file.stem().string();
+    m.id = SafeId(stem);
+    m.category = MeshCategoryFromStem(stem);
+    m.load = defaults;
+    meshes.push_back(m);
+  };
+  std::error_code error;
+  if (fs::is_directory(dir_or_list, error)) {
+    std::vector<fs::path> files;
+    for (const auto& e : fs::directory_iterator(dir_or_list, error)) {
+      if (e.is_regular_file() && IsMeshFile(e.path())) files.push_back(e.path());
+    }
+    if (error)
+      throw InputError(dir_or_list, "--meshes", "cannot list the folder: " + error.message());
+    std::sort(files.begin(), files.end());
+    for (const auto& f : files) add(f, dir_or_list);
+    if (meshes.empty()) {
+      throw InputError(dir_or_list, "--meshes", "the folder has no .obj, .ply or .stl file");
+    }
+  } else {
+    const std::string text = ReadFileOrThrow(dir_or_list);
+    const fs::path base = fs::path(dir_or_list).parent_path();
+    std::istringstream lines(text);
+    std::string line;
+    for (int number = 1; std::getline(lines, line); ++number) {
+      const std::string where = "line " + std::to_string(number);
+      const size_t hash = line.find('#');
+      if (hash != std::string::npos) line.resize(hash);
+      std::istringstream words(line);
+      std::string file;
+      if (!(words >> file)) continue;
+      fs::path path(file);
+      if (path.is_relative()) path = base / path;
+      if (!fs::is_regular_file(path, error)) {
+        throw InputError(dir_or_list, where, "no such mesh file '" + path.string() + "'");
+      }
+      add(path, dir_or_list + ":" + std::to_string(number));
+      MeshInput& m = meshes.back();
+      std::string word;
+      while (words >> word) {
+        const size_t eq = word.find('=');
+        const std::string key = word.substr(0, eq);
+        const std::string value = eq == std::string::npos ? "" : word.substr(eq + 1);
+        if (eq == std::string::npos || value.empty()) {
+          throw InputError(dir_or_list, where,
+                           "'" + word + "': expected key=value (category, scale, up, mass_kg)");
+        }
+        if (key == "category") {
+          m.category = value;
+        } else if (key == "scale") {
+          m.load.scale = ParseScale(value, dir_or_list + ":" + std::to_string(number));
+        } else if (key == "up") {
+          UpAxisRotation(value, dir_or_list + ":" + std::to_string(number));
+          m.load.up = value;
+        } else if (key == "mass_kg") {
+          char* end = nullptr;
+          const double mass = std::strtod(value.c_str(), &end);
+          if (end == value.c_str() || *end != '\0' || !(mass > 0.0) || !std::isfinite(mass)) {
+            throw InputError(dir_or_list, where + " mass_kg", "expected a mass in kg > 0");
+          }
+          m.load.mass_kg = mass;
+        } else {
+          throw InputError(dir_or_list, where,
+                           "unknown key '" + key + "'; expected category, scale, up or mass_kg");
+        }
+      }
+    }
+    if (meshes.empty()) throw InputError(dir_or_list, "--meshes", "the list names no mesh file");
+  }
+  std::map<std::string, std::string> seen;  // id -> path
+  for (const MeshInput& m : meshes) {
+    const auto [it, inserted] = seen.emplace(m.id, m.path);
+    if (!inserted) {
+      throw InputError(m.where, "--meshes",
+                       "'" + m.path + "' and '" + it->second + "' have the same file-name stem (" +
+                           m.id + "); rename one");
+    }
+  }
+  return meshes;
+}
+
+LabelledCloud MeshObjectCloud(const std::string& id, const std::string& category,
+                              const TriangleMesh& mesh_O, uint64_t seed, int dense_samples,
+                              int points, bool part_labels, SurfaceSamples* dense_out,
+                              MeshPartLabels* labels_out) {
+  const ObjectSolid solid(id, category, mesh_O);
+  SurfaceSamples dense = SampleSurface(solid, static_cast<size_t>(dense_samples), seed);
+  MeshPartLabels labels = part_labels ? LabelMeshParts(id, category, dense)
+                                      : LabelMeshParts(id, category, SurfaceSamples{});
+  if (!part_labels) labels.part.assign(dense.p_O.size(), 0);
+  dense.part = labels.part;
+  LabelledCloud cloud = MakeLabelledCloud(labels.object, dense, static_cast<size_t>(points));
+  if (dense_out) *dense_out = std::move(dense);
+  if (labels_out) *labels_out = std::move(labels);
+  return cloud;
+}
 
 std::vector<PlannedObject> PlanDataset(const DatasetBuildOptions& options) {
   const auto& categories = ProceduralCategories();
@@ -62,6 +199,9 @@ std::vector<PlannedObject> PlanDataset(const DatasetBuildOptions& options) {
     p.entry.cloud_file = "objects/" + p.entry.id + ".ply";
     p.entry.grasps_file = "objects/" + p.entry.id + ".grasps.json";
     p.seed = DeriveSeed(options.seed, {static_cast<uint64_t>(i)});
+    p.entry.origin.kind = "procedural";
+    p.entry.origin.generator = "procedural/" + p.entry.category;
+    p.entry.origin.seed = DeriveSeed(p.seed, {1});  // BuildDatasetObject's generator seed
     if (heldout.count(p.entry.category)) {
       p.entry.split = "heldout_category";
     } else {
@@ -80,6 +220,22 @@ std::vector<PlannedObject> PlanDataset(const DatasetBuildOptions& options) {
     for (size_t k = 0; k < m; ++k) {
       plan[indices[k]].entry.split = k < n_train ? "train" : (k < n_train + n_val ? "val" : "test");
     }
+  }
+  // Meshes: for training (the dev scans are labelled by `dataset label`, never built here).
+  for (size_t k = 0; k < options.meshes.size(); ++k) {
+    const MeshInput& m = options.meshes[k];
+    PlannedObject p;
+    p.mesh = static_cast<int>(k);
+    p.entry.id = m.id;
+    p.entry.category = m.category;
+    p.entry.split = heldout.count(m.category) ? "heldout_category" : "train";
+    p.entry.cloud_file = "objects/" + m.id + ".ply";
+    p.entry.grasps_file = "objects/" + m.id + ".grasps.json";
+    p.entry.origin.kind = "mesh";
+    p.entry.origin.path = m.path;
+    p.entry.origin.hash_algorithm = "affordbench-digest64";
+    p.seed = DeriveSeed(options.seed, {HashString("mesh"), HashString(m.id)});
+    plan.push_back(std::move(p));
   }
   return plan;
 }
@@ -133,6 +289,35 @@ ObjectBuildResult BuildDatasetObject(const PlannedObject& planned, const Gripper
   return result;
 }
 
+ObjectBuildResult BuildMeshDatasetObject(const PlannedObject& planned, const ObjectAsset& asset,
+                                         const GripperModel& gripper,
+                                         const DatasetBuildOptions& options) {
+  ObjectBuildResult result;
+  result.entry = planned.entry;
+  SurfaceSamples dense;
+  MeshPartLabels labels;
+  result.cloud = MeshObjectCloud(planned.entry.id, planned.entry.category, asset.mesh,
+                                 DeriveSeed(planned.seed, {2}), options.dense_samples,
+                                 options.points_per_cloud, options.part_labels, &dense, &labels);
+  result.entry.origin.parts_rule = labels.rule;
+  const ObjectSolid solid(planned.entry.id, planned.entry.category, asset.mesh);
+  const std::vector<uint8_t> preferred = GraspRegionMask(labels.object, dense);
+  const std::vector<GraspCandidate> candidates = SampleAntipodalCandidates(
+      solid, dense, gripper, options.candidates, DeriveSeed(planned.seed, {3}), options.antipodal,
+      &result.sampler, &preferred);
+  VerifiedCandidates verified = VerifyCandidates(candidates, asset, result.cloud, gripper,
+                                                 options.protocol, options.contact_tolerance_m);
+  ObjectGrasps& grasps = result.grasps;
+  grasps.object_id = planned.entry.id;
+  grasps.category = planned.entry.category;
+  grasps.protocol = options.protocol.name;
+  grasps.candidates = std::move(verified.candidates);
+  grasps.affordance_poses = std::move(verified.affordance_poses);
+  result.trials = verified.trials;
+  result.successes = verified.successes;
+  return result;
+}
+
 VerifiedCandidates VerifyCandidates(const std::vector<GraspCandidate>& candidates,
                                     const ObjectAsset& asset, const LabelledCloud& cloud,
                                     const GripperModel& gripper, const ProtocolParams& protocol,
@@ -169,15 +354,44 @@ VerifiedCandidates VerifyCandidates(const std::vector<GraspCandidate>& candidate
 DatasetBuildSummary BuildDataset(const DatasetBuildOptions& options, const GripperModel& gripper) {
   CheckOptions(options);
   const auto start = std::chrono::steady_clock::now();
+  std::vector<PlannedObject> plan = PlanDataset(options);
+  int threads =
+      options.threads > 0 ? options.threads : static_cast<int>(std::thread::hardware_concurrency());
+  threads = std::max(1, std::min(threads, static_cast<int>(plan.size())));
+
+  // Every mesh is loaded and checked as the runner loads a scenario's `mesh:` entry (units,
+  // hull fit, mass) before anything is written, so a bad mesh leaves no output behind.
+  std::vector<CheckedObject> meshes(options.meshes.size());
+  std::vector<std::string> hashes(options.meshes.size());
+  {
+    ProgressBar load_bar("load meshes", meshes.size(), "meshes",
+                         options.progress && !meshes.empty());
+    ParallelFor(
+        meshes.size(), threads,
+        [&](size_t k) {
+          const MeshInput& m = options.meshes[k];
+          hashes[k] = metrics::Digest().Add(ReadFileOrThrow(m.path)).Hex();
+          meshes[k] = LoadCheckedObject(m.path, m.load, false);
+        },
+        [&] { load_bar.Advance(); });
+    load_bar.Finish();
+  }
+  for (size_t k = 0; k < meshes.size(); ++k) {
+    for (const ObjectNote& n : meshes[k].check.notes) {
+      if (n.level == ObjectNote::Level::kWarning && options.progress) {
+        std::fprintf(stderr, "warning: %s\n", n.message.c_str());
+      }
+    }
+    if (options.strict_meshes) ThrowIfWarnings(meshes[k].check, "--strict");
+  }
+  for (PlannedObject& p : plan) {
+    if (p.mesh >= 0) p.entry.origin.content_hash = hashes[p.mesh];
+  }
   CreateDirectories(options.out_dir, "--out");
   CreateDirectories(options.out_dir + "/objects", "--out");
 
-  const std::vector<PlannedObject> plan = PlanDataset(options);
-  int threads =
-      options.threads > 0 ? options.threads : static_cast<int>(std::thread::hardware_concurrency());
-  threads = std::max(1, std::min(threads, options.objects));
-
   struct Done {
+    std::string parts_rule;  // mesh objects
     std::vector<std::string> affordances;
     int trials = 0, successes = 0;
     long poses = 0, candidates = 0;
@@ -193,10 +407,14 @@ DatasetBuildSummary BuildDataset(const DatasetBuildOptions& options, const Gripp
   auto worker = [&] {
     for (size_t i = next++; i < plan.size() && !failed; i = next++) {
       try {
-        const ObjectBuildResult r = BuildDatasetObject(plan[i], gripper, options);
+        const ObjectBuildResult r =
+            plan[i].mesh >= 0
+                ? BuildMeshDatasetObject(plan[i], meshes[plan[i].mesh].asset, gripper, options)
+                : BuildDatasetObject(plan[i], gripper, options);
         WriteCloudPly(options.out_dir + "/" + r.entry.cloud_file, r.cloud);
         WriteObjectGrasps(options.out_dir + "/" + r.entry.grasps_file, r.grasps);
         Done& d = done[i];
+        d.parts_rule = r.entry.origin.parts_rule;
         for (const auto& a : r.cloud.affordances) d.affordances.push_back(a.text);
         d.trials = r.trials;
         d.successes = r.successes;
@@ -229,13 +447,19 @@ DatasetBuildSummary BuildDataset(const DatasetBuildOptions& options, const Gripp
   DatasetManifest manifest;
   manifest.dir = options.out_dir;
   manifest.seed = options.seed;
-  manifest.source = "procedural";
+  manifest.source = options.meshes.empty() ? "procedural"
+                    : options.objects > 0  ? "procedural+mesh"
+                                           : "mesh";
   manifest.points_per_cloud = options.points_per_cloud;
   std::set<std::string> vocabulary;
   std::set<std::string> categories;
   DatasetBuildSummary summary;
   for (size_t i = 0; i < plan.size(); ++i) {
     manifest.objects.push_back(plan[i].entry);
+    if (plan[i].mesh >= 0) {
+      manifest.objects.back().origin.parts_rule = done[i].parts_rule;
+      ++summary.mesh_objects;
+    }
     categories.insert(plan[i].entry.category);
     vocabulary.insert(done[i].affordances.begin(), done[i].affordances.end());
     summary.candidates += done[i].candidates;
@@ -264,6 +488,7 @@ DatasetStats ComputeDatasetStats(const DatasetManifest& manifest) {
   stats.gripper = manifest.gripper;
   for (const auto& entry : manifest.objects) {
     ++stats.split_objects[entry.split];
+    ++stats.origin_objects[entry.origin.kind];
     CategoryStats& c = stats.by_category[entry.category];
     ++c.objects;
     const LabelledCloud cloud = ReadCloudPly(manifest.dir + "/" + entry.cloud_file);

@@ -426,6 +426,7 @@ class Importer {
       e.split = split_of[i];
       e.cloud_file = "objects/" + e.id + ".ply";
       e.grasps_file = "objects/" + e.id + ".grasps.json";
+      e.origin.kind = "3dap-import";
       manifest.objects.push_back(e);
       categories.insert(e.category);
       for (const AffordanceLabels& a : objects[i].cloud.affordances) vocabulary.insert(a.text);

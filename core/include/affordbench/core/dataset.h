@@ -22,13 +22,26 @@ namespace affordbench {
 inline constexpr const char* kDatasetFormat = "affordbench-dataset";
 /// Version 2 added `gripper`. A version-1 manifest is still read: its poses are for the 2F-85,
 /// except those of a 3DAP import (source "3dap-import"), which version 1 kept for the Franka hand.
-inline constexpr int kDatasetFormatVersion = 2;
+/// Version 3 added each object's `origin` (ObjectOrigin); versions 1 and 2 still read, their
+/// objects with an empty origin (kind "").
+inline constexpr int kDatasetFormatVersion = 3;
 
 /// The gripper a dataset's poses X_OG place (docs/design.md §3). AffordBench executes every pose
 /// with the 2F-85; Franka-hand poses (the official 3DAP release's) put the 2F-85 base 26.9 mm
 /// too far forward along the approach unless converted (FrankaToRobotiq2f85, core/pose.h).
 inline constexpr const char* kGripperRobotiq2f85 = "robotiq-2f85";
 inline constexpr const char* kGripperFrankaHand = "franka-hand";
+
+/// Where an object of a dataset came from (manifest version 3; core/README.md).
+struct ObjectOrigin {
+  std::string kind;          // "procedural", "mesh", "3dap-import", or "" (a version-1/2 manifest)
+  std::string generator;     // procedural: the generator, "procedural/<category>"
+  uint64_t seed = 0;         // procedural: the seed given to GenerateProceduralObject
+  std::string path;          // mesh: the file as given to the build; 3dap-import: the shape id
+  std::string content_hash;  // mesh: hash of the file's bytes (hash_algorithm), 16 hex digits
+  std::string hash_algorithm;  // mesh: "fnv1a64-splitmix" (metrics::Digest over the bytes)
+  std::string parts_rule;      // mesh: the geometric part-label rule that fired, or "none"
+};
 
 /// One object of a dataset manifest.
 struct DatasetObjectEntry {
@@ -37,6 +50,7 @@ struct DatasetObjectEntry {
   std::string split;       // "train", "val", "test" or "heldout_category"
   std::string cloud_file;  // relative to DIR
   std::string grasps_file;
+  ObjectOrigin origin;  // version 3; empty for older manifests
 };
 
 /// A dataset folder's manifest.json (format in core/README.md).
@@ -44,7 +58,7 @@ struct DatasetManifest {
   std::string dir;
   int version = kDatasetFormatVersion;
   uint64_t seed = 0;
-  std::string source;  // "procedural" or "3dap-import"
+  std::string source;  // "procedural", "procedural+mesh", "mesh" or "3dap-import"
   std::vector<DatasetObjectEntry> objects;
   std::vector<std::string> affordances;  // vocabulary (texts), sorted
   /// canonical affordance text -> phrasings never used in training (e.g. "grasp" -> {"grip"})

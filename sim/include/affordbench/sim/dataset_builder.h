@@ -1,10 +1,12 @@
-// `affordbench dataset build`: procedural objects -> labelled clouds -> antipodal candidates ->
-// geometric pre-check -> shake-v2 trials -> per affordance the verified poses whose contacts on
-// both pads lie on the affordance's grasp region. Output layout: core/README.md (dataset.h).
+// `affordbench dataset build`: procedural objects and mesh files -> labelled clouds ->
+// antipodal candidates -> geometric pre-check -> shake-v2 trials -> per affordance the verified
+// poses whose contacts on both pads lie on the affordance's grasp region. Output layout:
+// core/README.md (dataset.h).
 //
-// Determinism: object i gets category ProceduralCategories()[i % n] and seed
-// DeriveSeed(seed, {i}); everything about the object derives from that seed, and per-object
-// files are written atomically, so the output is byte-identical for any thread count.
+// Determinism: procedural object i gets category ProceduralCategories()[i % n] and seed
+// DeriveSeed(seed, {i}); mesh object `id` gets DeriveSeed(seed, {HashString("mesh"),
+// HashString(id)}); everything about an object derives from its seed, and per-object files are
+// written atomically, so the output is byte-identical for any thread count.
 #pragma once
 
 #include <cstdint>
@@ -16,6 +18,8 @@
 #include "affordbench/core/dataset.h"
 #include "affordbench/metrics/grasp_stats.h"
 #include "affordbench/sim/grasp_sampler.h"
+#include "affordbench/sim/mesh_parts.h"
+#include "affordbench/sim/object.h"
 #include "affordbench/sim/trial.h"
 
 namespace affordbench {
@@ -25,10 +29,43 @@ class GripperModel;
 /// Phrasings never used as training texts, for open-vocabulary tests (canonical -> synonyms).
 std::map<std::string, std::vector<std::string>> DefaultHeldoutPhrasings();
 
+/// One mesh file of `--meshes` (a folder of .obj/.ply/.stl, or a list file).
+struct MeshInput {
+  std::string path;      // the file (a list's relative paths resolved against its folder)
+  std::string where;     // for messages: "LIST:line N" or the folder
+  std::string id;        // "mesh_<stem>", file-name safe
+  std::string category;  // MeshCategoryFromStem(stem), or the list's category=
+  ObjectLoadOptions load;
+};
+
+/// "mug_2" -> "mug", "book_12" -> "book", "green_cup" -> "green_cup": the stem without a
+/// trailing _<digits>.
+std::string MeshCategoryFromStem(const std::string& stem);
+
+/// Reads `--meshes`: a folder (its .obj, .ply and .stl files, case-insensitive, sorted by name;
+/// not recursive) or a text file with one mesh a line, `PATH [category=C] [scale=S] [up=A]
+/// [mass_kg=M]` (`#` starts a comment; relative paths against the list's folder). `defaults`
+/// are the load options of entries that do not set them. Throws InputError naming the folder or
+/// the list's line (missing file, unknown key, bad value, two meshes with the same id, none).
+std::vector<MeshInput> ReadMeshInputs(const std::string& dir_or_list,
+                                      const ObjectLoadOptions& defaults = {});
+
+/// A mesh object's cloud, as the builder makes it: `dense_samples` surface samples of the mesh
+/// (seed), the geometric part rules (LabelMeshParts; with `part_labels` false, none), and the
+/// farthest-point thinning to `points`. `dense` and `labels` receive the samples (parts
+/// relabelled) and the labels.
+LabelledCloud MeshObjectCloud(const std::string& id, const std::string& category,
+                              const TriangleMesh& mesh_O, uint64_t seed, int dense_samples,
+                              int points, bool part_labels, SurfaceSamples* dense = nullptr,
+                              MeshPartLabels* labels = nullptr);
+
 struct DatasetBuildOptions {
   std::string out_dir;
-  int objects = 330;
-  int candidates = 500;  // antipodal candidates per object (pre-check survivors are tried)
+  int objects = 330;              // procedural objects (0 with meshes: meshes only)
+  std::vector<MeshInput> meshes;  // --meshes: built beside the procedural objects, split train
+  bool strict_meshes = false;     // a mesh's plausibility warning is an error
+  bool part_labels = true;        // label mesh objects' parts by the geometric rules
+  int candidates = 500;           // antipodal candidates per object (pre-check survivors are tried)
   uint64_t seed = 1;
   int threads = 0;  // 0: std::thread::hardware_concurrency()
   int points_per_cloud = 2048;
@@ -43,11 +80,14 @@ struct DatasetBuildOptions {
 
 /// One object, planned.
 struct PlannedObject {
-  DatasetObjectEntry entry;  // id, category, split, relative file names
+  DatasetObjectEntry entry;  // id, category, split, relative file names, origin (but the hash)
   uint64_t seed = 0;
+  int mesh = -1;  // index into options.meshes, or -1 for a procedural object
 };
 
-/// Categories, seeds and splits (7:1:2 per category, held-out categories apart) for a build.
+/// Categories, seeds and splits for a build: procedural objects first (7:1:2 per category,
+/// held-out categories apart), then the meshes in order (split `train`, or `heldout_category`
+/// if their category is held out).
 std::vector<PlannedObject> PlanDataset(const DatasetBuildOptions& options);
 
 struct ObjectBuildResult {
@@ -59,9 +99,16 @@ struct ObjectBuildResult {
   int successes = 0;
 };
 
-/// Builds one object end to end in memory (no files). Thread-safe; deterministic.
+/// Builds one procedural object end to end in memory (no files). Thread-safe; deterministic.
 ObjectBuildResult BuildDatasetObject(const PlannedObject& planned, const GripperModel& gripper,
                                      const DatasetBuildOptions& options);
+
+/// Builds one mesh object from its loaded asset (LoadCheckedObject): cloud and part labels
+/// (MeshObjectCloud), candidates and verification as for procedural objects, starting 80 % of
+/// attempts on the grasp regions. Thread-safe; deterministic.
+ObjectBuildResult BuildMeshDatasetObject(const PlannedObject& planned, const ObjectAsset& asset,
+                                         const GripperModel& gripper,
+                                         const DatasetBuildOptions& options);
 
 /// The affordances (texts) whose grasp region a trial's contacts lie on, after the close and
 /// after the shake, by the pads-in-region rule at the curation threshold
@@ -91,6 +138,7 @@ VerifiedCandidates VerifyCandidates(const std::vector<GraspCandidate>& candidate
 
 struct DatasetBuildSummary {
   int objects = 0;
+  int mesh_objects = 0;  // of `objects`
   long candidates = 0;
   long trials = 0;
   long successes = 0;
@@ -115,6 +163,7 @@ struct CategoryStats {
 
 struct DatasetStats {
   int objects = 0;
+  std::map<std::string, int> origin_objects;  // origin kind ("" for version 1/2) -> objects
   int categories = 0;
   int affordances = 0;
   long poses = 0;
