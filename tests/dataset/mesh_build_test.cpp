@@ -266,7 +266,12 @@ TEST(RealScans, DevScansGetTheExpectedPartRules) {
   auto rule = [&](const std::string& file) { return RuleOf(LoadObjectMesh(dev + file).mesh); };
   EXPECT_EQ(rule("blue_cup.obj"), "open_container_with_handle");
   EXPECT_EQ(rule("yellow_bowl.obj"), "open_container");
-  EXPECT_EQ(rule("large_marker.obj"), "none");
+  EXPECT_EQ(rule("mini_claw_hammer_1.obj"), "hammer_like");
+  EXPECT_EQ(rule("phillips_screwdriver.obj"), "screwdriver_like");
+  for (const char* file :
+       {"large_marker.obj", "fork.obj", "medium_clamp.obj", "plastic_banana.obj", "shampoo.obj"}) {
+    EXPECT_EQ(rule(file), "none") << file;
+  }
 }
 
 }  // namespace

@@ -40,7 +40,10 @@ bool OpenContainer(const std::vector<Eigen::Vector3d>& p, const Eigen::AlignedBo
     if (q.z() >= z_top) xs.push_back(q.x()), ys.push_back(q.y());
   }
   if (xs.size() < 50) return false;
-  const Eigen::Vector2d c(Percentile(xs, 0.5), Percentile(ys, 0.5));
+  // The ring's centre: the middle of its extent (a median leans towards denser sides).
+  const auto [x_lo, x_hi] = std::minmax_element(xs.begin(), xs.end());
+  const auto [y_lo, y_hi] = std::minmax_element(ys.begin(), ys.end());
+  const Eigen::Vector2d c(0.5 * (*x_lo + *x_hi), 0.5 * (*y_lo + *y_hi));
   std::vector<double> r_top;
   for (size_t i = 0; i < xs.size(); ++i)
     r_top.push_back((Eigen::Vector2d(xs[i], ys[i]) - c).norm());
@@ -87,6 +90,7 @@ bool OpenContainer(const std::vector<Eigen::Vector3d>& p, const Eigen::AlignedBo
   std::vector<uint8_t> handle(p.size(), 0);
   Eigen::Vector2d mean_dir = Eigen::Vector2d::Zero();
   int handle_n = 0;
+  double handle_z_lo = 1e9, handle_z_hi = -1e9;
   for (size_t i = 0; i < p.size(); ++i) {
     if (p[i].z() >= z_top) continue;
     const Eigen::Vector2d d = p[i].head<2>() - c;
@@ -95,11 +99,15 @@ bool OpenContainer(const std::vector<Eigen::Vector3d>& p, const Eigen::AlignedBo
       handle[i] = 1;
       ++handle_n;
       mean_dir += d.normalized();
+      handle_z_lo = std::min(handle_z_lo, p[i].z()), handle_z_hi = std::max(handle_z_hi, p[i].z());
     }
   }
+  // 1-15 % of the surface, on one side (mean direction length >= 0.7), and elongated: spanning
+  // at least 30 % of the height.
   const double share = static_cast<double>(handle_n) / p.size();
-  const bool has_handle =
-      share >= 0.01 && share <= 0.30 && mean_dir.norm() / std::max(1, handle_n) >= 0.7;
+  const bool has_handle = share >= 0.01 && share <= 0.15 &&
+                          mean_dir.norm() / std::max(1, handle_n) >= 0.7 &&
+                          handle_z_hi - handle_z_lo >= 0.3 * H;
 
   ProceduralObject& o = out->object;
   o.parts = {{"rim", {}}, {"body", {}}};
@@ -158,8 +166,10 @@ bool ElongatedTool(const std::vector<Eigen::Vector3d>& p, const Eigen::AlignedBo
   const double h = Percentile(wide, 0.5);
   for (int e = 0; e < 2; ++e) {
     int run = 0;
-    while (run < kBins && wide[at(e, run)] >= 2.5 * h) ++run;
-    if (run < 1 || run > 7) continue;
+    while (run < kBins && wide[at(e, run)] >= 2.0 * h) ++run;
+    if (run < 1) continue;
+    while (run < kBins && wide[at(e, run)] > 1.5 * h) ++run;  // the head's tapering side
+    if (run > 7) continue;
     double head_w = 0;
     for (int k = 0; k < run; ++k) head_w = std::max(head_w, wide[at(e, k)]);
     int thin = 0;
