@@ -295,6 +295,33 @@ std::vector<Case> Catalogue() {
                       protocol,
                       ""};
   });
+  add("datasetbuild_MeshListUnknownKey", [](CaseDir& c) {
+    const std::string list = c.Write("meshes.txt", kBoxObj + " colour=red\n");
+    return Invocation{{"dataset", "build", "--out", c.Path("ds"), "--objects", "0", "--meshes",
+                       list, "--candidates", "2", "--quiet"},
+                      list + ": line 1",
+                      "unknown key 'colour'"};
+  });
+  add("datasetbuild_ZeroAreaMesh", [](CaseDir& c) {
+    const std::string mesh = c.Write("scans/flat_1.obj", kZeroAreaObj);
+    return Invocation{{"dataset", "build", "--out", c.Path("ds"), "--objects", "1", "--meshes",
+                       c.Path("scans"), "--candidates", "2", "--threads", "1", "--quiet"},
+                      mesh,
+                      "zero area"};
+  });
+  add("datasetbuild_MeshFolderWithoutMeshes", [](CaseDir& c) {
+    c.Write("scans/readme.txt", "no meshes here\n");
+    return Invocation{
+        {"dataset", "build", "--out", c.Path("ds"), "--meshes", c.Path("scans"), "--quiet"},
+        c.Path("scans"),
+        "no .obj, .ply or .stl file"};
+  });
+  add("datasetlabel_MissingMeshList", [](CaseDir& c) {
+    return Invocation{{"dataset", "label", "--meshes", c.Path("nowhere.txt"), "--out",
+                       c.Path("labels"), "--quiet"},
+                      c.Path("nowhere.txt"),
+                      ""};
+  });
   add("datasetstats_EmptyManifest", [](CaseDir& c) {
     c.Write("ds/manifest.json", "");
     return Invocation{{"dataset", "stats", c.Path("ds")}, c.Path("ds/manifest.json"), "JSON"};
