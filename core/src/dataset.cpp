@@ -2,6 +2,7 @@
 // header-only, so core still links Eigen only.
 #include "affordbench/core/dataset.h"
 
+#include <algorithm>
 #include <cmath>
 #include <nlohmann/json.hpp>
 #include <set>
@@ -209,6 +210,11 @@ void WriteDatasetManifest(const DatasetManifest& manifest) {
     } else if (!o.origin.path.empty()) {
       origin["path"] = o.origin.path;
     }
+    if (!o.origin.defects.empty()) origin["defects"] = o.origin.defects;
+    if (!o.origin.rotated_from.empty()) {
+      origin["rotated_from"] = o.origin.rotated_from;
+      origin["rotation_xyzw"] = o.origin.rotation_xyzw;
+    }
     objects.push_back({{"id", o.id},
                        {"category", o.category},
                        {"split", o.split},
@@ -303,6 +309,21 @@ DatasetManifest LoadDatasetManifest(const std::string& dir) {
       } else {
         throw InputError(path, w + ".kind",
                          "'" + e.origin.kind + "'; expected procedural, mesh or 3dap-import");
+      }
+      if (origin.contains("defects")) e.origin.defects = StringField(path, origin, "defects", w);
+      if (origin.contains("rotated_from")) {
+        e.origin.rotated_from = StringField(path, origin, "rotated_from", w);
+        const json& q = Field(path, origin, "rotation_xyzw", json::value_t::array, w);
+        double norm = 0;
+        for (size_t k = 0; k < q.size() && k < 4; ++k) {
+          if (q[k].is_number()) e.origin.rotation_xyzw[k] = q[k].get<double>();
+          norm += e.origin.rotation_xyzw[k] * e.origin.rotation_xyzw[k];
+        }
+        if (q.size() != 4 ||
+            !std::all_of(q.begin(), q.end(), [](const json& v) { return v.is_number(); }) ||
+            std::abs(std::sqrt(norm) - 1.0) > 1e-6) {
+          throw InputError(path, w + ".rotation_xyzw", "expected a unit quaternion [qx,qy,qz,qw]");
+        }
       }
     }
     m.objects.push_back(e);

@@ -40,7 +40,8 @@ void PrintStatsText(const DatasetStats& s, const std::string& dir) {
               s.gripper.c_str());
   std::printf("  splits:");
   for (const auto& [split, n] : s.split_objects) std::printf(" %s %d", split.c_str(), n);
-  std::printf("\n  origins:");
+  std::printf("\n  rotated copies %d (their candidates are their sources')\n  origins:",
+              s.rotated_copies);
   for (const auto& [kind, n] : s.origin_objects) {
     std::printf(" %s %d", kind.empty() ? "unrecorded" : kind.c_str(), n);
   }
@@ -73,6 +74,7 @@ nlohmann::json StatsJson(const DatasetStats& s) {
   nlohmann::json origins = nlohmann::json::object();
   for (const auto& [kind, n] : s.origin_objects) origins[kind.empty() ? "unrecorded" : kind] = n;
   j["origins"] = std::move(origins);
+  j["rotated_copies"] = s.rotated_copies;
   nlohmann::json categories = nlohmann::json::object();
   for (const auto& [name, c] : s.by_category) {
     categories[name] = {
@@ -133,6 +135,18 @@ void AddDatasetCommands(CLI::App& app, int& exit_code) {
       ->capture_default_str();
   build->add_flag("--strict", build_args->options.strict_meshes,
                   "a mesh's plausibility warning (size, mass, hull fit) is an error (exit 2)");
+  build
+      ->add_option("--rotations", build_args->options.rotations,
+                   "Rotation augmentation: K random rotations of every object's cloud together "
+                   "with its poses (extra objects <id>_r<k>, same split; trials stay upright)")
+      ->check(CLI::Range(0, 64))
+      ->capture_default_str();
+  build
+      ->add_option("--defects", build_args->options.defects,
+                   "Share of procedural objects whose cloud gets scan-like defects (noise, holes, "
+                   "bumps, facets); the physics stays on the clean object")
+      ->check(CLI::Range(0.0, 1.0))
+      ->capture_default_str();
   build->add_flag("--no-part-labels", build_args->no_part_labels,
                   "do not label mesh objects' parts by the geometric rules (grasp only)");
   build
@@ -166,9 +180,10 @@ void AddDatasetCommands(CLI::App& app, int& exit_code) {
     const auto gripper = GripperModel::Load(GripperModel::DefaultUrdfPath());
     const DatasetBuildSummary s = BuildDataset(options, *gripper);
     std::fprintf(stderr,
-                 "dataset build: %d objects (%d from meshes), %ld candidates, %ld trials, %ld "
-                 "successes (%.1f%%), %ld verified affordance-specific poses in %.1f s -> %s\n",
-                 s.objects, s.mesh_objects, s.candidates, s.trials, s.successes,
+                 "dataset build: %d objects (%d from meshes, %d rotated copies), %ld "
+                 "candidates, %ld trials, %ld successes (%.1f%%), %ld verified "
+                 "affordance-specific poses in %.1f s -> %s\n",
+                 s.objects, s.mesh_objects, s.rotated_copies, s.candidates, s.trials, s.successes,
                  s.trials ? 100.0 * s.successes / s.trials : 0.0, s.poses, s.seconds,
                  options.out_dir.c_str());
     exit_code = kExitOk;

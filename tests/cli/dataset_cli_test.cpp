@@ -103,7 +103,7 @@ TEST_F(DatasetCli, MeshesAreBuiltBesideProceduralObjectsAndLabelledApart) {
   Result r = Run("dataset build --out " + out + " --objects 1 --meshes " + Path("scans") +
                  " --candidates 4 --threads 1 --quiet");
   ASSERT_EQ(r.exit_code, 0) << r.err;
-  EXPECT_THAT(r.err, HasSubstr("2 objects (1 from meshes)"));
+  EXPECT_THAT(r.err, HasSubstr("2 objects (1 from meshes, 0 rotated copies)"));
   const nlohmann::json manifest = nlohmann::json::parse(Slurp(out + "/manifest.json"));
   EXPECT_EQ(manifest["version"], 3);
   EXPECT_EQ(manifest["source"], "procedural+mesh");

@@ -124,10 +124,15 @@ TEST_F(DatasetFormatTest, OriginsRoundTripAndVersionTwoManifestsReadWithoutThem)
       "mesh",          "", 0, "/data/scans/cup_2.obj", "0123456789abcdef", "affordbench-digest64",
       "open_container"};
   m.objects.push_back(scan);
+  DatasetObjectEntry copy = m.objects[0];
+  copy.id = "mug_0000_r1";
+  copy.origin.defects = "noise,holes";
+  copy.origin.rotated_from = "mug_0000";
+  copy.origin.rotation_xyzw = {0, 0, 0.6, 0.8};
+  m.objects.push_back(copy);
   WriteDatasetManifest(m);
   DatasetManifest read = LoadDatasetManifest(dir_);
   EXPECT_EQ(read.version, 3);
-  ASSERT_EQ(read.objects.size(), 2u);
   EXPECT_EQ(read.objects[0].origin.kind, "procedural");
   EXPECT_EQ(read.objects[0].origin.generator, "procedural/mug");
   EXPECT_EQ(read.objects[0].origin.seed, 18446744073709551557ull);
@@ -137,6 +142,11 @@ TEST_F(DatasetFormatTest, OriginsRoundTripAndVersionTwoManifestsReadWithoutThem)
   EXPECT_EQ(o.content_hash, "0123456789abcdef");
   EXPECT_EQ(o.hash_algorithm, "affordbench-digest64");
   EXPECT_EQ(o.parts_rule, "open_container");
+  ASSERT_EQ(read.objects.size(), 3u);
+  EXPECT_EQ(read.objects[0].origin.rotated_from, "");
+  EXPECT_EQ(read.objects[2].origin.defects, "noise,holes");
+  EXPECT_EQ(read.objects[2].origin.rotated_from, "mug_0000");
+  EXPECT_EQ(read.objects[2].origin.rotation_xyzw, (std::array<double, 4>{0, 0, 0.6, 0.8}));
   // A version-2 manifest (no origins) reads, its objects' origins empty.
   WriteText("manifest.json", R"({"format": "affordbench-dataset", "version": 2, "seed": 1,
       "source": "procedural", "gripper": "robotiq-2f85", "points_per_cloud": 3,
@@ -170,6 +180,9 @@ TEST_F(DatasetFormatTest, OriginsRoundTripAndVersionTwoManifestsReadWithoutThem)
   fails(R"(, "origin": {"kind": "mesh", "path": "x.obj"})", "objects[0].origin.content_hash");
   fails(R"(, "origin": {"kind": "procedural", "generator": "procedural/mug", "seed": "7"})",
         "objects[0].origin.seed");
+  fails(R"(, "origin": {"kind": "procedural", "generator": "procedural/mug", "seed": 7,
+        "rotated_from": "b", "rotation_xyzw": [0, 0, 1, 1]})",
+        "objects[0].origin.rotation_xyzw");
 }
 
 TEST_F(DatasetFormatTest, GraspsRoundTripExactly) {

@@ -10,6 +10,7 @@
 #include "affordbench/core/dataset.h"
 #include "affordbench/core/error.h"
 #include "affordbench/core/files.h"
+#include "affordbench/core/pose.h"
 #include "affordbench/sim/dataset_builder.h"
 #include "affordbench/sim/gripper.h"
 #include "affordbench/sim/mesh_parts.h"
@@ -254,6 +255,108 @@ TEST_F(MeshBuild, ABadMeshLeavesNoOutputBehind) {
     EXPECT_NE(std::string(e.what()).find("--strict"), std::string::npos) << e.what();
   }
   EXPECT_FALSE(fs::exists(Path("ds")));
+}
+
+TEST_F(MeshBuild, RotatedCopiesCarryTheirPosesWithTheCloudAndReuseTheTrials) {
+  DatasetBuildOptions options;
+  options.out_dir = Path("ds");
+  options.objects = 2;
+  options.candidates = 12;
+  options.rotations = 2;
+  options.threads = 1;
+  options.progress = false;
+  const DatasetBuildSummary summary = BuildDataset(options, *Gripper());
+  EXPECT_EQ(summary.objects, 6);
+  EXPECT_EQ(summary.rotated_copies, 4);
+  const DatasetManifest m = LoadDatasetManifest(Path("ds"));
+  ASSERT_EQ(m.objects.size(), 6u);
+  const DatasetObjectEntry& source = m.objects[0];
+  const DatasetObjectEntry& copy = m.objects[1];
+  EXPECT_EQ(copy.id, source.id + "_r1");
+  EXPECT_EQ(copy.split, source.split);
+  EXPECT_EQ(copy.origin.rotated_from, source.id);
+  EXPECT_EQ(copy.origin.seed, source.origin.seed);
+  const auto& q = copy.origin.rotation_xyzw;
+  const Eigen::Matrix3d R = Eigen::Quaterniond(q[3], q[0], q[1], q[2]).toRotationMatrix();
+  EXPECT_GT(Eigen::AngleAxisd(R).angle(), 0.01) << "a rotation, not the identity";
+  const LabelledCloud a = ReadCloudPly(Path("ds/") + source.cloud_file);
+  const LabelledCloud b = ReadCloudPly(Path("ds/") + copy.cloud_file);
+  const ObjectGrasps ga = ReadObjectGrasps(Path("ds/") + source.grasps_file);
+  const ObjectGrasps gb = ReadObjectGrasps(Path("ds/") + copy.grasps_file);
+  ASSERT_EQ(a.size(), b.size());
+  ASSERT_EQ(ga.candidates.size(), gb.candidates.size());
+  EXPECT_EQ(ga.affordance_poses, gb.affordance_poses);
+  // The cloud seen from the gripper is the same in both: X_GO p is invariant.
+  for (size_t c = 0; c < ga.candidates.size(); ++c) {
+    EXPECT_EQ(ga.candidates[c].outcome, gb.candidates[c].outcome);
+    const Eigen::Isometry3d X_GO_a = PoseFromXyzwXyz(ga.candidates[c].pose).inverse();
+    const Eigen::Isometry3d X_GO_b = PoseFromXyzwXyz(gb.candidates[c].pose).inverse();
+    for (size_t i = 0; i < a.size(); i += 97) {
+      const Eigen::Vector3d pa = X_GO_a * a.points[i].cast<double>();
+      const Eigen::Vector3d pb = X_GO_b * b.points[i].cast<double>();
+      ASSERT_LT((pa - pb).norm(), 1e-6) << "candidate " << c << " point " << i;
+    }
+  }
+  const DatasetStats stats = ComputeDatasetStats(m);
+  EXPECT_EQ(stats.rotated_copies, 4);
+  long candidates = 0;
+  for (const auto& [category, c] : stats.by_category) candidates += c.candidates;
+  EXPECT_EQ(candidates, 2 * 12);  // the copies' candidates are their sources'
+}
+
+TEST_F(MeshBuild, DefectsChangeTheCloudOnlyAndAreRecorded) {
+  DatasetBuildOptions options;
+  options.out_dir = Path("clean");
+  options.objects = 3;
+  options.candidates = 8;
+  options.threads = 1;
+  options.progress = false;
+  BuildDataset(options, *Gripper());
+  options.out_dir = Path("scanned");
+  options.defects = 1.0;
+  BuildDataset(options, *Gripper());
+  const DatasetManifest clean = LoadDatasetManifest(Path("clean"));
+  const DatasetManifest scanned = LoadDatasetManifest(Path("scanned"));
+  for (size_t i = 0; i < clean.objects.size(); ++i) {
+    EXPECT_EQ(clean.objects[i].origin.defects, "");
+    EXPECT_NE(scanned.objects[i].origin.defects, "") << i;
+    // The physics saw the same clean object: same candidates and outcomes.
+    EXPECT_TRUE(ReadFileOrThrow(Path("clean/") + clean.objects[i].grasps_file) ==
+                ReadFileOrThrow(Path("scanned/") + scanned.objects[i].grasps_file))
+        << i;
+    EXPECT_FALSE(ReadFileOrThrow(Path("clean/") + clean.objects[i].cloud_file) ==
+                 ReadFileOrThrow(Path("scanned/") + scanned.objects[i].cloud_file))
+        << i;
+    EXPECT_EQ(ReadCloudPly(Path("scanned/") + scanned.objects[i].cloud_file).size(), 2048u);
+  }
+}
+
+TEST(ScanDefects, EachKindDoesWhatItSays) {
+  const ProceduralObject cup = GenerateProceduralObject("cup", 3, "cup_t");
+  const SurfaceSamples clean = SampleSurface(ObjectSolid(cup), 8000, 1);
+  auto apply = [&](const char* kind) {
+    SurfaceSamples s = clean;
+    ApplyScanDefects(&s, {kind}, 9);
+    return s;
+  };
+  const SurfaceSamples holes = apply("holes");
+  EXPECT_LT(holes.p_O.size(), clean.p_O.size());
+  EXPECT_GT(holes.p_O.size(), clean.p_O.size() / 2);
+  for (const char* kind : {"noise", "bumps", "facets"}) {
+    const SurfaceSamples s = apply(kind);
+    ASSERT_EQ(s.p_O.size(), clean.p_O.size()) << kind;
+    double max_move = 0;
+    int moved = 0;
+    for (size_t i = 0; i < s.p_O.size(); ++i) {
+      const double d = (s.p_O[i] - clean.p_O[i]).norm();
+      max_move = std::max(max_move, d);
+      moved += d > 1e-7;
+    }
+    EXPECT_GT(moved, 0) << kind;
+    EXPECT_LT(max_move, 0.01) << kind;  // millimetres, never centimetres
+  }
+  const SurfaceSamples again = apply("noise");
+  EXPECT_EQ(again.p_O[17], apply("noise").p_O[17]);  // deterministic for a seed
 }
 
 // The real scans, when the folder is given (AFFORDBENCH_REAL_SCANS=<folder with train/, dev/>).

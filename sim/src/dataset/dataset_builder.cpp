@@ -40,6 +40,10 @@ void CheckOptions(const DatasetBuildOptions& o) {
     throw InputError("--objects", "", "expected at least 1 object (0 only with --meshes)");
   }
   if (o.candidates < 0) throw InputError("--candidates", "", "expected a count >= 0");
+  if (o.rotations < 0) throw InputError("--rotations", "", "expected a count >= 0");
+  if (!(o.defects >= 0.0 && o.defects <= 1.0)) {
+    throw InputError("--defects", "", "expected a share in [0, 1]");
+  }
   if (o.threads < 0) throw InputError("--threads", "", "expected a count >= 0 (0 = all cores)");
   if (o.points_per_cloud < 1 || o.dense_samples < o.points_per_cloud) {
     throw InputError("points_per_cloud", "", "expected 1 <= points <= dense samples");
@@ -260,6 +264,95 @@ std::vector<std::string> AffordancesServedBy(const GraspCandidateRecord& record,
   return served;
 }
 
+void ApplyScanDefects(SurfaceSamples* samples, const std::vector<std::string>& kinds,
+                      uint64_t seed) {
+  SurfaceSamples& s = *samples;
+  if (s.p_O.empty()) return;
+  Rng rng(seed);
+  auto has = [&](const char* kind) {
+    return std::find(kinds.begin(), kinds.end(), kind) != kinds.end();
+  };
+  auto random_sample = [&] { return static_cast<size_t>(rng.UniformInt(s.p_O.size())); };
+  if (has("bumps")) {  // 1-3 smooth dents or bulges of 1-4 mm over 10-25 mm
+    const int n = 1 + static_cast<int>(rng.UniformInt(3));
+    for (int b = 0; b < n; ++b) {
+      const Eigen::Vector3d c = s.p_O[random_sample()];
+      const double radius = rng.Uniform(0.010, 0.025);
+      const double height = rng.Uniform(0.001, 0.004) * (rng.Uniform() < 0.5 ? -1.0 : 1.0);
+      for (size_t i = 0; i < s.p_O.size(); ++i) {
+        const double d = (s.p_O[i] - c).norm() / radius;
+        if (d < 1.0) s.p_O[i] += height * 0.5 * (1.0 + std::cos(3.14159265358979 * d)) * s.n_O[i];
+      }
+    }
+  }
+  if (has("facets")) {  // 2-4 patches of 15-30 mm flattened onto one plane (coarse triangles)
+    const int n = 2 + static_cast<int>(rng.UniformInt(3));
+    for (int f = 0; f < n; ++f) {
+      const size_t k = random_sample();
+      const Eigen::Vector3d c = s.p_O[k], normal = s.n_O[k];
+      const double radius = rng.Uniform(0.015, 0.030);
+      for (size_t i = 0; i < s.p_O.size(); ++i) {
+        if ((s.p_O[i] - c).norm() >= radius || s.n_O[i].dot(normal) < 0.7) continue;
+        const double off = (s.p_O[i] - c).dot(normal);
+        if (std::abs(off) < 0.003) s.p_O[i] -= off * normal, s.n_O[i] = normal;
+      }
+    }
+  }
+  if (has("noise")) {  // sensor noise: 0.5-1.5 mm along the normal, a third of it across
+    const double sigma = rng.Uniform(0.0005, 0.0015);
+    for (size_t i = 0; i < s.p_O.size(); ++i) {
+      const Eigen::Vector3d jitter(rng.Normal(), rng.Normal(), rng.Normal());
+      s.p_O[i] += sigma * (rng.Normal() * s.n_O[i] + jitter / 3.0);
+    }
+  }
+  if (has("holes")) {  // 1-3 unseen patches of 8-20 mm radius (occlusion, dark or shiny spots)
+    const int n = 1 + static_cast<int>(rng.UniformInt(3));
+    std::vector<std::pair<Eigen::Vector3d, double>> holes;
+    for (int h = 0; h < n; ++h)
+      holes.push_back({s.p_O[random_sample()], rng.Uniform(0.008, 0.020)});
+    SurfaceSamples kept;
+    for (size_t i = 0; i < s.p_O.size(); ++i) {
+      bool inside = false;
+      for (const auto& [c, r] : holes) inside = inside || (s.p_O[i] - c).norm() < r;
+      // Never remove so much that the cloud cannot be thinned from what is left.
+      if (inside && kept.p_O.size() + (s.p_O.size() - i) > s.p_O.size() / 2) continue;
+      kept.p_O.push_back(s.p_O[i]), kept.n_O.push_back(s.n_O[i]), kept.part.push_back(s.part[i]);
+    }
+    s = std::move(kept);
+  }
+}
+
+ObjectBuildResult RotatedCopy(const ObjectBuildResult& built, uint64_t object_seed, int k) {
+  Rng rng(DeriveSeed(object_seed, {4, static_cast<uint64_t>(k)}));
+  Eigen::Quaterniond q(rng.Normal(), rng.Normal(), rng.Normal(), rng.Normal());  // w, x, y, z
+  q.normalize();
+  if (q.w() < 0) q.coeffs() *= -1.0;
+  const Eigen::Matrix3d R = q.toRotationMatrix();
+  const Eigen::Matrix3f Rf = R.cast<float>();
+  ObjectBuildResult out = built;
+  const std::string suffix = "_r" + std::to_string(k);
+  out.entry.id += suffix;
+  out.entry.cloud_file = "objects/" + out.entry.id + ".ply";
+  out.entry.grasps_file = "objects/" + out.entry.id + ".grasps.json";
+  out.entry.origin.rotated_from = built.entry.id;
+  out.entry.origin.rotation_xyzw = {q.x(), q.y(), q.z(), q.w()};
+  for (Eigen::Vector3f& p : out.cloud.points) p = Rf * p;
+  for (Eigen::Vector3f& n : out.cloud.normals) n = Rf * n;
+  out.grasps.object_id = out.entry.id;
+  Eigen::Isometry3d X_RO = Eigen::Isometry3d::Identity();
+  X_RO.linear() = R;
+  for (GraspCandidateRecord& c : out.grasps.candidates) {
+    c.pose = XyzwXyzFromPose(X_RO * PoseFromXyzwXyz(c.pose));
+    for (auto* contacts : {&c.contacts_after_close, &c.contacts_final}) {
+      for (PadContact& contact : *contacts) {
+        contact.p_O = R * contact.p_O;
+        contact.n_O = R * contact.n_O;
+      }
+    }
+  }
+  return out;
+}
+
 ObjectBuildResult BuildDatasetObject(const PlannedObject& planned, const GripperModel& gripper,
                                      const DatasetBuildOptions& options) {
   ObjectBuildResult result;
@@ -269,7 +362,26 @@ ObjectBuildResult BuildDatasetObject(const PlannedObject& planned, const Gripper
   const ObjectSolid solid(object);
   const SurfaceSamples dense = SampleSurface(solid, static_cast<size_t>(options.dense_samples),
                                              DeriveSeed(planned.seed, {2}));
+  // Scan-like defects touch the cloud only (the candidates and the physics see the clean solid).
+  Rng defect_rng(DeriveSeed(planned.seed, {5}));
+  std::vector<std::string> defects;
+  if (options.defects > 0.0 && defect_rng.Uniform() < options.defects) {
+    for (const char* kind : {"noise", "holes", "bumps", "facets"}) {
+      if (defect_rng.Uniform() < 0.5) defects.push_back(kind);
+    }
+    if (defects.empty()) defects.push_back("noise");
+  }
   result.cloud = MakeLabelledCloud(object, dense, static_cast<size_t>(options.points_per_cloud));
+  LabelledCloud scanned_cloud;
+  if (!defects.empty()) {
+    SurfaceSamples scanned = dense;
+    ApplyScanDefects(&scanned, defects, DeriveSeed(planned.seed, {6}));
+    scanned_cloud =
+        MakeLabelledCloud(object, scanned, static_cast<size_t>(options.points_per_cloud));
+    for (const std::string& kind : defects) {
+      result.entry.origin.defects += (result.entry.origin.defects.empty() ? "" : ",") + kind;
+    }
+  }
   const std::vector<uint8_t> preferred = GraspRegionMask(object, dense);
   const std::vector<GraspCandidate> candidates = SampleAntipodalCandidates(
       solid, dense, gripper, options.candidates, DeriveSeed(planned.seed, {3}), options.antipodal,
@@ -286,6 +398,9 @@ ObjectBuildResult BuildDatasetObject(const PlannedObject& planned, const Gripper
   grasps.affordance_poses = std::move(verified.affordance_poses);
   result.trials = verified.trials;
   result.successes = verified.successes;
+  // The poses were selected on the clean cloud (the physics' surface); the engine sees the
+  // scanned one.
+  if (!defects.empty()) result.cloud = std::move(scanned_cloud);
   return result;
 }
 
@@ -391,7 +506,9 @@ DatasetBuildSummary BuildDataset(const DatasetBuildOptions& options, const Gripp
   CreateDirectories(options.out_dir + "/objects", "--out");
 
   struct Done {
-    std::string parts_rule;  // mesh objects
+    DatasetObjectEntry entry;                // with what the build found (parts rule, defects)
+    std::vector<DatasetObjectEntry> copies;  // rotated copies
+    long copy_poses = 0;
     std::vector<std::string> affordances;
     int trials = 0, successes = 0;
     long poses = 0, candidates = 0;
@@ -414,7 +531,16 @@ DatasetBuildSummary BuildDataset(const DatasetBuildOptions& options, const Gripp
         WriteCloudPly(options.out_dir + "/" + r.entry.cloud_file, r.cloud);
         WriteObjectGrasps(options.out_dir + "/" + r.entry.grasps_file, r.grasps);
         Done& d = done[i];
-        d.parts_rule = r.entry.origin.parts_rule;
+        d.entry = r.entry;
+        for (int k = 1; k <= options.rotations; ++k) {
+          const ObjectBuildResult copy = RotatedCopy(r, plan[i].seed, k);
+          WriteCloudPly(options.out_dir + "/" + copy.entry.cloud_file, copy.cloud);
+          WriteObjectGrasps(options.out_dir + "/" + copy.entry.grasps_file, copy.grasps);
+          d.copies.push_back(copy.entry);
+          for (const auto& [text, indices] : copy.grasps.affordance_poses) {
+            d.copy_poses += indices.size();
+          }
+        }
         for (const auto& a : r.cloud.affordances) d.affordances.push_back(a.text);
         d.trials = r.trials;
         d.successes = r.successes;
@@ -455,11 +581,11 @@ DatasetBuildSummary BuildDataset(const DatasetBuildOptions& options, const Gripp
   std::set<std::string> categories;
   DatasetBuildSummary summary;
   for (size_t i = 0; i < plan.size(); ++i) {
-    manifest.objects.push_back(plan[i].entry);
-    if (plan[i].mesh >= 0) {
-      manifest.objects.back().origin.parts_rule = done[i].parts_rule;
-      ++summary.mesh_objects;
-    }
+    manifest.objects.push_back(done[i].entry);
+    manifest.objects.insert(manifest.objects.end(), done[i].copies.begin(), done[i].copies.end());
+    summary.rotated_copies += static_cast<int>(done[i].copies.size());
+    summary.poses += done[i].copy_poses;
+    if (plan[i].mesh >= 0) ++summary.mesh_objects;
     categories.insert(plan[i].entry.category);
     vocabulary.insert(done[i].affordances.begin(), done[i].affordances.end());
     summary.candidates += done[i].candidates;
@@ -475,7 +601,7 @@ DatasetBuildSummary BuildDataset(const DatasetBuildOptions& options, const Gripp
     if (categories.count(c)) manifest.heldout_categories.push_back(c);
   }
   WriteDatasetManifest(manifest);
-  summary.objects = static_cast<int>(plan.size());
+  summary.objects = static_cast<int>(manifest.objects.size());
   summary.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return summary;
 }
@@ -498,7 +624,10 @@ DatasetStats ComputeDatasetStats(const DatasetManifest& manifest) {
                            std::to_string(manifest.points_per_cloud));
     }
     const ObjectGrasps grasps = ReadObjectGrasps(manifest.dir + "/" + entry.grasps_file);
+    // A rotated copy repeats its source's trials: its candidates are not counted again.
+    if (!entry.origin.rotated_from.empty()) ++stats.rotated_copies;
     for (const auto& candidate : grasps.candidates) {
+      if (!entry.origin.rotated_from.empty()) break;
       ++c.candidates;
       ++c.outcomes[candidate.outcome];
       if (candidate.outcome != "precheck_collision") ++c.trials;

@@ -9,6 +9,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <array>
 #include <map>
 #include <string>
 #include <vector>
@@ -41,6 +42,13 @@ struct ObjectOrigin {
   std::string content_hash;  // mesh: hash of the file's bytes (hash_algorithm), 16 hex digits
   std::string hash_algorithm;  // mesh: "fnv1a64-splitmix" (metrics::Digest over the bytes)
   std::string parts_rule;      // mesh: the geometric part-label rule that fired, or "none"
+  std::string defects;         // procedural: the scan-like defects of its cloud, e.g.
+                               // "noise,holes" ("" = none; sim/src/dataset/README.md)
+  /// Rotation augmentation: the object this one is a rotated copy of ("" = not a copy), and
+  /// the rotation R (quaternion [qx,qy,qz,qw]) taking the source's O to this object's frame:
+  /// points p' = R p, poses X'_OG = R X_OG. Its trials are the source's (verified upright).
+  std::string rotated_from;
+  std::array<double, 4> rotation_xyzw{0, 0, 0, 1};
 };
 
 /// One object of a dataset manifest.

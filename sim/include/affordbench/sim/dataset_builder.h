@@ -65,7 +65,13 @@ struct DatasetBuildOptions {
   std::vector<MeshInput> meshes;  // --meshes: built beside the procedural objects, split train
   bool strict_meshes = false;     // a mesh's plausibility warning is an error
   bool part_labels = true;        // label mesh objects' parts by the geometric rules
-  int candidates = 500;           // antipodal candidates per object (pre-check survivors are tried)
+  // Augmentation (sim/src/dataset/README.md, "Augmentation"): `rotations` random rotations of
+  // every object's cloud together with its poses and contacts (extra objects <id>_r<k>, same
+  // split; the trials are the upright object's), and the share `defects` of procedural objects
+  // whose cloud gets scan-like defects (noise, holes, bumps, facets; physics stays clean).
+  int rotations = 0;
+  double defects = 0.0;
+  int candidates = 500;  // antipodal candidates per object (pre-check survivors are tried)
   uint64_t seed = 1;
   int threads = 0;  // 0: std::thread::hardware_concurrency()
   int points_per_cloud = 2048;
@@ -98,6 +104,15 @@ struct ObjectBuildResult {
   int trials = 0;
   int successes = 0;
 };
+
+/// Scan-like defects on surface samples (in place; labels travel with the samples): `kinds`
+/// is a subset of "noise", "holes", "bumps", "facets" (README, "Augmentation").
+void ApplyScanDefects(SurfaceSamples* samples, const std::vector<std::string>& kinds,
+                      uint64_t seed);
+
+/// The k-th (1-based) rotated copy of a built object: cloud points and normals, poses and
+/// contacts rotated by a uniformly random rotation drawn from (object seed, k); id <id>_r<k>.
+ObjectBuildResult RotatedCopy(const ObjectBuildResult& built, uint64_t object_seed, int k);
 
 /// Builds one procedural object end to end in memory (no files). Thread-safe; deterministic.
 ObjectBuildResult BuildDatasetObject(const PlannedObject& planned, const GripperModel& gripper,
@@ -138,7 +153,8 @@ VerifiedCandidates VerifyCandidates(const std::vector<GraspCandidate>& candidate
 
 struct DatasetBuildSummary {
   int objects = 0;
-  int mesh_objects = 0;  // of `objects`
+  int mesh_objects = 0;    // of `objects`, built from meshes (not counting rotated copies)
+  int rotated_copies = 0;  // of `objects`, rotation augmentation
   long candidates = 0;
   long trials = 0;
   long successes = 0;
@@ -164,6 +180,7 @@ struct CategoryStats {
 struct DatasetStats {
   int objects = 0;
   std::map<std::string, int> origin_objects;  // origin kind ("" for version 1/2) -> objects
+  int rotated_copies = 0;  // objects that are rotated copies (their candidates not counted)
   int categories = 0;
   int affordances = 0;
   long poses = 0;
