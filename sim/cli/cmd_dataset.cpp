@@ -5,6 +5,7 @@
 #include <filesystem>
 #include <iostream>
 #include <nlohmann/json.hpp>
+#include <thread>
 
 #include "affordbench/core/dataset.h"
 #include "affordbench/core/error.h"
@@ -230,7 +231,9 @@ void AddDatasetCommands(CLI::App& app, int& exit_code) {
     std::vector<Labelled> out(meshes.size());
     ProgressBar bar("dataset label", meshes.size(), "meshes", !label_args->quiet);
     ParallelFor(
-        meshes.size(), label_args->threads > 0 ? label_args->threads : 0,
+        meshes.size(),
+        label_args->threads > 0 ? label_args->threads
+                                : static_cast<int>(std::thread::hardware_concurrency()),
         [&](size_t k) {
           const MeshInput& m = meshes[k];
           out[k].hash = metrics::Digest().Add(ReadFileOrThrow(m.path)).Hex();

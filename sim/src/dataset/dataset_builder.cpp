@@ -493,7 +493,7 @@ DatasetBuildSummary BuildDataset(const DatasetBuildOptions& options, const Gripp
   }
   for (size_t k = 0; k < meshes.size(); ++k) {
     for (const ObjectNote& n : meshes[k].check.notes) {
-      if (n.level == ObjectNote::Level::kWarning && options.progress) {
+      if (n.level == ObjectNote::Level::kWarning) {  // printed even with --quiet
         std::fprintf(stderr, "warning: %s\n", n.message.c_str());
       }
     }
