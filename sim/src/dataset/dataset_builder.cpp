@@ -417,9 +417,26 @@ ObjectBuildResult BuildMeshDatasetObject(const PlannedObject& planned, const Obj
   result.entry.origin.parts_rule = labels.rule;
   const ObjectSolid solid(planned.entry.id, planned.entry.category, asset.mesh);
   const std::vector<uint8_t> preferred = GraspRegionMask(labels.object, dense);
-  const std::vector<GraspCandidate> candidates = SampleAntipodalCandidates(
-      solid, dense, gripper, options.candidates, DeriveSeed(planned.seed, {3}), options.antipodal,
-      &result.sampler, &preferred);
+  std::vector<GraspCandidate> candidates;
+  // A part-labelled `grasp` (a handle) is small: half of the candidates start on it, so that it
+  // gets poses; the other half on the union of the grasp regions.
+  ProceduralObject grasp_only = labels.object;
+  grasp_only.affordances.clear();
+  for (const AffordanceSpec& a : labels.object.affordances) {
+    if (a.text == "grasp") grasp_only.affordances.push_back(a);
+  }
+  const std::vector<uint8_t> on_grasp = GraspRegionMask(grasp_only, dense);
+  const int handle_share =
+      on_grasp != preferred && !grasp_only.affordances.empty() ? options.candidates / 2 : 0;
+  if (handle_share > 0) {
+    candidates = SampleAntipodalCandidates(solid, dense, gripper, handle_share,
+                                           DeriveSeed(planned.seed, {7}), options.antipodal,
+                                           &result.sampler, &on_grasp);
+  }
+  const std::vector<GraspCandidate> rest = SampleAntipodalCandidates(
+      solid, dense, gripper, options.candidates - handle_share, DeriveSeed(planned.seed, {3}),
+      options.antipodal, &result.sampler, &preferred);
+  candidates.insert(candidates.end(), rest.begin(), rest.end());
   VerifiedCandidates verified = VerifyCandidates(candidates, asset, result.cloud, gripper,
                                                  options.protocol, options.contact_tolerance_m);
   ObjectGrasps& grasps = result.grasps;

@@ -120,7 +120,8 @@ ObjectBuildResult BuildDatasetObject(const PlannedObject& planned, const Gripper
 
 /// Builds one mesh object from its loaded asset (LoadCheckedObject): cloud and part labels
 /// (MeshObjectCloud), candidates and verification as for procedural objects, starting 80 % of
-/// attempts on the grasp regions. Thread-safe; deterministic.
+/// attempts on the grasp regions (and half of the candidates on `grasp`'s region when a part
+/// rule made it a handle). Thread-safe; deterministic.
 ObjectBuildResult BuildMeshDatasetObject(const PlannedObject& planned, const ObjectAsset& asset,
                                          const GripperModel& gripper,
                                          const DatasetBuildOptions& options);
