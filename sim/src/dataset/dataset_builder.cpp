@@ -2,11 +2,14 @@
 
 #include <algorithm>
 #include <atomic>
+#include <cctype>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <mutex>
 #include <set>
+#include <sstream>
 #include <thread>
 
 #include "affordbench/core/error.h"
@@ -15,8 +18,10 @@
 #include "affordbench/core/pose.h"
 #include "affordbench/core/progress.h"
 #include "affordbench/core/random.h"
+#include "affordbench/metrics/digest.h"
 #include "affordbench/sim/gripper.h"
 #include "affordbench/sim/object.h"
+#include "affordbench/sim/object_check.h"
 #include "affordbench/sim/procedural.h"
 
 namespace affordbench {
@@ -31,8 +36,14 @@ namespace {
 
 void CheckOptions(const DatasetBuildOptions& o) {
   if (o.out_dir.empty()) throw InputError("--out", "", "an output folder is required");
-  if (o.objects < 1) throw InputError("--objects", "", "expected at least 1 object");
+  if (o.objects < 0 || (o.objects == 0 && o.meshes.empty())) {
+    throw InputError("--objects", "", "expected at least 1 object (0 only with --meshes)");
+  }
   if (o.candidates < 0) throw InputError("--candidates", "", "expected a count >= 0");
+  if (o.rotations < 0) throw InputError("--rotations", "", "expected a count >= 0");
+  if (!(o.defects >= 0.0 && o.defects <= 1.0)) {
+    throw InputError("--defects", "", "expected a share in [0, 1]");
+  }
   if (o.threads < 0) throw InputError("--threads", "", "expected a count >= 0 (0 = all cores)");
   if (o.points_per_cloud < 1 || o.dense_samples < o.points_per_cloud) {
     throw InputError("points_per_cloud", "", "expected 1 <= points <= dense samples");
@@ -45,7 +56,137 @@ void CheckOptions(const DatasetBuildOptions& o) {
   }
 }
 
+bool IsMeshFile(const std::filesystem::path& p) {
+  std::string ext = p.extension().string();
+  for (char& ch : ext) ch = static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
+  return ext == ".obj" || ext == ".ply" || ext == ".stl";
+}
+
+std::string SafeId(const std::string& stem) {
+  std::string id = "mesh_";
+  for (char ch : stem) {
+    id += std::isalnum(static_cast<unsigned char>(ch)) || ch == '_' || ch == '-' ? ch : '_';
+  }
+  return id;
+}
+
 }  // namespace
+
+std::string MeshCategoryFromStem(const std::string& stem) {
+  const size_t underscore = stem.find_last_of('_');
+  if (underscore == std::string::npos || underscore == 0 || underscore + 1 == stem.size()) {
+    return stem;
+  }
+  for (size_t k = underscore + 1; k < stem.size(); ++k) {
+    if (!std::isdigit(static_cast<unsigned char>(stem[k]))) return stem;
+  }
+  return stem.substr(0, underscore);
+}
+
+std::vector<MeshInput> ReadMeshInputs(const std::string& dir_or_list,
+                                      const ObjectLoadOptions& defaults) {
+  namespace fs = std::filesystem;
+  std::vector<MeshInput> meshes;
+  auto add = [&](const fs::path& file, const std::string& where) {
+    MeshInput m;
+    m.path = file.string();
+    m.where = where;
+    const std::string stem = file.stem().string();
+    m.id = SafeId(stem);
+    m.category = MeshCategoryFromStem(stem);
+    m.load = defaults;
+    meshes.push_back(m);
+  };
+  std::error_code error;
+  if (fs::is_directory(dir_or_list, error)) {
+    std::vector<fs::path> files;
+    for (const auto& e : fs::directory_iterator(dir_or_list, error)) {
+      if (e.is_regular_file() && IsMeshFile(e.path())) files.push_back(e.path());
+    }
+    if (error)
+      throw InputError(dir_or_list, "--meshes", "cannot list the folder: " + error.message());
+    std::sort(files.begin(), files.end());
+    for (const auto& f : files) add(f, dir_or_list);
+    if (meshes.empty()) {
+      throw InputError(dir_or_list, "--meshes", "the folder has no .obj, .ply or .stl file");
+    }
+  } else {
+    const std::string text = ReadFileOrThrow(dir_or_list);
+    const fs::path base = fs::path(dir_or_list).parent_path();
+    std::istringstream lines(text);
+    std::string line;
+    for (int number = 1; std::getline(lines, line); ++number) {
+      const std::string where = "line " + std::to_string(number);
+      const size_t hash = line.find('#');
+      if (hash != std::string::npos) line.resize(hash);
+      std::istringstream words(line);
+      std::string file;
+      if (!(words >> file)) continue;
+      fs::path path(file);
+      if (path.is_relative()) path = base / path;
+      if (!fs::is_regular_file(path, error)) {
+        throw InputError(dir_or_list, where, "no such mesh file '" + path.string() + "'");
+      }
+      add(path, dir_or_list + ":" + std::to_string(number));
+      MeshInput& m = meshes.back();
+      std::string word;
+      while (words >> word) {
+        const size_t eq = word.find('=');
+        const std::string key = word.substr(0, eq);
+        const std::string value = eq == std::string::npos ? "" : word.substr(eq + 1);
+        if (eq == std::string::npos || value.empty()) {
+          throw InputError(dir_or_list, where,
+                           "'" + word + "': expected key=value (category, scale, up, mass_kg)");
+        }
+        if (key == "category") {
+          m.category = value;
+        } else if (key == "scale") {
+          m.load.scale = ParseScale(value, dir_or_list + ":" + std::to_string(number));
+        } else if (key == "up") {
+          UpAxisRotation(value, dir_or_list + ":" + std::to_string(number));
+          m.load.up = value;
+        } else if (key == "mass_kg") {
+          char* end = nullptr;
+          const double mass = std::strtod(value.c_str(), &end);
+          if (end == value.c_str() || *end != '\0' || !(mass > 0.0) || !std::isfinite(mass)) {
+            throw InputError(dir_or_list, where + " mass_kg", "expected a mass in kg > 0");
+          }
+          m.load.mass_kg = mass;
+        } else {
+          throw InputError(dir_or_list, where,
+                           "unknown key '" + key + "'; expected category, scale, up or mass_kg");
+        }
+      }
+    }
+    if (meshes.empty()) throw InputError(dir_or_list, "--meshes", "the list names no mesh file");
+  }
+  std::map<std::string, std::string> seen;  // id -> path
+  for (const MeshInput& m : meshes) {
+    const auto [it, inserted] = seen.emplace(m.id, m.path);
+    if (!inserted) {
+      throw InputError(m.where, "--meshes",
+                       "'" + m.path + "' and '" + it->second + "' have the same file-name stem (" +
+                           m.id + "); rename one");
+    }
+  }
+  return meshes;
+}
+
+LabelledCloud MeshObjectCloud(const std::string& id, const std::string& category,
+                              const TriangleMesh& mesh_O, uint64_t seed, int dense_samples,
+                              int points, bool part_labels, SurfaceSamples* dense_out,
+                              MeshPartLabels* labels_out) {
+  const ObjectSolid solid(id, category, mesh_O);
+  SurfaceSamples dense = SampleSurface(solid, static_cast<size_t>(dense_samples), seed);
+  MeshPartLabels labels = part_labels ? LabelMeshParts(id, category, dense)
+                                      : LabelMeshParts(id, category, SurfaceSamples{});
+  if (!part_labels) labels.part.assign(dense.p_O.size(), 0);
+  dense.part = labels.part;
+  LabelledCloud cloud = MakeLabelledCloud(labels.object, dense, static_cast<size_t>(points));
+  if (dense_out) *dense_out = std::move(dense);
+  if (labels_out) *labels_out = std::move(labels);
+  return cloud;
+}
 
 std::vector<PlannedObject> PlanDataset(const DatasetBuildOptions& options) {
   const auto& categories = ProceduralCategories();
@@ -62,6 +203,9 @@ std::vector<PlannedObject> PlanDataset(const DatasetBuildOptions& options) {
     p.entry.cloud_file = "objects/" + p.entry.id + ".ply";
     p.entry.grasps_file = "objects/" + p.entry.id + ".grasps.json";
     p.seed = DeriveSeed(options.seed, {static_cast<uint64_t>(i)});
+    p.entry.origin.kind = "procedural";
+    p.entry.origin.generator = "procedural/" + p.entry.category;
+    p.entry.origin.seed = DeriveSeed(p.seed, {1});  // BuildDatasetObject's generator seed
     if (heldout.count(p.entry.category)) {
       p.entry.split = "heldout_category";
     } else {
@@ -80,6 +224,22 @@ std::vector<PlannedObject> PlanDataset(const DatasetBuildOptions& options) {
     for (size_t k = 0; k < m; ++k) {
       plan[indices[k]].entry.split = k < n_train ? "train" : (k < n_train + n_val ? "val" : "test");
     }
+  }
+  // Meshes: for training (the dev scans are labelled by `dataset label`, never built here).
+  for (size_t k = 0; k < options.meshes.size(); ++k) {
+    const MeshInput& m = options.meshes[k];
+    PlannedObject p;
+    p.mesh = static_cast<int>(k);
+    p.entry.id = m.id;
+    p.entry.category = m.category;
+    p.entry.split = heldout.count(m.category) ? "heldout_category" : "train";
+    p.entry.cloud_file = "objects/" + m.id + ".ply";
+    p.entry.grasps_file = "objects/" + m.id + ".grasps.json";
+    p.entry.origin.kind = "mesh";
+    p.entry.origin.path = m.path;
+    p.entry.origin.hash_algorithm = "affordbench-digest64";
+    p.seed = DeriveSeed(options.seed, {HashString("mesh"), HashString(m.id)});
+    plan.push_back(std::move(p));
   }
   return plan;
 }
@@ -104,6 +264,95 @@ std::vector<std::string> AffordancesServedBy(const GraspCandidateRecord& record,
   return served;
 }
 
+void ApplyScanDefects(SurfaceSamples* samples, const std::vector<std::string>& kinds,
+                      uint64_t seed) {
+  SurfaceSamples& s = *samples;
+  if (s.p_O.empty()) return;
+  Rng rng(seed);
+  auto has = [&](const char* kind) {
+    return std::find(kinds.begin(), kinds.end(), kind) != kinds.end();
+  };
+  auto random_sample = [&] { return static_cast<size_t>(rng.UniformInt(s.p_O.size())); };
+  if (has("bumps")) {  // 1-3 smooth dents or bulges of 1-4 mm over 10-25 mm
+    const int n = 1 + static_cast<int>(rng.UniformInt(3));
+    for (int b = 0; b < n; ++b) {
+      const Eigen::Vector3d c = s.p_O[random_sample()];
+      const double radius = rng.Uniform(0.010, 0.025);
+      const double height = rng.Uniform(0.001, 0.004) * (rng.Uniform() < 0.5 ? -1.0 : 1.0);
+      for (size_t i = 0; i < s.p_O.size(); ++i) {
+        const double d = (s.p_O[i] - c).norm() / radius;
+        if (d < 1.0) s.p_O[i] += height * 0.5 * (1.0 + std::cos(3.14159265358979 * d)) * s.n_O[i];
+      }
+    }
+  }
+  if (has("facets")) {  // 2-4 patches of 15-30 mm flattened onto one plane (coarse triangles)
+    const int n = 2 + static_cast<int>(rng.UniformInt(3));
+    for (int f = 0; f < n; ++f) {
+      const size_t k = random_sample();
+      const Eigen::Vector3d c = s.p_O[k], normal = s.n_O[k];
+      const double radius = rng.Uniform(0.015, 0.030);
+      for (size_t i = 0; i < s.p_O.size(); ++i) {
+        if ((s.p_O[i] - c).norm() >= radius || s.n_O[i].dot(normal) < 0.7) continue;
+        const double off = (s.p_O[i] - c).dot(normal);
+        if (std::abs(off) < 0.003) s.p_O[i] -= off * normal, s.n_O[i] = normal;
+      }
+    }
+  }
+  if (has("noise")) {  // sensor noise: 0.5-1.5 mm along the normal, a third of it across
+    const double sigma = rng.Uniform(0.0005, 0.0015);
+    for (size_t i = 0; i < s.p_O.size(); ++i) {
+      const Eigen::Vector3d jitter(rng.Normal(), rng.Normal(), rng.Normal());
+      s.p_O[i] += sigma * (rng.Normal() * s.n_O[i] + jitter / 3.0);
+    }
+  }
+  if (has("holes")) {  // 1-3 unseen patches of 8-20 mm radius (occlusion, dark or shiny spots)
+    const int n = 1 + static_cast<int>(rng.UniformInt(3));
+    std::vector<std::pair<Eigen::Vector3d, double>> holes;
+    for (int h = 0; h < n; ++h)
+      holes.push_back({s.p_O[random_sample()], rng.Uniform(0.008, 0.020)});
+    SurfaceSamples kept;
+    for (size_t i = 0; i < s.p_O.size(); ++i) {
+      bool inside = false;
+      for (const auto& [c, r] : holes) inside = inside || (s.p_O[i] - c).norm() < r;
+      // Never remove so much that the cloud cannot be thinned from what is left.
+      if (inside && kept.p_O.size() + (s.p_O.size() - i) > s.p_O.size() / 2) continue;
+      kept.p_O.push_back(s.p_O[i]), kept.n_O.push_back(s.n_O[i]), kept.part.push_back(s.part[i]);
+    }
+    s = std::move(kept);
+  }
+}
+
+ObjectBuildResult RotatedCopy(const ObjectBuildResult& built, uint64_t object_seed, int k) {
+  Rng rng(DeriveSeed(object_seed, {4, static_cast<uint64_t>(k)}));
+  Eigen::Quaterniond q(rng.Normal(), rng.Normal(), rng.Normal(), rng.Normal());  // w, x, y, z
+  q.normalize();
+  if (q.w() < 0) q.coeffs() *= -1.0;
+  const Eigen::Matrix3d R = q.toRotationMatrix();
+  const Eigen::Matrix3f Rf = R.cast<float>();
+  ObjectBuildResult out = built;
+  const std::string suffix = "_r" + std::to_string(k);
+  out.entry.id += suffix;
+  out.entry.cloud_file = "objects/" + out.entry.id + ".ply";
+  out.entry.grasps_file = "objects/" + out.entry.id + ".grasps.json";
+  out.entry.origin.rotated_from = built.entry.id;
+  out.entry.origin.rotation_xyzw = {q.x(), q.y(), q.z(), q.w()};
+  for (Eigen::Vector3f& p : out.cloud.points) p = Rf * p;
+  for (Eigen::Vector3f& n : out.cloud.normals) n = Rf * n;
+  out.grasps.object_id = out.entry.id;
+  Eigen::Isometry3d X_RO = Eigen::Isometry3d::Identity();
+  X_RO.linear() = R;
+  for (GraspCandidateRecord& c : out.grasps.candidates) {
+    c.pose = XyzwXyzFromPose(X_RO * PoseFromXyzwXyz(c.pose));
+    for (auto* contacts : {&c.contacts_after_close, &c.contacts_final}) {
+      for (PadContact& contact : *contacts) {
+        contact.p_O = R * contact.p_O;
+        contact.n_O = R * contact.n_O;
+      }
+    }
+  }
+  return out;
+}
+
 ObjectBuildResult BuildDatasetObject(const PlannedObject& planned, const GripperModel& gripper,
                                      const DatasetBuildOptions& options) {
   ObjectBuildResult result;
@@ -113,7 +362,26 @@ ObjectBuildResult BuildDatasetObject(const PlannedObject& planned, const Gripper
   const ObjectSolid solid(object);
   const SurfaceSamples dense = SampleSurface(solid, static_cast<size_t>(options.dense_samples),
                                              DeriveSeed(planned.seed, {2}));
+  // Scan-like defects touch the cloud only (the candidates and the physics see the clean solid).
+  Rng defect_rng(DeriveSeed(planned.seed, {5}));
+  std::vector<std::string> defects;
+  if (options.defects > 0.0 && defect_rng.Uniform() < options.defects) {
+    for (const char* kind : {"noise", "holes", "bumps", "facets"}) {
+      if (defect_rng.Uniform() < 0.5) defects.push_back(kind);
+    }
+    if (defects.empty()) defects.push_back("noise");
+  }
   result.cloud = MakeLabelledCloud(object, dense, static_cast<size_t>(options.points_per_cloud));
+  LabelledCloud scanned_cloud;
+  if (!defects.empty()) {
+    SurfaceSamples scanned = dense;
+    ApplyScanDefects(&scanned, defects, DeriveSeed(planned.seed, {6}));
+    scanned_cloud =
+        MakeLabelledCloud(object, scanned, static_cast<size_t>(options.points_per_cloud));
+    for (const std::string& kind : defects) {
+      result.entry.origin.defects += (result.entry.origin.defects.empty() ? "" : ",") + kind;
+    }
+  }
   const std::vector<uint8_t> preferred = GraspRegionMask(object, dense);
   const std::vector<GraspCandidate> candidates = SampleAntipodalCandidates(
       solid, dense, gripper, options.candidates, DeriveSeed(planned.seed, {3}), options.antipodal,
@@ -125,6 +393,55 @@ ObjectBuildResult BuildDatasetObject(const PlannedObject& planned, const Gripper
   ObjectGrasps& grasps = result.grasps;
   grasps.object_id = object.id;
   grasps.category = object.category;
+  grasps.protocol = options.protocol.name;
+  grasps.candidates = std::move(verified.candidates);
+  grasps.affordance_poses = std::move(verified.affordance_poses);
+  result.trials = verified.trials;
+  result.successes = verified.successes;
+  // The poses were selected on the clean cloud (the physics' surface); the engine sees the
+  // scanned one.
+  if (!defects.empty()) result.cloud = std::move(scanned_cloud);
+  return result;
+}
+
+ObjectBuildResult BuildMeshDatasetObject(const PlannedObject& planned, const ObjectAsset& asset,
+                                         const GripperModel& gripper,
+                                         const DatasetBuildOptions& options) {
+  ObjectBuildResult result;
+  result.entry = planned.entry;
+  SurfaceSamples dense;
+  MeshPartLabels labels;
+  result.cloud = MeshObjectCloud(planned.entry.id, planned.entry.category, asset.mesh,
+                                 DeriveSeed(planned.seed, {2}), options.dense_samples,
+                                 options.points_per_cloud, options.part_labels, &dense, &labels);
+  result.entry.origin.parts_rule = labels.rule;
+  const ObjectSolid solid(planned.entry.id, planned.entry.category, asset.mesh);
+  const std::vector<uint8_t> preferred = GraspRegionMask(labels.object, dense);
+  std::vector<GraspCandidate> candidates;
+  // A part-labelled `grasp` (a handle) is small: half of the candidates start on it, so that it
+  // gets poses; the other half on the union of the grasp regions.
+  ProceduralObject grasp_only = labels.object;
+  grasp_only.affordances.clear();
+  for (const AffordanceSpec& a : labels.object.affordances) {
+    if (a.text == "grasp") grasp_only.affordances.push_back(a);
+  }
+  const std::vector<uint8_t> on_grasp = GraspRegionMask(grasp_only, dense);
+  const int handle_share =
+      on_grasp != preferred && !grasp_only.affordances.empty() ? options.candidates / 2 : 0;
+  if (handle_share > 0) {
+    candidates = SampleAntipodalCandidates(solid, dense, gripper, handle_share,
+                                           DeriveSeed(planned.seed, {7}), options.antipodal,
+                                           &result.sampler, &on_grasp);
+  }
+  const std::vector<GraspCandidate> rest = SampleAntipodalCandidates(
+      solid, dense, gripper, options.candidates - handle_share, DeriveSeed(planned.seed, {3}),
+      options.antipodal, &result.sampler, &preferred);
+  candidates.insert(candidates.end(), rest.begin(), rest.end());
+  VerifiedCandidates verified = VerifyCandidates(candidates, asset, result.cloud, gripper,
+                                                 options.protocol, options.contact_tolerance_m);
+  ObjectGrasps& grasps = result.grasps;
+  grasps.object_id = planned.entry.id;
+  grasps.category = planned.entry.category;
   grasps.protocol = options.protocol.name;
   grasps.candidates = std::move(verified.candidates);
   grasps.affordance_poses = std::move(verified.affordance_poses);
@@ -169,15 +486,46 @@ VerifiedCandidates VerifyCandidates(const std::vector<GraspCandidate>& candidate
 DatasetBuildSummary BuildDataset(const DatasetBuildOptions& options, const GripperModel& gripper) {
   CheckOptions(options);
   const auto start = std::chrono::steady_clock::now();
+  std::vector<PlannedObject> plan = PlanDataset(options);
+  int threads =
+      options.threads > 0 ? options.threads : static_cast<int>(std::thread::hardware_concurrency());
+  threads = std::max(1, std::min(threads, static_cast<int>(plan.size())));
+
+  // Every mesh is loaded and checked as the runner loads a scenario's `mesh:` entry (units,
+  // hull fit, mass) before anything is written, so a bad mesh leaves no output behind.
+  std::vector<CheckedObject> meshes(options.meshes.size());
+  std::vector<std::string> hashes(options.meshes.size());
+  {
+    ProgressBar load_bar("load meshes", meshes.size(), "meshes",
+                         options.progress && !meshes.empty());
+    ParallelFor(
+        meshes.size(), threads,
+        [&](size_t k) {
+          const MeshInput& m = options.meshes[k];
+          hashes[k] = metrics::Digest().Add(ReadFileOrThrow(m.path)).Hex();
+          meshes[k] = LoadCheckedObject(m.path, m.load, false);
+        },
+        [&] { load_bar.Advance(); });
+    load_bar.Finish();
+  }
+  for (size_t k = 0; k < meshes.size(); ++k) {
+    for (const ObjectNote& n : meshes[k].check.notes) {
+      if (n.level == ObjectNote::Level::kWarning) {  // printed even with --quiet
+        std::fprintf(stderr, "warning: %s\n", n.message.c_str());
+      }
+    }
+    if (options.strict_meshes) ThrowIfWarnings(meshes[k].check, "--strict");
+  }
+  for (PlannedObject& p : plan) {
+    if (p.mesh >= 0) p.entry.origin.content_hash = hashes[p.mesh];
+  }
   CreateDirectories(options.out_dir, "--out");
   CreateDirectories(options.out_dir + "/objects", "--out");
 
-  const std::vector<PlannedObject> plan = PlanDataset(options);
-  int threads =
-      options.threads > 0 ? options.threads : static_cast<int>(std::thread::hardware_concurrency());
-  threads = std::max(1, std::min(threads, options.objects));
-
   struct Done {
+    DatasetObjectEntry entry;                // with what the build found (parts rule, defects)
+    std::vector<DatasetObjectEntry> copies;  // rotated copies
+    long copy_poses = 0;
     std::vector<std::string> affordances;
     int trials = 0, successes = 0;
     long poses = 0, candidates = 0;
@@ -193,10 +541,23 @@ DatasetBuildSummary BuildDataset(const DatasetBuildOptions& options, const Gripp
   auto worker = [&] {
     for (size_t i = next++; i < plan.size() && !failed; i = next++) {
       try {
-        const ObjectBuildResult r = BuildDatasetObject(plan[i], gripper, options);
+        const ObjectBuildResult r =
+            plan[i].mesh >= 0
+                ? BuildMeshDatasetObject(plan[i], meshes[plan[i].mesh].asset, gripper, options)
+                : BuildDatasetObject(plan[i], gripper, options);
         WriteCloudPly(options.out_dir + "/" + r.entry.cloud_file, r.cloud);
         WriteObjectGrasps(options.out_dir + "/" + r.entry.grasps_file, r.grasps);
         Done& d = done[i];
+        d.entry = r.entry;
+        for (int k = 1; k <= options.rotations; ++k) {
+          const ObjectBuildResult copy = RotatedCopy(r, plan[i].seed, k);
+          WriteCloudPly(options.out_dir + "/" + copy.entry.cloud_file, copy.cloud);
+          WriteObjectGrasps(options.out_dir + "/" + copy.entry.grasps_file, copy.grasps);
+          d.copies.push_back(copy.entry);
+          for (const auto& [text, indices] : copy.grasps.affordance_poses) {
+            d.copy_poses += indices.size();
+          }
+        }
         for (const auto& a : r.cloud.affordances) d.affordances.push_back(a.text);
         d.trials = r.trials;
         d.successes = r.successes;
@@ -229,13 +590,19 @@ DatasetBuildSummary BuildDataset(const DatasetBuildOptions& options, const Gripp
   DatasetManifest manifest;
   manifest.dir = options.out_dir;
   manifest.seed = options.seed;
-  manifest.source = "procedural";
+  manifest.source = options.meshes.empty() ? "procedural"
+                    : options.objects > 0  ? "procedural+mesh"
+                                           : "mesh";
   manifest.points_per_cloud = options.points_per_cloud;
   std::set<std::string> vocabulary;
   std::set<std::string> categories;
   DatasetBuildSummary summary;
   for (size_t i = 0; i < plan.size(); ++i) {
-    manifest.objects.push_back(plan[i].entry);
+    manifest.objects.push_back(done[i].entry);
+    manifest.objects.insert(manifest.objects.end(), done[i].copies.begin(), done[i].copies.end());
+    summary.rotated_copies += static_cast<int>(done[i].copies.size());
+    summary.poses += done[i].copy_poses;
+    if (plan[i].mesh >= 0) ++summary.mesh_objects;
     categories.insert(plan[i].entry.category);
     vocabulary.insert(done[i].affordances.begin(), done[i].affordances.end());
     summary.candidates += done[i].candidates;
@@ -251,7 +618,7 @@ DatasetBuildSummary BuildDataset(const DatasetBuildOptions& options, const Gripp
     if (categories.count(c)) manifest.heldout_categories.push_back(c);
   }
   WriteDatasetManifest(manifest);
-  summary.objects = static_cast<int>(plan.size());
+  summary.objects = static_cast<int>(manifest.objects.size());
   summary.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return summary;
 }
@@ -264,6 +631,7 @@ DatasetStats ComputeDatasetStats(const DatasetManifest& manifest) {
   stats.gripper = manifest.gripper;
   for (const auto& entry : manifest.objects) {
     ++stats.split_objects[entry.split];
+    ++stats.origin_objects[entry.origin.kind];
     CategoryStats& c = stats.by_category[entry.category];
     ++c.objects;
     const LabelledCloud cloud = ReadCloudPly(manifest.dir + "/" + entry.cloud_file);
@@ -273,7 +641,10 @@ DatasetStats ComputeDatasetStats(const DatasetManifest& manifest) {
                            std::to_string(manifest.points_per_cloud));
     }
     const ObjectGrasps grasps = ReadObjectGrasps(manifest.dir + "/" + entry.grasps_file);
+    // A rotated copy repeats its source's trials: its candidates are not counted again.
+    if (!entry.origin.rotated_from.empty()) ++stats.rotated_copies;
     for (const auto& candidate : grasps.candidates) {
+      if (!entry.origin.rotated_from.empty()) break;
       ++c.candidates;
       ++c.outcomes[candidate.outcome];
       if (candidate.outcome != "precheck_collision") ++c.trials;
