@@ -12,6 +12,15 @@
 namespace affordbench {
 namespace {
 
+// A procedural object's origin (the fields the format stores for it).
+ObjectOrigin ProceduralOrigin(const std::string& generator, uint64_t seed) {
+  ObjectOrigin o;
+  o.kind = "procedural";
+  o.generator = generator;
+  o.seed = seed;
+  return o;
+}
+
 class DatasetFormatTest : public ::testing::Test {
  protected:
   void SetUp() override {
@@ -54,7 +63,7 @@ class DatasetFormatTest : public ::testing::Test {
     m.heldout_categories = {"kettle"};
     m.objects.push_back(
         {"mug_0000", "mug", "train", "objects/mug_0000.ply", "objects/mug_0000.grasps.json", {}});
-    m.objects.back().origin = {"procedural", "procedural/mug", 7, "", "", "", ""};
+    m.objects.back().origin = ProceduralOrigin("procedural/mug", 7);
     WriteDatasetManifest(m);
     return m;
   }
@@ -117,12 +126,14 @@ TEST_F(DatasetFormatTest, TheGripperIsRecordedAndVersionOneManifestsReadAsTheyWe
 
 TEST_F(DatasetFormatTest, OriginsRoundTripAndVersionTwoManifestsReadWithoutThem) {
   DatasetManifest m = WriteTiny();
-  m.objects[0].origin = {"procedural", "procedural/mug", 18446744073709551557ull, "", "", "", ""};
+  m.objects[0].origin = ProceduralOrigin("procedural/mug", 18446744073709551557ull);
   DatasetObjectEntry scan{
       "mesh_cup_2", "cup", "train", "objects/mesh_cup_2.ply", "objects/mesh_cup_2.grasps.json", {}};
-  scan.origin = {
-      "mesh",          "", 0, "/data/scans/cup_2.obj", "0123456789abcdef", "affordbench-digest64",
-      "open_container"};
+  scan.origin.kind = "mesh";
+  scan.origin.path = "/data/scans/cup_2.obj";
+  scan.origin.content_hash = "0123456789abcdef";
+  scan.origin.hash_algorithm = "affordbench-digest64";
+  scan.origin.parts_rule = "open_container";
   m.objects.push_back(scan);
   DatasetObjectEntry copy = m.objects[0];
   copy.id = "mug_0000_r1";
