@@ -1,17 +1,27 @@
-// Detect latency (one 2048-point cloud, one text, 2,000 poses) split into text encoder /
-// PointNet++ / affordance head / pose sampling, for DDPM (1000 steps) and DDIM (50 steps);
-// and training throughput (pairs/s) of the light configuration.
+// Detect latency (one 2048-point box cloud, one text, 2,000 poses) split into text encoder /
+// PointNet++ / affordance head / pose sampling, for the fast path (DPM-Solver++ 2M, 10 steps, the
+// fused denoiser), DDIM (50 steps) and DDPM (1000 steps), at 1 and 2 LibTorch threads; the fused
+// denoiser alone under DDIM 50 (sampling only); a run's per-object detection (8 texts x 16
+// poses, 1 thread); and training throughput (pairs/s) of the light configuration. Counters:
+// milliseconds per part, the process's peak RSS so far (MB; the benchmarks run in the order
+// listed, the fast path first) and the 1-minute load average after each benchmark (the machine
+// is shared: compare ratios within one run). Medians of the repetitions:
 //
-//   engine_detect_bench --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
+//   engine_detect_bench --benchmark_report_aggregates_only=true \
+//       --benchmark_filter='Detect|Fused'        # skips the training benchmarks
 //
 // Uses ENGINE_BENCH_MODEL or else the shipped checkpoint if present, else a freshly initialised
 // light model (latency depends on the configuration, not on the weights' values).
 #include <benchmark/benchmark.h>
+#include <sys/resource.h>
 #include <torch/torch.h>
 
+#include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <fstream>
 
+#include "../engine/src/fused_denoiser.h"
 #include "../engine/src/network.h"
 #include "../tests/engine/engine_fixtures.h"
 #include "affordbench/core/files.h"
@@ -26,11 +36,23 @@ void SetThreads() {
   torch::set_num_threads(env ? std::max(1, std::atoi(env)) : 2);
 }
 
+double PeakRssMb() {
+  rusage u{};
+  getrusage(RUSAGE_SELF, &u);
+  return u.ru_maxrss / 1024.0;  // Linux: kilobytes
+}
+
+double Load1() {
+  std::ifstream f("/proc/loadavg");
+  double load = -1;
+  f >> load;
+  return load;
+}
+
 std::shared_ptr<Model> BenchModel(const std::string& which) {
   static std::map<std::string, std::shared_ptr<Model>> cache;
   auto& m = cache[which];
   if (m) return m;
-  SetThreads();
   const char* env_model = std::getenv("ENGINE_BENCH_MODEL");
   const std::string shipped = env_model ? env_model : DataPath(kDefaultModelPath);
   if (which == "default" && std::filesystem::exists(shipped)) {
@@ -42,20 +64,32 @@ std::shared_ptr<Model> BenchModel(const std::string& which) {
   return m;
 }
 
-void Detect(benchmark::State& state, const std::string& which, Sampler sampler, int steps) {
+// threads: 0 = SetThreads() (ENGINE_BENCH_THREADS or 2).
+void Detect(benchmark::State& state, const std::string& which, Sampler sampler, int steps,
+            int texts = 1, int poses = 2000) {
+  const int threads = static_cast<int>(state.range(0));
+  if (threads > 0) {
+    torch::set_num_threads(threads);
+  } else {
+    SetThreads();
+  }
   const auto model = BenchModel(which);
   const auto cloud = testing::MakeBoxSample(0, 2048, 1).cloud.points;
   DetectOptions o;
-  o.num_poses = 2000;
+  o.num_poses = poses;
   o.sampler = sampler;
   o.steps = steps;
   DetectTiming sum;
   int64_t n = 0;
-  uint64_t seed = 0;
+  static uint64_t seed = 0;
   for (auto _ : state) {
     o.seed = ++seed;
-    // A fresh text each time so the encoder's cache does not hide its cost.
-    const Detection d = model->Detect(cloud, {"grasp variant " + std::to_string(seed)}, o);
+    // Fresh texts each time so the encoder's cache does not hide its cost.
+    std::vector<std::string> queries;
+    for (int j = 0; j < texts; ++j) {
+      queries.push_back("grasp variant " + std::to_string(seed) + "_" + std::to_string(j));
+    }
+    const Detection d = model->Detect(cloud, queries, o);
     benchmark::DoNotOptimize(d.poses[0].data());
     sum.text += d.timing.text;
     sum.points += d.timing.points;
@@ -69,14 +103,78 @@ void Detect(benchmark::State& state, const std::string& which, Sampler sampler, 
   state.counters["affordance_ms"] = sum.affordance / n;
   state.counters["sampling_ms"] = sum.sampling / n;
   state.counters["total_ms"] = sum.total / n;
+  state.counters["peak_rss_mb"] = PeakRssMb();
+  state.counters["load1"] = Load1();
 }
 
-void BM_DetectDdpm1000(benchmark::State& s) { Detect(s, "default", Sampler::kDdpm, 0); }
+void BM_DetectFast10(benchmark::State& s) { Detect(s, "default", Sampler::kFast, 10); }
 void BM_DetectDdim50(benchmark::State& s) { Detect(s, "default", Sampler::kDdim, 50); }
+void BM_DetectDdpm1000(benchmark::State& s) { Detect(s, "default", Sampler::kDdpm, 0); }
 void BM_DetectPaperConfigDdim50(benchmark::State& s) { Detect(s, "paper", Sampler::kDdim, 50); }
-BENCHMARK(BM_DetectDdpm1000)->Unit(benchmark::kMillisecond)->Iterations(3);
-BENCHMARK(BM_DetectDdim50)->Unit(benchmark::kMillisecond)->Iterations(5);
-BENCHMARK(BM_DetectPaperConfigDdim50)->Unit(benchmark::kMillisecond)->Iterations(3);
+// A run's detection of one object: 8 texts x 16 poses on one thread (the runner's setting).
+void BM_DetectRunObjectFast10(benchmark::State& s) {
+  Detect(s, "default", Sampler::kFast, 10, 8, 16);
+}
+void BM_DetectRunObjectDdim50(benchmark::State& s) {
+  Detect(s, "default", Sampler::kDdim, 50, 8, 16);
+}
+BENCHMARK(BM_DetectFast10)
+    ->Arg(1)
+    ->Arg(2)
+    ->Unit(benchmark::kMillisecond)
+    ->Iterations(5)
+    ->Repetitions(5);
+BENCHMARK(BM_DetectDdim50)
+    ->Arg(1)
+    ->Arg(2)
+    ->Unit(benchmark::kMillisecond)
+    ->Iterations(2)
+    ->Repetitions(3);
+BENCHMARK(BM_DetectDdpm1000)
+    ->Arg(1)
+    ->Arg(2)
+    ->Unit(benchmark::kMillisecond)
+    ->Iterations(1)
+    ->Repetitions(3);
+BENCHMARK(BM_DetectRunObjectFast10)
+    ->Arg(1)
+    ->Unit(benchmark::kMillisecond)
+    ->Iterations(5)
+    ->Repetitions(3);
+BENCHMARK(BM_DetectRunObjectDdim50)
+    ->Arg(1)
+    ->Unit(benchmark::kMillisecond)
+    ->Iterations(3)
+    ->Repetitions(3);
+BENCHMARK(BM_DetectPaperConfigDdim50)->Arg(0)->Unit(benchmark::kMillisecond)->Iterations(3);
+
+// Sampling only (2,000 poses, one text) with the fused denoiser under the DDIM-50 schedule: the
+// fused evaluation's gain alone, against BM_DetectDdim50's sampling_ms.
+void BM_SampleFusedDdim50(benchmark::State& state) {
+  torch::set_num_threads(static_cast<int>(state.range(0)));
+  const auto model = BenchModel("default");
+  const ModelImpl& impl = model->impl();
+  torch::NoGradGuard no_grad;
+  Eigen::Vector3d centroid;
+  const auto cloud = testing::MakeBoxSample(0, 2048, 1).cloud.points;
+  const torch::Tensor xyz = impl.NormalisedCloud(cloud, &centroid);
+  const torch::Tensor c = impl.network->backbone->forward(xyz, {0}).global_feature[0];
+  const torch::Tensor text = impl.EncodeTexts({"grasp"});
+  uint64_t seed = 0;
+  for (auto _ : state) {
+    const auto g = SamplePosesFused(impl, c, text, 2000, Sampler::kDdim, 50, 0.2, {++seed});
+    benchmark::DoNotOptimize(g[0].data_ptr<float>());
+  }
+  state.counters["peak_rss_mb"] = PeakRssMb();
+  state.counters["load1"] = Load1();
+  state.SetLabel(std::string("kernels: ") + fused::KernelName());
+}
+BENCHMARK(BM_SampleFusedDdim50)
+    ->Arg(1)
+    ->Arg(2)
+    ->Unit(benchmark::kMillisecond)
+    ->Iterations(2)
+    ->Repetitions(3);
 
 // One epoch over 16 synthetic 2048-point boxes x 2 affordances (32 pairs), batch 16.
 void BM_TrainLightEpoch(benchmark::State& state) {
@@ -104,4 +202,23 @@ BENCHMARK(BM_TrainLightEpoch)->Arg(1)->Unit(benchmark::kMillisecond)->Iterations
 }  // namespace
 }  // namespace affordbench::engine
 
-BENCHMARK_MAIN();
+// The load of the shared machine before and after (every benchmark also records load1).
+namespace {
+std::string LoadLine() {
+  std::ifstream f("/proc/loadavg");
+  std::string line;
+  std::getline(f, line);
+  return line;
+}
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::printf("load average before: %s\n", LoadLine().c_str());
+  std::printf("fused kernels: %s\n", affordbench::engine::fused::KernelName());
+  benchmark::Initialize(&argc, argv);
+  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  std::printf("load average after: %s\n", LoadLine().c_str());
+  return 0;
+}

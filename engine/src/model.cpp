@@ -102,6 +102,16 @@ std::vector<int> SamplerTimesteps(const net::Schedule& schedule, Sampler sampler
     for (int t = schedule.T; t >= 1; --t) ts.push_back(t);
     return ts;
   }
+  if (sampler == Sampler::kFast) {
+    // steps + 1 points from T to 1; the denoiser is evaluated at all but the last.
+    const int s = std::max(1, steps <= 0 ? DefaultSamplerSteps(sampler) : steps);
+    for (int i = 0; i <= s; ++i) {
+      const int t = static_cast<int>(std::lround(schedule.T - (schedule.T - 1.0) * i / s));
+      if (ts.empty() || t < ts.back()) ts.push_back(t);
+    }
+    if (ts.size() > 1) ts.pop_back();
+    return ts;
+  }
   const int s = std::max(1, std::min(steps <= 0 ? 50 : steps, schedule.T));
   for (int i = 0; i < s; ++i) {
     const int t =
@@ -145,6 +155,10 @@ torch::Tensor ReverseStep(const net::Schedule& s, Sampler sampler, const std::ve
 
 torch::Tensor SamplePoses(const ModelImpl& model, const torch::Tensor& c, const torch::Tensor& text,
                           int n, Sampler sampler, int steps, double guidance, uint64_t seed) {
+  if (sampler == Sampler::kFast) {
+    return SamplePosesFused(model, c, text.reshape({1, -1}), n, sampler, steps, guidance,
+                            {seed})[0];
+  }
   torch::NoGradGuard no_grad;
   net::Network network = model.network;  // shallow handle copy (non-const access)
   net::DenoiserImpl& d = *network->denoiser;
@@ -323,6 +337,12 @@ Detection Model::Detect(const std::vector<Eigen::Vector3f>& points_O,
   torch::NoGradGuard no_grad;
   if (texts.empty()) throw InputError("", "--text", "expected at least one affordance text");
   if (options.num_poses < 0) throw InputError("", "--poses", "expected >= 0");
+  if (options.steps < 0 || options.steps > impl_->config.diffusion_steps) {
+    throw InputError("", "--steps",
+                     "expected 1.." + std::to_string(impl_->config.diffusion_steps) +
+                         " sampling steps (0: the sampler's default), got " +
+                         std::to_string(options.steps));
+  }
   Detection out;
   out.texts = texts;
   const int64_t m = static_cast<int64_t>(texts.size());
@@ -360,15 +380,27 @@ Detection Model::Detect(const std::vector<Eigen::Vector3f>& points_O,
 
   t0 = Clock::now();
   const double w = options.guidance < 0 ? impl_->config.guidance : options.guidance;
-  for (int64_t j = 0; j < m; ++j) {
-    if (options.num_poses == 0) {
-      out.poses.emplace_back();
-      continue;
+  if (options.sampler == Sampler::kFast && options.num_poses > 0) {
+    std::vector<uint64_t> seeds;
+    for (const std::string& text : texts)
+      seeds.push_back(DeriveSeed(options.seed, {HashString(text)}));
+    const std::vector<torch::Tensor> g =
+        SamplePosesFused(*impl_, feats.global_feature[0], emb.slice(0, 1, 1 + m), options.num_poses,
+                         options.sampler, options.steps, w, seeds);
+    for (const torch::Tensor& gj : g) {
+      out.poses.push_back(DenormalisePoses(gj, centroid, impl_->config.length_scale));
     }
-    const torch::Tensor g =
-        SamplePoses(*impl_, feats.global_feature[0], emb[1 + j], options.num_poses, options.sampler,
-                    options.steps, w, DeriveSeed(options.seed, {HashString(texts[j])}));
-    out.poses.push_back(DenormalisePoses(g, centroid, impl_->config.length_scale));
+  } else {
+    for (int64_t j = 0; j < m; ++j) {
+      if (options.num_poses == 0) {
+        out.poses.emplace_back();
+        continue;
+      }
+      const torch::Tensor g = SamplePoses(*impl_, feats.global_feature[0], emb[1 + j],
+                                          options.num_poses, options.sampler, options.steps, w,
+                                          DeriveSeed(options.seed, {HashString(texts[j])}));
+      out.poses.push_back(DenormalisePoses(g, centroid, impl_->config.length_scale));
+    }
   }
   out.timing.sampling = MsSince(t0);
   out.timing.total = MsSince(start);

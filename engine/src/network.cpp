@@ -59,8 +59,23 @@ ModelConfig TinyConfig() {
 Sampler ParseSampler(const std::string& name) {
   if (name == "ddpm") return Sampler::kDdpm;
   if (name == "ddim") return Sampler::kDdim;
-  throw InputError("", "--sampler", "expected 'ddpm' or 'ddim', got '" + name + "'");
+  if (name == "fast") return Sampler::kFast;
+  throw InputError("", "--sampler", "expected 'ddpm', 'ddim' or 'fast', got '" + name + "'");
 }
+
+const char* SamplerName(Sampler sampler) {
+  switch (sampler) {
+    case Sampler::kDdpm:
+      return "ddpm";
+    case Sampler::kDdim:
+      return "ddim";
+    case Sampler::kFast:
+      return "fast";
+  }
+  return "?";
+}
+
+int DefaultSamplerSteps(Sampler sampler) { return sampler == Sampler::kFast ? 10 : 50; }
 
 namespace net {
 namespace {

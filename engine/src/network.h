@@ -168,8 +168,24 @@ torch::Tensor SamplePoses(const ModelImpl& model, const torch::Tensor& c, const 
 torch::Tensor SamplePosesReference(const ModelImpl& model, const torch::Tensor& c,
                                    const torch::Tensor& text, int n, Sampler sampler, int steps,
                                    double guidance, uint64_t seed);
-// The DDIM/DDPM time indices, descending from T.
+// The time indices a sampler evaluates the denoiser at, descending from T. DDPM: T..1; DDIM:
+// `steps` points from T to 1 (then to t = 0); fast: `steps` points of steps + 1 evenly spaced
+// from T to 1 (the last is where it stops).
 std::vector<int> SamplerTimesteps(const net::Schedule& schedule, Sampler sampler, int steps);
+
+// The fused path (fast_sampler.cpp, fused_denoiser.h): n normalised poses [n,7] for each row
+// of `texts` [m,Dt] and the one cloud feature c [Cdim], seeds[j] for text j. Sampler kDdim or
+// kFast (deterministic samplers only). Per-cloud and per-text context is computed once; chunks
+// of rows run on `torch::get_num_threads()` threads, with results independent of that number.
+std::vector<torch::Tensor> SamplePosesFused(const ModelImpl& model, const torch::Tensor& c,
+                                            const torch::Tensor& texts, int n, Sampler sampler,
+                                            int steps, double guidance,
+                                            const std::vector<uint64_t>& seeds);
+// The fused denoiser's raw output for rows g [R,7] at time index t: [branches, R, 7] (branch 0
+// conditional, 1 the null condition if guidance != 0). For tests against Denoiser::forward.
+torch::Tensor FusedEpsilon(const ModelImpl& model, const torch::Tensor& c,
+                           const torch::Tensor& text, const torch::Tensor& g, int t,
+                           double guidance);
 
 // Checkpoint I/O (checkpoint.cpp). Extra tensors (optimizer state) and a JSON blob (training
 // progress) ride along for training; Model::Save writes neither.

@@ -34,6 +34,18 @@ std::string ModelPathOrDefault(const std::string& path) {
   return path.empty() ? DataPath(engine::kDefaultModelPath) : path;
 }
 
+// --steps: unset = the sampler's default (DDIM 50, fast 10); else 1..T (the model's T).
+int StepsOption(const std::optional<int>& steps, const engine::Model& model) {
+  if (!steps) return 0;
+  const int T = model.config().diffusion_steps;
+  if (*steps < 1 || *steps > T) {
+    throw InputError("", "--steps",
+                     "expected 1.." + std::to_string(T) + " sampling steps (the model's T), got " +
+                         std::to_string(*steps));
+  }
+  return *steps;
+}
+
 engine::ModelConfig ConfigByName(const std::string& name) {
   if (name == "light") return engine::LightConfig();
   if (name == "paper") return engine::PaperConfig();
@@ -178,7 +190,8 @@ void AddDetect(CLI::App& app, int& exit_code) {
   struct Options {
     std::string model, cloud, out, sampler = "ddpm";
     std::vector<std::string> texts;
-    int poses = 2000, steps = 50, threads = 2;
+    int poses = 2000, threads = 2;
+    std::optional<int> steps;
     double guidance = -1;
     uint64_t seed = 0;
   };
@@ -191,9 +204,10 @@ void AddDetect(CLI::App& app, int& exit_code) {
   cmd->add_option("--cloud", o->cloud, "point cloud (.ply, O frame, metres)")->required();
   cmd->add_option("--text", o->texts, "affordance text (repeatable)")->required();
   cmd->add_option("--poses", o->poses, "poses per text")->capture_default_str();
-  cmd->add_option("--sampler", o->sampler, "ddpm (1000 steps, the paper's) | ddim")
+  cmd->add_option("--sampler", o->sampler,
+                  "ddpm (1000 steps, the paper's) | ddim | fast (DPM-Solver++ 2M, fused)")
       ->capture_default_str();
-  cmd->add_option("--steps", o->steps, "DDIM steps")->capture_default_str();
+  cmd->add_option("--steps", o->steps, "DDIM / fast steps, 1..T (default: ddim 50, fast 10)");
   cmd->add_option("--guidance", o->guidance, "classifier-free guidance w (default: model's, 0.2)");
   cmd->add_option("--seed", o->seed, "sampling seed")->capture_default_str();
   cmd->add_option("--threads", o->threads, "LibTorch intra-op threads")->capture_default_str();
@@ -211,7 +225,7 @@ void AddDetect(CLI::App& app, int& exit_code) {
     engine::DetectOptions d;
     d.num_poses = o->poses;
     d.sampler = engine::ParseSampler(o->sampler);
-    d.steps = o->steps;
+    d.steps = StepsOption(o->steps, *model);
     d.guidance = o->guidance;
     d.seed = o->seed;
     engine::Detection det;
@@ -232,11 +246,12 @@ void AddDetect(CLI::App& app, int& exit_code) {
       j["poses"].push_back({{"text", det.texts[i]}, {"poses", det.poses[i]}});
     }
     j["pose_format"] = "X_OG as [qx,qy,qz,qw,tx,ty,tz], quaternion scalar-last, qw >= 0, metres";
-    j["sampler"] = {
-        {"name", o->sampler},
-        {"steps", d.sampler == engine::Sampler::kDdpm ? model->config().diffusion_steps : o->steps},
-        {"guidance", d.guidance < 0 ? model->config().guidance : d.guidance},
-        {"seed", o->seed}};
+    j["sampler"] = {{"name", o->sampler},
+                    {"steps", d.sampler == engine::Sampler::kDdpm ? model->config().diffusion_steps
+                              : d.steps > 0                       ? d.steps
+                                            : engine::DefaultSamplerSteps(d.sampler)},
+                    {"guidance", d.guidance < 0 ? model->config().guidance : d.guidance},
+                    {"seed", o->seed}};
     j["timing_ms"] = {{"text", det.timing.text},
                       {"points", det.timing.points},
                       {"affordance", det.timing.affordance},
@@ -255,7 +270,8 @@ void AddDetect(CLI::App& app, int& exit_code) {
 void AddEvaluate(CLI::App& app, int& exit_code) {
   struct Options {
     std::string model, data, split = "test", sampler = "ddpm", phrasings = "trained";
-    int poses = 200, steps = 50, threads = 2;
+    int poses = 200, threads = 2;
+    std::optional<int> steps;
     double guidance = -1;
     uint64_t seed = 0;
     bool json = false;
@@ -276,8 +292,8 @@ void AddEvaluate(CLI::App& app, int& exit_code) {
       ->capture_default_str();
   cmd->add_option("--poses", o->poses, "poses sampled per (object, affordance)")
       ->capture_default_str();
-  cmd->add_option("--sampler", o->sampler, "ddpm | ddim")->capture_default_str();
-  cmd->add_option("--steps", o->steps, "DDIM steps")->capture_default_str();
+  cmd->add_option("--sampler", o->sampler, "ddpm | ddim | fast")->capture_default_str();
+  cmd->add_option("--steps", o->steps, "DDIM / fast steps, 1..T (default: ddim 50, fast 10)");
   cmd->add_option("--guidance", o->guidance, "guidance w (default: model's, 0.2)");
   cmd->add_option("--seed", o->seed, "sampling seed")->capture_default_str();
   cmd->add_option("--threads", o->threads, "LibTorch intra-op threads")->capture_default_str();
@@ -300,7 +316,7 @@ void AddEvaluate(CLI::App& app, int& exit_code) {
     engine::EvaluateOptions e;
     e.num_poses = o->poses;
     e.sampler = engine::ParseSampler(o->sampler);
-    e.steps = o->steps;
+    e.steps = StepsOption(o->steps, *model);
     e.guidance = o->guidance;
     e.seed = o->seed;
     e.progress = !o->json;

@@ -498,6 +498,20 @@ std::vector<Case> Catalogue() {
                   "");
   });
 
+  // --sampler fast --steps N with N outside 1..T (the tiny world's model has T = 1000 or less)
+  for (const char* steps : {"0", "1000001"}) {
+    add(std::string("detect_FastSamplerSteps") + (steps[0] == '0' ? "Zero" : "AboveT"),
+        [steps](CaseDir& c) {
+          Invocation inv = Detect(c, c.world.model, c.world.cloud, "grasp", c.Path("o.json"),
+                                  "--steps", "sampling steps");
+          for (size_t i = 0; i + 1 < inv.args.size(); ++i) {
+            if (inv.args[i] == "--sampler") inv.args[i + 1] = "fast";
+            if (inv.args[i] == "--steps") inv.args[i + 1] = steps;
+          }
+          return inv;
+        });
+  }
+
   // --- evaluate
   add("evaluate_CheckpointOfAnotherVersion", [](CaseDir& c) {
     const std::string ckpt = Checkpoint(

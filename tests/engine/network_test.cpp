@@ -3,6 +3,7 @@
 
 #include <gtest/gtest.h>
 
+#include "affordbench/core/error.h"
 #include "engine_fixtures.h"
 
 namespace affordbench::engine {
@@ -200,6 +201,123 @@ TEST_F(EngineSampler, SampledQuaternionsAreUnitWithNonNegativeW) {
     }
   }
   EXPECT_EQ(d.affordance[0].scores.size(), 128u);
+}
+
+// --- the fused path (fast_sampler.cpp, fused_denoiser.h) ------------------------------------
+
+// A small random model: the tiny config with a given U-Net width, every denoiser weight and bias
+// perturbed so that no term is zero.
+std::shared_ptr<Model> RandomDenoiserModel(std::vector<int> widths, uint64_t seed) {
+  ModelConfig c = TestConfig(256);
+  c.denoiser_widths = std::move(widths);
+  auto model = Model::Create(c, Encoder(), seed);
+  torch::NoGradGuard no_grad;
+  torch::manual_seed(seed + 1);
+  for (auto& p : model->impl().network->denoiser->parameters()) {
+    p.add_(torch::randn_like(p) * 0.3);
+  }
+  return model;
+}
+
+TEST(EngineFused, DenoiserOutputEqualsLibTorchForBothBranches) {
+  for (const auto& widths : {std::vector<int>{6, 4, 2}, std::vector<int>{24, 12, 8}}) {
+    const auto model = RandomDenoiserModel(widths, 5);
+    torch::manual_seed(3);
+    const torch::Tensor c = torch::randn({64});
+    const torch::Tensor text = model->impl().EncodeTexts({"grasp"})[0];
+    const int64_t R = 100;  // two chunks, the second partial
+    const torch::Tensor g = torch::randn({R, 7}) * 1.5;
+    for (int t : {1, 17, 50}) {  // TestConfig's T = 50
+      const torch::Tensor fused = FusedEpsilon(model->impl(), c, text, g, t, 0.2);
+      ASSERT_EQ(fused.sizes(), (std::vector<int64_t>{2, R, 7}));
+      torch::NoGradGuard no_grad;
+      torch::Tensor mask = torch::ones({2 * R, 1});
+      mask.slice(0, R, 2 * R).zero_();
+      const torch::Tensor ref = model->impl().network->denoiser->forward(
+          torch::cat({g, g}), c.reshape({1, -1}).expand({2 * R, -1}),
+          text.reshape({1, -1}).expand({2 * R, -1}), mask,
+          torch::full({2 * R, 1}, t / double(model->config().diffusion_steps)));
+      const double scale = ref.abs().max().item<double>();
+      EXPECT_GT(scale, 0.1);  // a real output, not zeros on both sides
+      EXPECT_LT((fused.reshape({2 * R, 7}) - ref).abs().max().item<double>(), 1e-5 * scale)
+          << "widths " << widths[0] << " t " << t;
+      // Unguided: only the conditional branch.
+      const torch::Tensor cond = FusedEpsilon(model->impl(), c, text, g, t, 0.0);
+      ASSERT_EQ(cond.size(0), 1);
+      EXPECT_LT((cond[0] - ref.slice(0, 0, R)).abs().max().item<double>(), 1e-5 * scale);
+    }
+  }
+}
+
+TEST(EngineFused, FusedDdimEqualsTheLibTorchDdim) {
+  const auto model = RandomDenoiserModel({24, 12, 8}, 6);
+  torch::manual_seed(4);
+  const torch::Tensor c = torch::randn({64});
+  const torch::Tensor text = model->impl().EncodeTexts({"grasp"})[0];
+  const torch::Tensor fused = SamplePosesFused(model->impl(), c, text.reshape({1, -1}), 70,
+                                               Sampler::kDdim, 10, 0.2, {3})[0];
+  const torch::Tensor ref =
+      SamplePosesReference(model->impl(), c, text, 70, Sampler::kDdim, 10, 0.2, 3);
+  EXPECT_LT((fused - ref).abs().max().item<double>(), 1e-4);
+}
+
+TEST(EngineFused, FastSamplerTimestepsSpanTToOne) {
+  const net::Schedule s(PaperConfig());
+  const auto ts = SamplerTimesteps(s, Sampler::kFast, 10);
+  ASSERT_EQ(ts.size(), 10u);
+  EXPECT_EQ(ts.front(), 1000);
+  EXPECT_EQ(ts.back(), 101);  // the 11th point, t = 1, is where it stops
+  EXPECT_EQ(SamplerTimesteps(s, Sampler::kFast, 0).size(), 10u);      // the default
+  EXPECT_EQ(SamplerTimesteps(s, Sampler::kFast, 5000).size(), 999u);  // at most T - 1 steps
+}
+
+TEST(EngineFused, FastSamplerIsDeterministicAndIndependentOfTheThreadCount) {
+  const auto model = RandomDenoiserModel({24, 12, 8}, 8);
+  torch::manual_seed(5);
+  const torch::Tensor c = torch::randn({64});
+  const torch::Tensor texts = model->impl().EncodeTexts({"grasp", "pour"});
+  const int threads = torch::get_num_threads();
+  auto sample = [&](int n_threads, uint64_t seed) {
+    torch::set_num_threads(n_threads);
+    return SamplePosesFused(model->impl(), c, texts, 150, Sampler::kFast, 8, 0.2, {seed, seed + 1});
+  };
+  const auto a = sample(1, 7), b = sample(1, 7), two = sample(2, 7), other = sample(2, 9);
+  torch::set_num_threads(threads);
+  for (int j = 0; j < 2; ++j) {
+    EXPECT_TRUE(torch::equal(a[j], b[j]));
+    EXPECT_TRUE(torch::equal(a[j], two[j]));  // bit for bit
+    EXPECT_FALSE(torch::equal(a[j], other[j]));
+    EXPECT_TRUE(torch::isfinite(a[j]).all().item<bool>());
+  }
+  EXPECT_FALSE(torch::equal(a[0], a[1]));  // each text has its own seed and condition
+}
+
+TEST(EngineFused, FastDetectionGivesFiniteUnitQuaternionsAndRefusesBadSteps) {
+  const auto model = RandomDenoiserModel({24, 12, 8}, 9);
+  const auto cloud = testing::MakeBoxSample(2, 128, 1).cloud.points;
+  DetectOptions o;
+  o.num_poses = 40;
+  o.sampler = Sampler::kFast;
+  o.seed = 3;
+  const Detection d = model->Detect(cloud, {"grasp", "wrap grasp"}, o);
+  const Detection again = model->Detect(cloud, {"grasp", "wrap grasp"}, o);
+  ASSERT_EQ(d.poses.size(), 2u);
+  for (size_t j = 0; j < d.poses.size(); ++j) {
+    ASSERT_EQ(d.poses[j].size(), 40u);
+    EXPECT_EQ(d.poses[j], again.poses[j]);
+    for (const Pose7& p : d.poses[j]) {
+      for (double v : p) EXPECT_TRUE(std::isfinite(v));
+      EXPECT_NEAR(std::sqrt(p[0] * p[0] + p[1] * p[1] + p[2] * p[2] + p[3] * p[3]), 1.0, 1e-9);
+      EXPECT_GE(p[3], 0.0);
+    }
+  }
+  for (int steps : {-1, model->config().diffusion_steps + 1}) {
+    o.steps = steps;
+    EXPECT_THROW(model->Detect(cloud, {"grasp"}, o), InputError) << steps;
+  }
+  EXPECT_EQ(ParseSampler("fast"), Sampler::kFast);
+  EXPECT_STREQ(SamplerName(Sampler::kFast), "fast");
+  EXPECT_THROW(ParseSampler("dpm"), InputError);
 }
 
 }  // namespace

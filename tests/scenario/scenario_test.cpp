@@ -110,7 +110,7 @@ TEST(Scenario, WrongTypesAndRangesAreRejected) {
             std::string::npos);
   EXPECT_NE(
       ErrorOf("objects: [{generated: {category: mug}}]\nqueries: [grasp]\nsampler: {name: euler}\n")
-          .find("sampler.name: expected 'ddim' or 'ddpm'"),
+          .find("sampler.name: expected 'ddim', 'ddpm' or 'fast'"),
       std::string::npos);
   EXPECT_NE(ErrorOf("objects: [{generated: {category: mug}}]\nqueries: ['']\n").find("queries[0]"),
             std::string::npos);

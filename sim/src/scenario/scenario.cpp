@@ -170,11 +170,12 @@ class Parser {
     if (top.Has("sampler")) {
       StrictMap m(top.Take("sampler"), "sampler", source_);
       s.sampler.name = m.String("name", s.sampler.name);
-      if (s.sampler.name != "ddim" && s.sampler.name != "ddpm") {
+      if (s.sampler.name != "ddim" && s.sampler.name != "ddpm" && s.sampler.name != "fast") {
         m.Fail(m.Take("name"), "sampler.name",
-               "expected 'ddim' or 'ddpm', got '" + s.sampler.name + "'");
+               "expected 'ddim', 'ddpm' or 'fast', got '" + s.sampler.name + "'");
       }
-      s.sampler.steps = static_cast<int>(m.Integer("steps", s.sampler.steps, 1, 1000));
+      const int default_steps = s.sampler.name == "fast" ? kFastSamplerDefaultSteps : 50;
+      s.sampler.steps = static_cast<int>(m.Integer("steps", default_steps, 1, 1000));
       s.sampler.guidance = m.Number("guidance", s.sampler.guidance, 0.0, 100.0);
       m.Finish();
     }

@@ -75,13 +75,21 @@ ModelConfig TinyConfig();
 // ---------------------------------------------------------------------------------------------
 // Detection.
 
-enum class Sampler { kDdpm, kDdim };
-Sampler ParseSampler(const std::string& name);  // "ddpm" | "ddim"; InputError otherwise
+// kDdpm: the paper's ancestral sampler, all T steps. kDdim: deterministic DDIM (x0 clipped).
+// kFast: DPM-Solver++ 2M (deterministic, x0 clipped) on the trained schedule, run by the fused
+// Eigen denoiser (engine/README.md, "Fast path"); results do not depend on the thread count.
+enum class Sampler { kDdpm, kDdim, kFast };
+Sampler ParseSampler(const std::string& name);  // "ddpm" | "ddim" | "fast"; InputError otherwise
+const char* SamplerName(Sampler sampler);       // the inverse of ParseSampler
+// Steps taken when DetectOptions::steps is 0: DDIM 50, fast 10 (DDPM always takes T).
+int DefaultSamplerSteps(Sampler sampler);
 
 struct DetectOptions {
   int num_poses = 2000;
   Sampler sampler = Sampler::kDdpm;
-  int steps = 0;         // DDIM steps (0 = 50); DDPM always takes all T steps
+  // DDIM / fast steps, 1..T (0 = DefaultSamplerSteps); anything else is an InputError
+  // ("--steps"). DDPM always takes all T steps.
+  int steps = 0;
   double guidance = -1;  // w; < 0 = the checkpoint's default (0.2)
   uint64_t seed = 0;
 };

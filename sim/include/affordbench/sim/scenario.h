@@ -49,9 +49,15 @@ struct QuerySpec {
   std::string ground_truth;
 };
 
+/// Default `sampler.steps` of the `fast` sampler (engine::DefaultSamplerSteps; sim/ does not
+/// include the engine).
+inline constexpr int kFastSamplerDefaultSteps = 10;
+
 /// The engine's pose sampler settings (`sampler`).
 struct SamplerSpec {
-  std::string name = "ddim";  // "ddim" (deterministic, `steps` steps) or "ddpm" (1000 steps)
+  // "ddim" (deterministic, `steps` steps, default 50), "ddpm" (1000 steps) or "fast"
+  // (DPM-Solver++ 2M on the fused denoiser, `steps` steps, default 10).
+  std::string name = "ddim";
   int steps = 50;
   double guidance = 0.2;  // classifier-free guidance w: (w+1) eps_cond - w eps_uncond
 };

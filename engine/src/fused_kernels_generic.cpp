@@ -1,0 +1,31 @@
+// The fused denoiser kernels for any x86-64 (SSE2), and the run-time dispatch.
+#define FUSED_KERNEL_NAMESPACE generic
+#include "fused_kernels.inc"
+
+namespace affordbench::engine::fused {
+namespace {
+bool HasAvx2Fma() {
+#if defined(__x86_64__) || defined(__i386__)
+  static const bool has = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+  return has;
+#else
+  return false;
+#endif
+}
+}  // namespace
+
+const char* KernelName() { return HasAvx2Fma() ? "avx2" : "generic"; }
+
+void SampleChunk(const DenoiserWeights& w, const Conditioning& c, const SolverSpec& s, float* g,
+                 int rows) {
+  if (HasAvx2Fma()) return avx2::SampleChunk(w, c, s, g, rows);
+  generic::SampleChunk(w, c, s, g, rows);
+}
+
+void EpsilonChunk(const DenoiserWeights& w, const Conditioning& c, int step, const float* g,
+                  int rows, float* eps) {
+  if (HasAvx2Fma()) return avx2::EpsilonChunk(w, c, step, g, rows, eps);
+  generic::EpsilonChunk(w, c, step, g, rows, eps);
+}
+
+}  // namespace affordbench::engine::fused
