@@ -5,7 +5,9 @@
 // poses, 1 thread); and training throughput (pairs/s) of the light configuration. Counters:
 // milliseconds per part, the process's peak RSS so far (MB; the benchmarks run in the order
 // listed, the fast path first) and the 1-minute load average after each benchmark (the machine
-// is shared: compare ratios within one run). Medians of the repetitions:
+// is shared: compare ratios within one run). "Time" is wall time, "CPU" the process's CPU time
+// (all threads; on a loaded machine wall ~ CPU / the share of the cores it got). Medians of the
+// repetitions:
 //
 //   engine_detect_bench --benchmark_report_aggregates_only=true \
 //       --benchmark_filter='Detect|Fused'        # skips the training benchmarks
@@ -122,31 +124,46 @@ BENCHMARK(BM_DetectFast10)
     ->Arg(1)
     ->Arg(2)
     ->Unit(benchmark::kMillisecond)
+    ->MeasureProcessCPUTime()
+    ->UseRealTime()
     ->Iterations(5)
     ->Repetitions(5);
 BENCHMARK(BM_DetectDdim50)
     ->Arg(1)
     ->Arg(2)
     ->Unit(benchmark::kMillisecond)
+    ->MeasureProcessCPUTime()
+    ->UseRealTime()
     ->Iterations(2)
     ->Repetitions(3);
 BENCHMARK(BM_DetectDdpm1000)
     ->Arg(1)
     ->Arg(2)
     ->Unit(benchmark::kMillisecond)
+    ->MeasureProcessCPUTime()
+    ->UseRealTime()
     ->Iterations(1)
     ->Repetitions(3);
 BENCHMARK(BM_DetectRunObjectFast10)
     ->Arg(1)
     ->Unit(benchmark::kMillisecond)
+    ->MeasureProcessCPUTime()
+    ->UseRealTime()
     ->Iterations(5)
     ->Repetitions(3);
 BENCHMARK(BM_DetectRunObjectDdim50)
     ->Arg(1)
     ->Unit(benchmark::kMillisecond)
+    ->MeasureProcessCPUTime()
+    ->UseRealTime()
     ->Iterations(3)
     ->Repetitions(3);
-BENCHMARK(BM_DetectPaperConfigDdim50)->Arg(0)->Unit(benchmark::kMillisecond)->Iterations(3);
+BENCHMARK(BM_DetectPaperConfigDdim50)
+    ->Arg(0)
+    ->Unit(benchmark::kMillisecond)
+    ->MeasureProcessCPUTime()
+    ->UseRealTime()
+    ->Iterations(3);
 
 // Sampling only (2,000 poses, one text) with the fused denoiser under the DDIM-50 schedule: the
 // fused evaluation's gain alone, against BM_DetectDdim50's sampling_ms.
@@ -158,7 +175,8 @@ void BM_SampleFusedDdim50(benchmark::State& state) {
   Eigen::Vector3d centroid;
   const auto cloud = testing::MakeBoxSample(0, 2048, 1).cloud.points;
   const torch::Tensor xyz = impl.NormalisedCloud(cloud, &centroid);
-  const torch::Tensor c = impl.network->backbone->forward(xyz, {0}).global_feature[0];
+  net::Network network = impl.network;  // shallow handle copy (non-const access)
+  const torch::Tensor c = network->backbone->forward(xyz, {0}).global_feature[0];
   const torch::Tensor text = impl.EncodeTexts({"grasp"});
   uint64_t seed = 0;
   for (auto _ : state) {
@@ -173,6 +191,8 @@ BENCHMARK(BM_SampleFusedDdim50)
     ->Arg(1)
     ->Arg(2)
     ->Unit(benchmark::kMillisecond)
+    ->MeasureProcessCPUTime()
+    ->UseRealTime()
     ->Iterations(2)
     ->Repetitions(3);
 
@@ -196,8 +216,18 @@ void BM_TrainLightEpoch(benchmark::State& state) {
   }
   state.counters["pairs_per_s"] = pairs_per_s / n;
 }
-BENCHMARK(BM_TrainLightEpoch)->Arg(0)->Unit(benchmark::kMillisecond)->Iterations(2);
-BENCHMARK(BM_TrainLightEpoch)->Arg(1)->Unit(benchmark::kMillisecond)->Iterations(1);
+BENCHMARK(BM_TrainLightEpoch)
+    ->Arg(0)
+    ->Unit(benchmark::kMillisecond)
+    ->MeasureProcessCPUTime()
+    ->UseRealTime()
+    ->Iterations(2);
+BENCHMARK(BM_TrainLightEpoch)
+    ->Arg(1)
+    ->Unit(benchmark::kMillisecond)
+    ->MeasureProcessCPUTime()
+    ->UseRealTime()
+    ->Iterations(1);
 
 }  // namespace
 }  // namespace affordbench::engine

@@ -80,5 +80,7 @@ void EpsilonChunk(const DenoiserWeights&, const Conditioning&, int, const float*
 }  // namespace avx2
 // "avx2" (AVX2 + FMA) or "generic": what SampleChunk dispatches to on this CPU.
 const char* KernelName();
+// Tests and benchmarks: run the generic kernels even where AVX2 + FMA exist (process-wide).
+void ForceGenericKernels(bool force);
 
 }  // namespace affordbench::engine::fused

@@ -1,18 +1,24 @@
 // The fused denoiser kernels for any x86-64 (SSE2), and the run-time dispatch.
 #define FUSED_KERNEL_NAMESPACE generic
+#include <atomic>
+
 #include "fused_kernels.inc"
 
 namespace affordbench::engine::fused {
 namespace {
+std::atomic<bool> force_generic{false};
+
 bool HasAvx2Fma() {
 #if defined(__x86_64__) || defined(__i386__)
   static const bool has = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
-  return has;
+  return has && !force_generic.load(std::memory_order_relaxed);
 #else
   return false;
 #endif
 }
 }  // namespace
+
+void ForceGenericKernels(bool force) { force_generic = force; }
 
 const char* KernelName() { return HasAvx2Fma() ? "avx2" : "generic"; }
 

@@ -3,6 +3,7 @@
 
 #include <gtest/gtest.h>
 
+#include "../../engine/src/fused_denoiser.h"
 #include "affordbench/core/error.h"
 #include "engine_fixtures.h"
 
@@ -219,8 +220,11 @@ std::shared_ptr<Model> RandomDenoiserModel(std::vector<int> widths, uint64_t see
   return model;
 }
 
-TEST(EngineFused, DenoiserOutputEqualsLibTorchForBothBranches) {
-  for (const auto& widths : {std::vector<int>{6, 4, 2}, std::vector<int>{24, 12, 8}}) {
+TEST(EngineFused, DenoiserOutputEqualsLibTorchForBothBranchesAndBothKernelSets) {
+  for (const auto& [widths, generic] :
+       {std::pair{std::vector<int>{6, 4, 2}, false}, std::pair{std::vector<int>{24, 12, 8}, false},
+        std::pair{std::vector<int>{24, 12, 8}, true}}) {
+    fused::ForceGenericKernels(generic);
     const auto model = RandomDenoiserModel(widths, 5);
     torch::manual_seed(3);
     const torch::Tensor c = torch::randn({64});
@@ -240,13 +244,14 @@ TEST(EngineFused, DenoiserOutputEqualsLibTorchForBothBranches) {
       const double scale = ref.abs().max().item<double>();
       EXPECT_GT(scale, 0.1);  // a real output, not zeros on both sides
       EXPECT_LT((fused.reshape({2 * R, 7}) - ref).abs().max().item<double>(), 1e-5 * scale)
-          << "widths " << widths[0] << " t " << t;
+          << "widths " << widths[0] << " t " << t << (generic ? " generic" : "");
       // Unguided: only the conditional branch.
       const torch::Tensor cond = FusedEpsilon(model->impl(), c, text, g, t, 0.0);
       ASSERT_EQ(cond.size(0), 1);
       EXPECT_LT((cond[0] - ref.slice(0, 0, R)).abs().max().item<double>(), 1e-5 * scale);
     }
   }
+  fused::ForceGenericKernels(false);
 }
 
 TEST(EngineFused, FusedDdimEqualsTheLibTorchDdim) {
