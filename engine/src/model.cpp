@@ -103,11 +103,23 @@ std::vector<int> SamplerTimesteps(const net::Schedule& schedule, Sampler sampler
     return ts;
   }
   if (sampler == Sampler::kFast) {
-    // steps + 1 points from T to 1; the denoiser is evaluated at all but the last.
+    // steps + 1 points from T to 1, evenly spaced in lambda = log(alpha/sigma) (DPM-Solver's
+    // "logSNR" spacing): each t is the time index whose lambda is nearest. The denoiser is
+    // evaluated at all but the last. Evenly spaced in t instead, the last evaluation of 10 steps
+    // is at t = 101 (sigma 0.33, 3 cm of noise on translations) and a quickstart run's success
+    // fell from 84.6 % (DDIM 50) to 63.2 %.
     const int s = std::max(1, steps <= 0 ? DefaultSamplerSteps(sampler) : steps);
+    auto lambda = [&](int t) {
+      return 0.5 * std::log(schedule.alpha_bar[t] / (1.0 - schedule.alpha_bar[t]));
+    };
+    const double first = lambda(schedule.T), last = lambda(1);
     for (int i = 0; i <= s; ++i) {
-      const int t = static_cast<int>(std::lround(schedule.T - (schedule.T - 1.0) * i / s));
-      if (ts.empty() || t < ts.back()) ts.push_back(t);
+      const double target = first + (last - first) * i / s;
+      int best = schedule.T;
+      for (int t = schedule.T; t >= 1; --t) {
+        if (std::abs(lambda(t) - target) < std::abs(lambda(best) - target)) best = t;
+      }
+      if (ts.empty() || best < ts.back()) ts.push_back(best);
     }
     if (ts.size() > 1) ts.pop_back();
     return ts;

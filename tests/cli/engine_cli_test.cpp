@@ -85,6 +85,24 @@ std::string AsciiCloud(int n) {
   return ply;
 }
 
+TEST_F(EngineCli, DetectFastSamplerTakesTenStepsByDefaultAndRepeatsItself) {
+  const std::string cloud = Path("cloud.ply");
+  WriteBytes(cloud, AsciiCloud(300));
+  std::vector<json> outs;
+  for (const char* threads : {"1", "2"}) {
+    const std::string out = Path(std::string("fast") + threads + ".json");
+    const Result r =
+        Run({"detect", "--model", world_->model, "--cloud", cloud, "--text", "grasp", "--poses",
+             "70", "--sampler", "fast", "--threads", threads, "--out", out});
+    ASSERT_EQ(r.exit_code, 0) << r.Describe();
+    outs.push_back(json::parse(Slurp(out)));
+  }
+  EXPECT_EQ(outs[0]["sampler"]["name"], "fast");
+  EXPECT_EQ(outs[0]["sampler"]["steps"], 10);
+  ASSERT_EQ(outs[0]["poses"][0]["poses"].size(), 70u);
+  EXPECT_EQ(outs[0]["poses"], outs[1]["poses"]);  // same seed; the thread count does not matter
+}
+
 TEST_F(EngineCli, DetectWritesTheDocumentedJsonInCloudOrder) {
   // 1000 points (not the network's 2048): scores and masks must still come one per input point.
   const std::string cloud = Path("cloud.ply");

@@ -266,14 +266,20 @@ TEST(EngineFused, FusedDdimEqualsTheLibTorchDdim) {
   EXPECT_LT((fused - ref).abs().max().item<double>(), 1e-4);
 }
 
-TEST(EngineFused, FastSamplerTimestepsSpanTToOne) {
+TEST(EngineFused, FastSamplerTimestepsAreEvenInLogSnrAndEndAtLowNoise) {
   const net::Schedule s(PaperConfig());
   const auto ts = SamplerTimesteps(s, Sampler::kFast, 10);
   ASSERT_EQ(ts.size(), 10u);
   EXPECT_EQ(ts.front(), 1000);
-  EXPECT_EQ(ts.back(), 101);  // the 11th point, t = 1, is where it stops
-  EXPECT_EQ(SamplerTimesteps(s, Sampler::kFast, 0).size(), 10u);      // the default
-  EXPECT_EQ(SamplerTimesteps(s, Sampler::kFast, 5000).size(), 999u);  // at most T - 1 steps
+  for (size_t i = 1; i < ts.size(); ++i) EXPECT_LT(ts[i], ts[i - 1]);
+  // The last evaluation is at sigma < 0.03 (t = 1, the 11th point, is where it stops); evenly
+  // spaced in t it would be at t = 101, sigma 0.33.
+  EXPECT_GT(s.alpha_bar[ts.back()], 0.999);
+  EXPECT_LT(ts[5], 400);  // half the steps below lambda's midpoint, not t = 500
+  EXPECT_EQ(SamplerTimesteps(s, Sampler::kFast, 0).size(), 10u);  // the default
+  const auto many = SamplerTimesteps(s, Sampler::kFast, 5000);    // at most T - 1 distinct
+  EXPECT_LE(many.size(), 999u);
+  EXPECT_GT(many.size(), 100u);
 }
 
 TEST(EngineFused, FastSamplerIsDeterministicAndIndependentOfTheThreadCount) {
