@@ -21,6 +21,24 @@ std::string ErrorOf(const std::string& yaml) {
   return "";
 }
 
+TEST(Scenario, SamplerStepsDefaultPerSamplerAndStayInRange) {
+  auto parse = [](const std::string& sampler) {
+    return ParseScenario("objects: [{generated: {category: mug}}]\nqueries: [grasp]\nsampler: " +
+                             sampler + "\n",
+                         "s.yaml", AFFORDBENCH_SOURCE_DIR)
+        .sampler;
+  };
+  EXPECT_EQ(parse("{name: fast}").name, "fast");
+  EXPECT_EQ(parse("{name: fast}").steps, kFastSamplerDefaultSteps);
+  EXPECT_EQ(kFastSamplerDefaultSteps, 10);
+  EXPECT_EQ(parse("{name: fast, steps: 15}").steps, 15);
+  EXPECT_EQ(parse("{name: ddim}").steps, 50);
+  EXPECT_NE(ErrorOf("objects: [{generated: {category: mug}}]\nqueries: [grasp]\n"
+                    "sampler: {name: fast, steps: 0}\n")
+                .find("sampler.steps"),
+            std::string::npos);
+}
+
 TEST(Scenario, MinimalScenarioGetsDocumentedDefaults) {
   const Scenario s =
       ParseScenario("objects:\n  - generated: {category: mug, count: 2}\nqueries: [grasp]\n",
