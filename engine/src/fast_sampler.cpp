@@ -128,10 +128,10 @@ fused::SolverSpec MakeSolver(const net::Schedule& s, Sampler sampler, const std:
   fused::SolverSpec spec;
   spec.solver = sampler == Sampler::kFast ? fused::Solver::kDpmSolver2M : fused::Solver::kDdim;
   for (int t : ts) spec.alpha_bar.push_back(s.alpha_bar[t]);
-  // DDIM ends at t = 0; the fast sampler at t = 1 (its last time point), unless it already
-  // evaluates there.
-  const bool to_one = sampler == Sampler::kFast && ts.back() > 1;
-  spec.alpha_bar.push_back(to_one ? s.alpha_bar[1] : 1.0);
+  // Both end at t = 0 (alpha_bar 1): the last step returns the (first-order) data prediction
+  // of the last evaluation, with no noise left. (Stopping the fast sampler at its last time
+  // point t = 1 instead left sigma = 0.01 of noise: 1 mm on translations.)
+  spec.alpha_bar.push_back(1.0);
   return spec;
 }
 
