@@ -170,7 +170,8 @@ torch::Tensor SamplePosesReference(const ModelImpl& model, const torch::Tensor& 
                                    double guidance, uint64_t seed);
 // The time indices a sampler evaluates the denoiser at, descending from T. DDPM: T..1; DDIM:
 // `steps` points from T to 1 (then to t = 0); fast: `steps` points of steps + 1 evenly spaced
-// from T to 1 (the last is where it stops).
+// from T to 1, evenly spaced in lambda = log(alpha/sigma), all but the last (t = 1). DDIM and
+// fast then take a last step to t = 0 (their data prediction).
 std::vector<int> SamplerTimesteps(const net::Schedule& schedule, Sampler sampler, int steps);
 
 // The fused path (fast_sampler.cpp, fused_denoiser.h): n normalised poses [n,7] for each row

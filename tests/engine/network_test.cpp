@@ -272,7 +272,7 @@ TEST(EngineFused, FastSamplerTimestepsAreEvenInLogSnrAndEndAtLowNoise) {
   ASSERT_EQ(ts.size(), 10u);
   EXPECT_EQ(ts.front(), 1000);
   for (size_t i = 1; i < ts.size(); ++i) EXPECT_LT(ts[i], ts[i - 1]);
-  // The last evaluation is at sigma < 0.03 (t = 1, the 11th point, is where it stops); evenly
+  // The last evaluation is at sigma < 0.03 (the 11th point, t = 1, only sets the spacing); evenly
   // spaced in t it would be at t = 101, sigma 0.33.
   EXPECT_GT(s.alpha_bar[ts.back()], 0.999);
   EXPECT_LT(ts[5], 400);  // half the steps below lambda's midpoint, not t = 500
