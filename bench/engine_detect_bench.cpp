@@ -134,7 +134,7 @@ BENCHMARK(BM_DetectDdim50)
     ->Unit(benchmark::kMillisecond)
     ->MeasureProcessCPUTime()
     ->UseRealTime()
-    ->Iterations(2)
+    ->Iterations(1)
     ->Repetitions(3);
 BENCHMARK(BM_DetectDdpm1000)
     ->Arg(1)
@@ -143,7 +143,7 @@ BENCHMARK(BM_DetectDdpm1000)
     ->MeasureProcessCPUTime()
     ->UseRealTime()
     ->Iterations(1)
-    ->Repetitions(3);
+    ->Repetitions(1);
 BENCHMARK(BM_DetectRunObjectFast10)
     ->Arg(1)
     ->Unit(benchmark::kMillisecond)

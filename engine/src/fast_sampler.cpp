@@ -5,6 +5,8 @@
 
 #include <atomic>
 #include <cmath>
+#include <new>
+#include <thread>
 
 #include "affordbench/core/error.h"
 #include "fused_denoiser.h"
@@ -159,18 +161,30 @@ std::vector<torch::Tensor> SamplePosesFused(const ModelImpl& model, const torch:
     at::Generator gen = at::detail::createCPUGenerator(seeds.at(j));
     out.push_back(torch::randn({n, 7}, gen).contiguous());  // as the LibTorch samplers
   }
-  // Tasks = (text, chunk of kChunkRows rows), taken in turn by whichever thread is free.
+  // Tasks = (text, chunk of kChunkRows rows), taken in turn by whichever thread is free. Plain
+  // threads that block when done rather than an OpenMP region: on a shared machine OpenMP's
+  // spinning workers made 2 threads slower than 1 (engine/README.md, "Performance").
   const int64_t chunks = (n + fused::kChunkRows - 1) / fused::kChunkRows;
   const int64_t tasks = m * chunks;
   std::atomic<int64_t> next{0};
-  const int64_t threads = std::max<int64_t>(1, std::min<int64_t>(at::get_num_threads(), tasks));
-  at::parallel_for(0, threads, 1, [&](int64_t, int64_t) {
-    for (int64_t task = next++; task < tasks; task = next++) {
-      const int64_t j = task / chunks, first = (task % chunks) * fused::kChunkRows;
-      const int rows = static_cast<int>(std::min<int64_t>(fused::kChunkRows, n - first));
-      fused::SampleChunk(weights, cond[j], solver, out[j].data_ptr<float>() + first * 7, rows);
+  std::atomic<bool> failed{false};
+  auto work = [&] {
+    try {
+      for (int64_t task = next++; task < tasks && !failed; task = next++) {
+        const int64_t j = task / chunks, first = (task % chunks) * fused::kChunkRows;
+        const int rows = static_cast<int>(std::min<int64_t>(fused::kChunkRows, n - first));
+        fused::SampleChunk(weights, cond[j], solver, out[j].data_ptr<float>() + first * 7, rows);
+      }
+    } catch (...) {  // only std::bad_alloc can come out of the kernels
+      failed = true;
     }
-  });
+  };
+  const int64_t threads = std::max<int64_t>(1, std::min<int64_t>(at::get_num_threads(), tasks));
+  std::vector<std::thread> helpers;
+  for (int64_t i = 1; i < threads; ++i) helpers.emplace_back(work);
+  work();
+  for (std::thread& t : helpers) t.join();
+  if (failed) throw std::bad_alloc();
   return out;
 }
 
