@@ -102,6 +102,28 @@ std::vector<int> SamplerTimesteps(const net::Schedule& schedule, Sampler sampler
     for (int t = schedule.T; t >= 1; --t) ts.push_back(t);
     return ts;
   }
+  if (sampler == Sampler::kFast) {
+    // steps + 1 points from T to 1, evenly spaced in lambda = log(alpha/sigma) (DPM-Solver's
+    // "logSNR" spacing): each t is the time index whose lambda is nearest. The denoiser is
+    // evaluated at all but the last. Evenly spaced in t instead, the last evaluation of 10 steps
+    // is at t = 101 (sigma 0.33, 3 cm of noise on translations) and a quickstart run's success
+    // fell from 84.6 % (DDIM 50) to 63.2 %.
+    const int s = std::max(1, steps <= 0 ? DefaultSamplerSteps(sampler) : steps);
+    auto lambda = [&](int t) {
+      return 0.5 * std::log(schedule.alpha_bar[t] / (1.0 - schedule.alpha_bar[t]));
+    };
+    const double first = lambda(schedule.T), last = lambda(1);
+    for (int i = 0; i <= s; ++i) {
+      const double target = first + (last - first) * i / s;
+      int best = schedule.T;
+      for (int t = schedule.T; t >= 1; --t) {
+        if (std::abs(lambda(t) - target) < std::abs(lambda(best) - target)) best = t;
+      }
+      if (ts.empty() || best < ts.back()) ts.push_back(best);
+    }
+    if (ts.size() > 1) ts.pop_back();
+    return ts;
+  }
   const int s = std::max(1, std::min(steps <= 0 ? 50 : steps, schedule.T));
   for (int i = 0; i < s; ++i) {
     const int t =
@@ -145,6 +167,10 @@ torch::Tensor ReverseStep(const net::Schedule& s, Sampler sampler, const std::ve
 
 torch::Tensor SamplePoses(const ModelImpl& model, const torch::Tensor& c, const torch::Tensor& text,
                           int n, Sampler sampler, int steps, double guidance, uint64_t seed) {
+  if (sampler == Sampler::kFast) {
+    return SamplePosesFused(model, c, text.reshape({1, -1}), n, sampler, steps, guidance,
+                            {seed})[0];
+  }
   torch::NoGradGuard no_grad;
   net::Network network = model.network;  // shallow handle copy (non-const access)
   net::DenoiserImpl& d = *network->denoiser;
@@ -323,6 +349,12 @@ Detection Model::Detect(const std::vector<Eigen::Vector3f>& points_O,
   torch::NoGradGuard no_grad;
   if (texts.empty()) throw InputError("", "--text", "expected at least one affordance text");
   if (options.num_poses < 0) throw InputError("", "--poses", "expected >= 0");
+  if (options.steps < 0 || options.steps > impl_->config.diffusion_steps) {
+    throw InputError("", "--steps",
+                     "expected 1.." + std::to_string(impl_->config.diffusion_steps) +
+                         " sampling steps (0: the sampler's default), got " +
+                         std::to_string(options.steps));
+  }
   Detection out;
   out.texts = texts;
   const int64_t m = static_cast<int64_t>(texts.size());
@@ -360,15 +392,27 @@ Detection Model::Detect(const std::vector<Eigen::Vector3f>& points_O,
 
   t0 = Clock::now();
   const double w = options.guidance < 0 ? impl_->config.guidance : options.guidance;
-  for (int64_t j = 0; j < m; ++j) {
-    if (options.num_poses == 0) {
-      out.poses.emplace_back();
-      continue;
+  if (options.sampler == Sampler::kFast && options.num_poses > 0) {
+    std::vector<uint64_t> seeds;
+    for (const std::string& text : texts)
+      seeds.push_back(DeriveSeed(options.seed, {HashString(text)}));
+    const std::vector<torch::Tensor> g =
+        SamplePosesFused(*impl_, feats.global_feature[0], emb.slice(0, 1, 1 + m), options.num_poses,
+                         options.sampler, options.steps, w, seeds);
+    for (const torch::Tensor& gj : g) {
+      out.poses.push_back(DenormalisePoses(gj, centroid, impl_->config.length_scale));
     }
-    const torch::Tensor g =
-        SamplePoses(*impl_, feats.global_feature[0], emb[1 + j], options.num_poses, options.sampler,
-                    options.steps, w, DeriveSeed(options.seed, {HashString(texts[j])}));
-    out.poses.push_back(DenormalisePoses(g, centroid, impl_->config.length_scale));
+  } else {
+    for (int64_t j = 0; j < m; ++j) {
+      if (options.num_poses == 0) {
+        out.poses.emplace_back();
+        continue;
+      }
+      const torch::Tensor g = SamplePoses(*impl_, feats.global_feature[0], emb[1 + j],
+                                          options.num_poses, options.sampler, options.steps, w,
+                                          DeriveSeed(options.seed, {HashString(texts[j])}));
+      out.poses.push_back(DenormalisePoses(g, centroid, impl_->config.length_scale));
+    }
   }
   out.timing.sampling = MsSince(t0);
   out.timing.total = MsSince(start);
