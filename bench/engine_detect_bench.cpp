@@ -9,8 +9,8 @@
 // (all threads; on a loaded machine wall ~ CPU / the share of the cores it got). Medians of the
 // repetitions:
 //
-//   engine_detect_bench --benchmark_report_aggregates_only=true \
-//       --benchmark_filter='Detect|Fused'        # skips the training benchmarks
+//   engine_detect_bench --benchmark_report_aggregates_only=true
+//       --benchmark_filter='Detect|Fused'        (one line; skips the training benchmarks)
 //
 // Uses ENGINE_BENCH_MODEL or else the shipped checkpoint if present, else a freshly initialised
 // light model (latency depends on the configuration, not on the weights' values).
