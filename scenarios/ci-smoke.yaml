@@ -13,4 +13,4 @@ queries:
   - cut
   - {text: grip, ground_truth: grasp}
 poses_per_query: 16
-sampler: {name: ddim, steps: 30, guidance: 0.2}
+sampler: {name: fast, guidance: 0.2}

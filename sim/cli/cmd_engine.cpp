@@ -188,7 +188,7 @@ void AddTrain(CLI::App& app, int& exit_code) {
 
 void AddDetect(CLI::App& app, int& exit_code) {
   struct Options {
-    std::string model, cloud, out, sampler = "ddpm";
+    std::string model, cloud, out, sampler = "fast";
     std::vector<std::string> texts;
     int poses = 2000, threads = 2;
     std::optional<int> steps;
@@ -205,7 +205,7 @@ void AddDetect(CLI::App& app, int& exit_code) {
   cmd->add_option("--text", o->texts, "affordance text (repeatable)")->required();
   cmd->add_option("--poses", o->poses, "poses per text")->capture_default_str();
   cmd->add_option("--sampler", o->sampler,
-                  "ddpm (1000 steps, the paper's) | ddim | fast (DPM-Solver++ 2M, fused)")
+                  "fast (DPM-Solver++ 2M on the fused denoiser) | ddim | ddpm (1000 steps, the paper's)")
       ->capture_default_str();
   cmd->add_option("--steps", o->steps, "DDIM / fast steps, 1..T (default: ddim 50, fast 10)");
   cmd->add_option("--guidance", o->guidance, "classifier-free guidance w (default: model's, 0.2)");

@@ -46,7 +46,8 @@ TEST(Scenario, MinimalScenarioGetsDocumentedDefaults) {
   EXPECT_EQ(s.name, "demo");
   EXPECT_EQ(s.out_dir, "runs/demo");
   EXPECT_EQ(s.poses_per_query, 8);
-  EXPECT_EQ(s.sampler.name, "ddim");
+  EXPECT_EQ(s.sampler.name, "fast");
+  EXPECT_EQ(s.sampler.steps, 10);
   EXPECT_DOUBLE_EQ(s.sampler.guidance, 0.2);
   ASSERT_EQ(s.objects.size(), 1u);
   EXPECT_EQ(s.objects[0].generated.category, "mug");

@@ -55,10 +55,10 @@ inline constexpr int kFastSamplerDefaultSteps = 10;
 
 /// The engine's pose sampler settings (`sampler`).
 struct SamplerSpec {
-  // "ddim" (deterministic, `steps` steps, default 50), "ddpm" (1000 steps) or "fast"
-  // (DPM-Solver++ 2M on the fused denoiser, `steps` steps, default 10).
-  std::string name = "ddim";
-  int steps = 50;
+  // "fast" (the default: DPM-Solver++ 2M on the fused denoiser, `steps` steps, default 10),
+  // "ddim" (deterministic, `steps` steps, default 50) or "ddpm" (1000 steps, the paper's).
+  std::string name = "fast";
+  int steps = kFastSamplerDefaultSteps;
   double guidance = 0.2;  // classifier-free guidance w: (w+1) eps_cond - w eps_uncond
 };
 
