@@ -5,7 +5,11 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cstdlib>
+#include <filesystem>
 #include <string>
+#include <vector>
 
 #include "affordbench/core/error.h"
 #include "affordbench/sim/object.h"
@@ -175,6 +179,34 @@ TEST_F(ObjectCheckTest, UpYEqualsAPreRotatedFile) {
   }
   EXPECT_EQ(a.up, "y");
   EXPECT_EQ(a.R_OF, UpAxisRotation("y", "up"));
+}
+
+// The real scans, when the folder is given (AFFORDBENCH_REAL_SCANS=<folder with train/, dev/>):
+// every one meets the hull-fit goal (book_holder_2 missed it, at 1.07 % overhang, while each
+// hull's overhang estimate drew a fixed 128 samples; sim/src/objects/README.md). About two
+// minutes of CPU for the 76 scans.
+TEST(RealScans, EveryScanMeetsTheHullFitGoal) {
+  const char* root = std::getenv("AFFORDBENCH_REAL_SCANS");
+  if (!root || !std::filesystem::is_directory(std::string(root) + "/dev")) {
+    GTEST_SKIP() << "AFFORDBENCH_REAL_SCANS is not set to a folder with dev/ and train/ (real "
+                    "scans)";
+  }
+  std::vector<std::string> files;
+  for (const char* split : {"dev", "train"}) {
+    const std::filesystem::path folder = std::filesystem::path(root) / split;
+    if (!std::filesystem::is_directory(folder)) continue;
+    for (const auto& entry : std::filesystem::directory_iterator(folder)) {
+      const std::string ext = entry.path().extension().string();
+      if (ext == ".obj" || ext == ".ply" || ext == ".stl") files.push_back(entry.path().string());
+    }
+  }
+  std::sort(files.begin(), files.end());
+  ASSERT_FALSE(files.empty()) << root << " has no meshes in dev/ or train/";
+  for (const std::string& file : files) {
+    const HullFit fit = MeasureHullFit(LoadObjectMesh(file));
+    EXPECT_TRUE(fit.MeetsGoal()) << file << ": outside " << fit.outside_share << ", buried "
+                                 << fit.buried_share << ", overhang " << fit.overhang_share;
+  }
 }
 
 }  // namespace
