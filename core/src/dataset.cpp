@@ -362,4 +362,9 @@ std::vector<DatasetSample> LoadDatasetSplit(const DatasetManifest& manifest,
   return samples;
 }
 
+void SetObjectFiles(DatasetObjectEntry& entry) {
+  entry.cloud_file = "objects/" + entry.id + ".ply";
+  entry.grasps_file = "objects/" + entry.id + ".grasps.json";
+}
+
 }  // namespace affordbench

@@ -13,7 +13,6 @@
 #include "affordbench/core/parallel.h"
 #include "affordbench/core/progress.h"
 #include "affordbench/core/random.h"
-#include "affordbench/metrics/digest.h"
 #include "affordbench/sim/dataset_builder.h"
 #include "affordbench/sim/gripper.h"
 #include "affordbench/sim/object_check.h"
@@ -95,6 +94,16 @@ nlohmann::json StatsJson(const DatasetStats& s) {
   return j;
 }
 
+// The load options of `--meshes` entries that do not set their own (--mesh-scale, --mesh-up;
+// checked here, so that a message names the flag).
+ObjectLoadOptions MeshLoadDefaults(const std::string& scale, const std::string& up) {
+  ObjectLoadOptions load;
+  load.scale = ParseScale(scale, "--mesh-scale");
+  UpAxisRotation(up, "--mesh-up");
+  load.up = up;
+  return load;
+}
+
 }  // namespace
 
 void AddDatasetCommands(CLI::App& app, int& exit_code) {
@@ -172,11 +181,8 @@ void AddDatasetCommands(CLI::App& app, int& exit_code) {
       options.protocol = LoadProtocolFile(build_args->protocol_file);
     }
     if (!build_args->meshes.empty()) {
-      ObjectLoadOptions load;
-      load.scale = ParseScale(build_args->mesh_scale, "--mesh-scale");
-      UpAxisRotation(build_args->mesh_up, "--mesh-up");
-      load.up = build_args->mesh_up;
-      options.meshes = ReadMeshInputs(build_args->meshes, load);
+      options.meshes = ReadMeshInputs(
+          build_args->meshes, MeshLoadDefaults(build_args->mesh_scale, build_args->mesh_up));
     }
     const auto gripper = GripperModel::Load(GripperModel::DefaultUrdfPath());
     const DatasetBuildSummary s = BuildDataset(options, *gripper);
@@ -218,11 +224,8 @@ void AddDatasetCommands(CLI::App& app, int& exit_code) {
       ->capture_default_str();
   label->add_flag("--quiet", label_args->quiet, "No progress bar");
   label->callback([label_args, &exit_code] {
-    ObjectLoadOptions load;
-    load.scale = ParseScale(label_args->mesh_scale, "--mesh-scale");
-    UpAxisRotation(label_args->mesh_up, "--mesh-up");
-    load.up = label_args->mesh_up;
-    const std::vector<MeshInput> meshes = ReadMeshInputs(label_args->meshes, load);
+    const std::vector<MeshInput> meshes = ReadMeshInputs(
+        label_args->meshes, MeshLoadDefaults(label_args->mesh_scale, label_args->mesh_up));
     struct Labelled {
       LabelledCloud cloud;
       MeshPartLabels labels;
@@ -236,7 +239,7 @@ void AddDatasetCommands(CLI::App& app, int& exit_code) {
                                 : static_cast<int>(std::thread::hardware_concurrency()),
         [&](size_t k) {
           const MeshInput& m = meshes[k];
-          out[k].hash = metrics::Digest().Add(ReadFileOrThrow(m.path)).Hex();
+          out[k].hash = MeshFileHash(m.path);
           const ObjectAsset asset = LoadObjectMesh(m.path, m.load);
           DatasetBuildOptions defaults;
           out[k].cloud = MeshObjectCloud(
@@ -279,7 +282,7 @@ void AddDatasetCommands(CLI::App& app, int& exit_code) {
       }
       objects.push_back({{"mesh", meshes[k].path},
                          {"content_hash", out[k].hash},
-                         {"hash_algorithm", "affordbench-digest64"},
+                         {"hash_algorithm", kMeshHashAlgorithm},
                          {"id", meshes[k].id},
                          {"category", meshes[k].category},
                          {"rule", out[k].labels.rule},

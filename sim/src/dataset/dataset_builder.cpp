@@ -83,6 +83,10 @@ std::string MeshCategoryFromStem(const std::string& stem) {
   return stem.substr(0, underscore);
 }
 
+std::string MeshFileHash(const std::string& path) {
+  return metrics::Digest().Add(ReadFileOrThrow(path)).Hex();
+}
+
 std::vector<MeshInput> ReadMeshInputs(const std::string& dir_or_list,
                                       const ObjectLoadOptions& defaults) {
   namespace fs = std::filesystem;
@@ -200,8 +204,7 @@ std::vector<PlannedObject> PlanDataset(const DatasetBuildOptions& options) {
     char id[64];
     std::snprintf(id, sizeof(id), "%s_%04d", p.entry.category.c_str(), i);
     p.entry.id = id;
-    p.entry.cloud_file = "objects/" + p.entry.id + ".ply";
-    p.entry.grasps_file = "objects/" + p.entry.id + ".grasps.json";
+    SetObjectFiles(p.entry);
     p.seed = DeriveSeed(options.seed, {static_cast<uint64_t>(i)});
     p.entry.origin.kind = "procedural";
     p.entry.origin.generator = "procedural/" + p.entry.category;
@@ -233,11 +236,10 @@ std::vector<PlannedObject> PlanDataset(const DatasetBuildOptions& options) {
     p.entry.id = m.id;
     p.entry.category = m.category;
     p.entry.split = heldout.count(m.category) ? "heldout_category" : "train";
-    p.entry.cloud_file = "objects/" + m.id + ".ply";
-    p.entry.grasps_file = "objects/" + m.id + ".grasps.json";
+    SetObjectFiles(p.entry);
     p.entry.origin.kind = "mesh";
     p.entry.origin.path = m.path;
-    p.entry.origin.hash_algorithm = "affordbench-digest64";
+    p.entry.origin.hash_algorithm = kMeshHashAlgorithm;
     p.seed = DeriveSeed(options.seed, {HashString("mesh"), HashString(m.id)});
     plan.push_back(std::move(p));
   }
@@ -332,8 +334,7 @@ ObjectBuildResult RotatedCopy(const ObjectBuildResult& built, uint64_t object_se
   ObjectBuildResult out = built;
   const std::string suffix = "_r" + std::to_string(k);
   out.entry.id += suffix;
-  out.entry.cloud_file = "objects/" + out.entry.id + ".ply";
-  out.entry.grasps_file = "objects/" + out.entry.id + ".grasps.json";
+  SetObjectFiles(out.entry);
   out.entry.origin.rotated_from = built.entry.id;
   out.entry.origin.rotation_xyzw = {q.x(), q.y(), q.z(), q.w()};
   for (Eigen::Vector3f& p : out.cloud.points) p = Rf * p;
@@ -362,26 +363,7 @@ ObjectBuildResult BuildDatasetObject(const PlannedObject& planned, const Gripper
   const ObjectSolid solid(object);
   const SurfaceSamples dense = SampleSurface(solid, static_cast<size_t>(options.dense_samples),
                                              DeriveSeed(planned.seed, {2}));
-  // Scan-like defects touch the cloud only (the candidates and the physics see the clean solid).
-  Rng defect_rng(DeriveSeed(planned.seed, {5}));
-  std::vector<std::string> defects;
-  if (options.defects > 0.0 && defect_rng.Uniform() < options.defects) {
-    for (const char* kind : {"noise", "holes", "bumps", "facets"}) {
-      if (defect_rng.Uniform() < 0.5) defects.push_back(kind);
-    }
-    if (defects.empty()) defects.push_back("noise");
-  }
   result.cloud = MakeLabelledCloud(object, dense, static_cast<size_t>(options.points_per_cloud));
-  LabelledCloud scanned_cloud;
-  if (!defects.empty()) {
-    SurfaceSamples scanned = dense;
-    ApplyScanDefects(&scanned, defects, DeriveSeed(planned.seed, {6}));
-    scanned_cloud =
-        MakeLabelledCloud(object, scanned, static_cast<size_t>(options.points_per_cloud));
-    for (const std::string& kind : defects) {
-      result.entry.origin.defects += (result.entry.origin.defects.empty() ? "" : ",") + kind;
-    }
-  }
   const std::vector<uint8_t> preferred = GraspRegionMask(object, dense);
   const std::vector<GraspCandidate> candidates = SampleAntipodalCandidates(
       solid, dense, gripper, options.candidates, DeriveSeed(planned.seed, {3}), options.antipodal,
@@ -398,9 +380,25 @@ ObjectBuildResult BuildDatasetObject(const PlannedObject& planned, const Gripper
   grasps.affordance_poses = std::move(verified.affordance_poses);
   result.trials = verified.trials;
   result.successes = verified.successes;
-  // The poses were selected on the clean cloud (the physics' surface); the engine sees the
-  // scanned one.
-  if (!defects.empty()) result.cloud = std::move(scanned_cloud);
+  // Scan-like defects touch the cloud only, after the poses were selected on the clean one (the
+  // physics' surface): the engine sees the scanned cloud.
+  Rng defect_rng(DeriveSeed(planned.seed, {5}));
+  std::vector<std::string> defects;
+  if (options.defects > 0.0 && defect_rng.Uniform() < options.defects) {
+    for (const char* kind : {"noise", "holes", "bumps", "facets"}) {
+      if (defect_rng.Uniform() < 0.5) defects.push_back(kind);
+    }
+    if (defects.empty()) defects.push_back("noise");
+  }
+  if (!defects.empty()) {
+    SurfaceSamples scanned = dense;
+    ApplyScanDefects(&scanned, defects, DeriveSeed(planned.seed, {6}));
+    result.cloud =
+        MakeLabelledCloud(object, scanned, static_cast<size_t>(options.points_per_cloud));
+    for (const std::string& kind : defects) {
+      result.entry.origin.defects += (result.entry.origin.defects.empty() ? "" : ",") + kind;
+    }
+  }
   return result;
 }
 
@@ -502,7 +500,7 @@ DatasetBuildSummary BuildDataset(const DatasetBuildOptions& options, const Gripp
         meshes.size(), threads,
         [&](size_t k) {
           const MeshInput& m = options.meshes[k];
-          hashes[k] = metrics::Digest().Add(ReadFileOrThrow(m.path)).Hex();
+          hashes[k] = MeshFileHash(m.path);
           meshes[k] = LoadCheckedObject(m.path, m.load, false);
         },
         [&] { load_bar.Advance(); });

@@ -424,8 +424,7 @@ class Importer {
       e.id = objects[i].grasps.object_id;
       e.category = objects[i].grasps.category;
       e.split = split_of[i];
-      e.cloud_file = "objects/" + e.id + ".ply";
-      e.grasps_file = "objects/" + e.id + ".grasps.json";
+      SetObjectFiles(e);
       e.origin.kind = "3dap-import";
       manifest.objects.push_back(e);
       categories.insert(e.category);

@@ -61,6 +61,10 @@ struct DatasetObjectEntry {
   ObjectOrigin origin;  // version 3; empty for older manifests
 };
 
+/// Sets the entry's files to where builders and the importer write them, from its id:
+/// objects/<id>.ply and objects/<id>.grasps.json.
+void SetObjectFiles(DatasetObjectEntry& entry);
+
 /// A dataset folder's manifest.json (format in core/README.md).
 struct DatasetManifest {
   std::string dir;

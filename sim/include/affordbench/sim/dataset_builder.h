@@ -50,6 +50,11 @@ std::string MeshCategoryFromStem(const std::string& stem);
 std::vector<MeshInput> ReadMeshInputs(const std::string& dir_or_list,
                                       const ObjectLoadOptions& defaults = {});
 
+/// A mesh file's content hash as the manifest and `dataset label` record it (16 hex digits of
+/// metrics::Digest over the file's bytes), and the name they record for that algorithm.
+inline constexpr const char* kMeshHashAlgorithm = "affordbench-digest64";
+std::string MeshFileHash(const std::string& path);
+
 /// A mesh object's cloud, as the builder makes it: `dense_samples` surface samples of the mesh
 /// (seed), the geometric part rules (LabelMeshParts; with `part_labels` false, none), and the
 /// farthest-point thinning to `points`. `dense` and `labels` receive the samples (parts
