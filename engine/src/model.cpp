@@ -337,6 +337,8 @@ void Model::Save(const std::string& path) const {
 const ModelConfig& Model::config() const { return impl_->config; }
 const TextEncoder& Model::encoder() const { return *impl_->encoder; }
 
+bool Model::has_evaluator() const { return false; }
+
 int64_t Model::NumParameters() const {
   int64_t n = 0;
   for (const auto& p : impl_->network->parameters()) n += p.numel();
@@ -354,6 +356,15 @@ Detection Model::Detect(const std::vector<Eigen::Vector3f>& points_O,
                      "expected 1.." + std::to_string(impl_->config.diffusion_steps) +
                          " sampling steps (0: the sampler's default), got " +
                          std::to_string(options.steps));
+  }
+  if (options.select == Selection::kEvaluator) {
+    if (!has_evaluator()) {
+      throw InputError("", "--select",
+                       "this checkpoint has no grasp evaluator (select 'raw', or use a checkpoint "
+                       "trained with one)");
+    }
+    if (options.oversample < 1) throw InputError("", "--oversample", "expected >= 1");
+    if (options.refine_steps < 0) throw InputError("", "--refine-steps", "expected >= 0");
   }
   Detection out;
   out.texts = texts;

@@ -77,6 +77,16 @@ const char* SamplerName(Sampler sampler) {
 
 int DefaultSamplerSteps(Sampler sampler) { return sampler == Sampler::kFast ? 10 : 50; }
 
+Selection ParseSelection(const std::string& name) {
+  if (name == "raw") return Selection::kRaw;
+  if (name == "evaluator") return Selection::kEvaluator;
+  throw InputError("", "--select", "expected 'raw' or 'evaluator', got '" + name + "'");
+}
+
+const char* SelectionName(Selection selection) {
+  return selection == Selection::kEvaluator ? "evaluator" : "raw";
+}
+
 namespace net {
 namespace {
 

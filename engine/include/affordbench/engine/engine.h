@@ -84,6 +84,22 @@ const char* SamplerName(Sampler sampler);       // the inverse of ParseSampler
 // Steps taken when DetectOptions::steps is 0: DDIM 50, fast 10 (DDPM always takes T).
 int DefaultSamplerSteps(Sampler sampler);
 
+// How Detect picks the poses it returns (engine/README.md, "Grasp evaluator"). kRaw: the
+// sampler's first num_poses draws, the paper's method. kEvaluator: num_poses x oversample draws,
+// those whose open gripper would contain a point of the cloud dropped, the rest scored by the
+// checkpoint's grasp evaluator (optionally refined by gradient ascent on that score), the best
+// num_poses returned, best first.
+enum class Selection { kRaw, kEvaluator };
+Selection ParseSelection(const std::string& name);  // "raw" | "evaluator"; InputError otherwise
+const char* SelectionName(Selection selection);     // the inverse of ParseSelection
+
+// One collision box of the open gripper: the pose of its centre in G and its full edge lengths
+// (box axes). The caller fills these from its gripper model (the engine knows no URDF).
+struct GripperBoxG {
+  Eigen::Isometry3d X_GB = Eigen::Isometry3d::Identity();
+  Eigen::Vector3d size_m = Eigen::Vector3d::Zero();
+};
+
 struct DetectOptions {
   int num_poses = 2000;
   Sampler sampler = Sampler::kDdpm;
@@ -92,6 +108,14 @@ struct DetectOptions {
   int steps = 0;
   double guidance = -1;  // w; < 0 = the checkpoint's default (0.2)
   uint64_t seed = 0;
+  Selection select = Selection::kRaw;
+  int oversample = 4;    // kEvaluator: candidates drawn per returned pose, >= 1 ("--oversample")
+  int refine_steps = 0;  // kEvaluator: gradient-ascent steps on the score, >= 0 ("--refine-steps")
+  // kEvaluator: the cloud-collision filter's boxes (empty: no filter). A candidate is dropped if
+  // a cloud point lies inside a box grown by collision_margin_m; if fewer than num_poses remain,
+  // the best-scored dropped ones fill up (flagged in Detection::pose_collides).
+  std::vector<GripperBoxG> gripper_boxes_G;
+  double collision_margin_m = 0.0;
 };
 
 struct AffordanceMap {
@@ -101,13 +125,19 @@ struct AffordanceMap {
 };
 
 struct DetectTiming {  // milliseconds, measured in-process
-  double text = 0, points = 0, affordance = 0, sampling = 0, total = 0;
+  double text = 0, points = 0, affordance = 0, sampling = 0, select = 0, total = 0;
 };
 
 struct Detection {
   std::vector<std::string> texts;
   std::vector<AffordanceMap> affordance;  // one per text
   std::vector<std::vector<Pose7>> poses;  // one list per text; X_OG, qw >= 0, unit q
+  // kEvaluator only (empty for kRaw), per text and returned pose: the evaluator's score in
+  // [0, 1] (P(the grasp holds and serves the text)) and whether the open gripper contains a
+  // cloud point; `candidates` / `collision_dropped` count the draws and those dropped.
+  std::vector<std::vector<float>> pose_scores;
+  std::vector<std::vector<uint8_t>> pose_collides;
+  std::vector<int> candidates, collision_dropped;
   DetectTiming timing;
 };
 
@@ -132,6 +162,9 @@ class Model {
   const ModelConfig& config() const;
   const TextEncoder& encoder() const;
   int64_t NumParameters() const;
+  // Whether the checkpoint carries a grasp evaluator (format version >= 2 trained with one).
+  // Detect with Selection::kEvaluator on a model without one is an InputError.
+  bool has_evaluator() const;
 
   // Affordance maps and poses. `points_O` in metres (any count >= 16; the paper uses 2048).
   Detection Detect(const std::vector<Eigen::Vector3f>& points_O,
