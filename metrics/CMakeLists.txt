@@ -6,7 +6,8 @@
 #                             implementation
 #   affordbench_metrics       + the contact check and grasp statistics, the store, the reports,
 #                             the engine-agreement summary of `affordbench crosscheck`
-add_library(affordbench_metrics_core STATIC src/affordance_metrics.cpp src/pose_metrics.cpp)
+add_library(affordbench_metrics_core STATIC src/affordance_metrics.cpp src/pose_metrics.cpp
+                                            src/ranking_metrics.cpp)
 add_library(affordbench::metrics_core ALIAS affordbench_metrics_core)
 target_include_directories(affordbench_metrics_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(affordbench_metrics_core PUBLIC affordbench_core Eigen3::Eigen)

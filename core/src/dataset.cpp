@@ -95,10 +95,12 @@ void WriteObjectGrasps(const std::string& path, const ObjectGrasps& grasps) {
   j["contact_convention"] = "[pad (0 = -x, 1 = +x of G), p_O xyz, n_O xyz (into object), impulse]";
   json candidates = json::array();
   for (const auto& c : grasps.candidates) {
-    candidates.push_back({{"pose", c.pose},
-                          {"outcome", c.outcome},
-                          {"contacts_after_close", ContactsToJson(c.contacts_after_close)},
-                          {"contacts_final", ContactsToJson(c.contacts_final)}});
+    json record = {{"pose", c.pose},
+                   {"outcome", c.outcome},
+                   {"contacts_after_close", ContactsToJson(c.contacts_after_close)},
+                   {"contacts_final", ContactsToJson(c.contacts_final)}};
+    if (c.perturbed) record["perturbed"] = true;
+    candidates.push_back(std::move(record));
   }
   j["candidates"] = std::move(candidates);
   json affordances = json::object();
@@ -121,10 +123,10 @@ ObjectGrasps ReadObjectGrasps(const std::string& path) {
     throw InputError(path, "format", std::string("expected '") + kGraspsFormat + "'");
   }
   const int version = Field(path, j, "version", json::value_t::number_integer, "").get<int>();
-  if (version != kGraspsFormatVersion && version != 2) {
-    throw InputError(
-        path, "version",
-        "unsupported version " + std::to_string(version) + "; this build reads 1 or 2");
+  if (version < 1 || version > kGraspsFormatVersion) {
+    throw InputError(path, "version",
+                     "unsupported version " + std::to_string(version) + "; this build reads 1 to " +
+                         std::to_string(kGraspsFormatVersion));
   }
   ObjectGrasps g;
   g.object_id = StringField(path, j, "object", "");
@@ -154,6 +156,12 @@ ObjectGrasps ReadObjectGrasps(const std::string& path) {
           "expected a unit quaternion [qx,qy,qz,qw] first, got norm " + std::to_string(q_norm));
     }
     r.outcome = StringField(path, c, "outcome", where);
+    if (c.contains("perturbed")) {
+      if (!c["perturbed"].is_boolean()) {
+        throw InputError(path, where + ".perturbed", "expected true or false");
+      }
+      r.perturbed = c["perturbed"].get<bool>();
+    }
     r.contacts_after_close =
         ContactsFromJson(path, Field(path, c, "contacts_after_close", json::value_t::array, where),
                          where + ".contacts_after_close");
@@ -357,6 +365,9 @@ std::vector<DatasetSample> LoadDatasetSplit(const DatasetManifest& manifest,
       std::vector<Pose7>& poses = s.poses[text];
       for (int i : indices) poses.push_back(grasps.candidates[i].pose);
     }
+    s.candidate_poses.reserve(grasps.candidates.size());
+    for (const GraspCandidateRecord& c : grasps.candidates) s.candidate_poses.push_back(c.pose);
+    s.candidate_served = grasps.affordance_poses;
     samples.push_back(std::move(s));
   }
   return samples;

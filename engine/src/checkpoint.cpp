@@ -2,6 +2,7 @@
 //   "ABCKPT\r\n" | u32 version | u32 reserved | u64 header_len | header JSON |
 //   u64 payload_len | payload (float32 LE tensors, header order) | u32 CRC32 of all before it
 #include <algorithm>
+#include <cmath>
 #include <cstring>
 #include <limits>
 #include <map>
@@ -16,7 +17,10 @@ namespace affordbench::engine {
 namespace {
 
 constexpr char kMagic[8] = {'A', 'B', 'C', 'K', 'P', 'T', '\r', '\n'};
-constexpr uint32_t kVersion = 1;
+// Version 2 adds the grasp evaluator (config "evaluator", tensors "evaluator.*"); version 1
+// files read as models without one.
+constexpr uint32_t kVersion = 2;
+constexpr uint32_t kOldestVersion = 1;
 
 template <typename T>
 void Put(std::string& out, T value) {
@@ -123,6 +127,12 @@ std::string ConfigToJson(const ModelConfig& c) {
                       {"p_uncond", c.p_uncond},
                       {"guidance", c.guidance},
                       {"eta_init", c.eta_init}};
+  if (c.evaluator.enabled) {
+    const EvaluatorConfig& e = c.evaluator;
+    j["evaluator"] = {{"feature_dim", e.feature_dim}, {"text_dim", e.text_dim},
+                      {"neighbours", e.neighbours},   {"crop_depth_m", e.crop_depth_m},
+                      {"point_mlp", e.point_mlp},     {"head_mlp", e.head_mlp}};
+  }
   return j.dump();
 }
 
@@ -152,6 +162,23 @@ ModelConfig ConfigFromJson(const std::string& text, const std::string& source) {
     c.p_uncond = j.at("p_uncond").get<double>();
     c.guidance = j.at("guidance").get<double>();
     c.eta_init = j.at("eta_init").get<double>();
+    // Absent: a model without an evaluator (every format-1 checkpoint).
+    c.evaluator.enabled = j.contains("evaluator");
+    if (c.evaluator.enabled) {
+      const nlohmann::json& e = j.at("evaluator");
+      c.evaluator.feature_dim = IntFromJson(e.at("feature_dim"));
+      c.evaluator.text_dim = IntFromJson(e.at("text_dim"));
+      c.evaluator.neighbours = IntFromJson(e.at("neighbours"));
+      c.evaluator.crop_depth_m = e.at("crop_depth_m").get<double>();
+      c.evaluator.point_mlp = IntsFromJson(e.at("point_mlp"));
+      c.evaluator.head_mlp = IntsFromJson(e.at("head_mlp"));
+      const auto& em = c.evaluator;
+      if (em.feature_dim < 1 || em.text_dim < 1 || em.neighbours < 1 || em.point_mlp.empty() ||
+          em.head_mlp.empty() || !std::isfinite(em.crop_depth_m) ||
+          *std::min_element(em.point_mlp.begin(), em.point_mlp.end()) < 1 ||
+          *std::min_element(em.head_mlp.begin(), em.head_mlp.end()) < 1)
+        throw std::runtime_error("evaluator: empty MLP or non-positive width");
+    }
     if (c.sa3_mlp.empty() || c.fp3_mlp.empty() || c.fp2_mlp.empty() || c.fp1_mlp.empty() ||
         c.length_scale <= 0 || c.point_feature_dim < 1 || c.text_dim < 1 ||
         c.denoiser_widths.size() != 3 ||
@@ -199,10 +226,11 @@ CheckpointContents ReadCheckpoint(const std::string& path) {
   }
   if (data.size() < fixed) throw InputError(path, "", "truncated checkpoint (header cut off)");
   const uint32_t version = Get<uint32_t>(data, 8);
-  if (version != kVersion) {
+  if (version < kOldestVersion || version > kVersion) {
     throw InputError(path, "version",
                      "checkpoint format version " + std::to_string(version) +
-                         "; this build reads version " + std::to_string(kVersion));
+                         "; this build reads versions " + std::to_string(kOldestVersion) + " to " +
+                         std::to_string(kVersion));
   }
   const uint64_t header_len = Get<uint64_t>(data, 16);
   if (header_len > data.size() || fixed + header_len + 8 > data.size()) {
@@ -279,7 +307,9 @@ void LoadModelTensors(net::NetworkImpl& network,
                       const std::string& path) {
   std::map<std::string, torch::Tensor> by_name;
   for (const auto& [name, t] : tensors) {
-    if (name.rfind("optim/", 0) == 0 || name.rfind("optim_pose/", 0) == 0) continue;
+    if (name.rfind("optim/", 0) == 0 || name.rfind("optim_pose/", 0) == 0 ||
+        name.rfind("optim_evaluator/", 0) == 0)
+      continue;
     by_name[name] = t;
   }
   torch::NoGradGuard no_grad;

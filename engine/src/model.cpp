@@ -337,7 +337,7 @@ void Model::Save(const std::string& path) const {
 const ModelConfig& Model::config() const { return impl_->config; }
 const TextEncoder& Model::encoder() const { return *impl_->encoder; }
 
-bool Model::has_evaluator() const { return false; }
+bool Model::has_evaluator() const { return static_cast<bool>(impl_->network->evaluator); }
 
 int64_t Model::NumParameters() const {
   int64_t n = 0;
@@ -403,29 +403,44 @@ Detection Model::Detect(const std::vector<Eigen::Vector3f>& points_O,
 
   t0 = Clock::now();
   const double w = options.guidance < 0 ? impl_->config.guidance : options.guidance;
-  if (options.sampler == Sampler::kFast && options.num_poses > 0) {
+  const bool evaluate = options.select == Selection::kEvaluator;
+  // The evaluator selection draws oversample x as many; the raw selection returns the draws.
+  const int draws = evaluate ? options.num_poses * options.oversample : options.num_poses;
+  std::vector<torch::Tensor> g(m);  // normalised draws per text
+  if (options.sampler == Sampler::kFast && draws > 0) {
     std::vector<uint64_t> seeds;
     for (const std::string& text : texts)
       seeds.push_back(DeriveSeed(options.seed, {HashString(text)}));
-    const std::vector<torch::Tensor> g =
-        SamplePosesFused(*impl_, feats.global_feature[0], emb.slice(0, 1, 1 + m), options.num_poses,
+    g = SamplePosesFused(*impl_, feats.global_feature[0], emb.slice(0, 1, 1 + m), draws,
                          options.sampler, options.steps, w, seeds);
+  } else {
+    for (int64_t j = 0; j < m; ++j) {
+      g[j] = draws == 0 ? torch::empty({0, 7})
+                        : SamplePoses(*impl_, feats.global_feature[0], emb[1 + j], draws,
+                                      options.sampler, options.steps, w,
+                                      DeriveSeed(options.seed, {HashString(texts[j])}));
+    }
+  }
+  out.timing.sampling = MsSince(t0);
+
+  t0 = Clock::now();
+  if (!evaluate) {
     for (const torch::Tensor& gj : g) {
       out.poses.push_back(DenormalisePoses(gj, centroid, impl_->config.length_scale));
     }
   } else {
+    const torch::Tensor fp = impl_->network->evaluator->ProjectFeatures(feats.point_features);
     for (int64_t j = 0; j < m; ++j) {
-      if (options.num_poses == 0) {
-        out.poses.emplace_back();
-        continue;
-      }
-      const torch::Tensor g = SamplePoses(*impl_, feats.global_feature[0], emb[1 + j],
-                                          options.num_poses, options.sampler, options.steps, w,
-                                          DeriveSeed(options.seed, {HashString(texts[j])}));
-      out.poses.push_back(DenormalisePoses(g, centroid, impl_->config.length_scale));
+      SelectedPoses selected = SelectWithEvaluator(*impl_, xyz, fp, emb[1 + j], g[j], centroid,
+                                                   points_O, options.num_poses, options);
+      out.poses.push_back(std::move(selected.poses));
+      out.pose_scores.push_back(std::move(selected.scores));
+      out.pose_collides.push_back(std::move(selected.collides));
+      out.candidates.push_back(static_cast<int>(g[j].size(0)));
+      out.collision_dropped.push_back(selected.collision_dropped);
     }
   }
-  out.timing.sampling = MsSince(t0);
+  out.timing.select = MsSince(t0);
   out.timing.total = MsSince(start);
   return out;
 }

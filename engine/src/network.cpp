@@ -22,6 +22,7 @@ ModelConfig PaperConfig() {
   c.point_feature_dim = 512;
   c.cloud_net0 = {512, 128, 32};
   c.text_net0 = {256, 128, 32};
+  c.evaluator.enabled = true;
   return c;
 }
 
@@ -38,6 +39,7 @@ ModelConfig LightConfig() {
   c.denoiser_widths = {128, 64, 32};
   c.cloud_net0 = {256, 128, 32};
   c.text_net0 = {128, 64, 32};
+  c.evaluator.enabled = true;
   return c;
 }
 
@@ -53,6 +55,7 @@ ModelConfig TinyConfig() {
   c.point_feature_dim = 32;
   c.cloud_net0 = {64, 32, 32};
   c.text_net0 = {64, 32, 32};
+  c.evaluator = {true, 8, 8, 16, 0.12, {16, 16}, {16}};
   return c;
 }
 
@@ -426,6 +429,15 @@ NetworkImpl::NetworkImpl(const ModelConfig& c) {
   backbone = register_module("backbone", PointNet2(c));
   head = register_module("head", AffordanceHead(c));
   denoiser = register_module("denoiser", Denoiser(c));
+  if (c.evaluator.enabled) {
+    // The evaluator's default initialisation draws from the global generator: restore its state
+    // afterwards, so that InitWeights (Model::Create) gives the other modules the same weights
+    // with and without an evaluator.
+    at::Generator generator = at::detail::getDefaultCPUGenerator();
+    const at::Tensor state = generator.get_state();
+    evaluator = register_module("evaluator", GraspEvaluator(c));
+    generator.set_state(state);
+  }
 }
 
 void InitWeights(NetworkImpl& network) {

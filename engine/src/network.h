@@ -116,11 +116,32 @@ struct DenoiserImpl : torch::nn::Module {
 };
 TORCH_MODULE(Denoiser);
 
+// The grasp evaluator (engine.h, EvaluatorConfig; evaluator.cpp).
+struct GraspEvaluatorImpl : torch::nn::Module {
+  explicit GraspEvaluatorImpl(const ModelConfig& config);
+  // F [..., N, point_feature_dim] -> [..., N, feature_dim]: once per cloud.
+  torch::Tensor ProjectFeatures(const torch::Tensor& point_features);
+  // Logits [B,R] for normalised poses g [B,R,7] (q xyzw, need not be unit) on normalised clouds
+  // xyz [B,N,3] with projected features fp [B,N,feature_dim]; text [B,R,Dt]. Differentiable in g
+  // (the neighbour choice itself is not).
+  torch::Tensor forward(const torch::Tensor& xyz, const torch::Tensor& fp, const torch::Tensor& g,
+                        const torch::Tensor& text);
+  torch::nn::Linear feature_proj{nullptr}, text_proj{nullptr}, out{nullptr};
+  SharedMlp point_mlp{nullptr}, head_mlp{nullptr};
+  double crop_depth = 1.2;  // normalised units (crop_depth_m / length_scale)
+  int neighbours = 64;
+};
+TORCH_MODULE(GraspEvaluator);
+
+// Rotation matrices [...,3,3] of quaternions q [...,4] (x, y, z, w; normalised here).
+torch::Tensor QuaternionToRotation(const torch::Tensor& q);
+
 struct NetworkImpl : torch::nn::Module {
   explicit NetworkImpl(const ModelConfig& config);
   PointNet2 backbone{nullptr};
   AffordanceHead head{nullptr};
   Denoiser denoiser{nullptr};
+  GraspEvaluator evaluator{nullptr};  // only if config.evaluator.enabled
 };
 TORCH_MODULE(Network);
 
@@ -187,6 +208,28 @@ std::vector<torch::Tensor> SamplePosesFused(const ModelImpl& model, const torch:
 torch::Tensor FusedEpsilon(const ModelImpl& model, const torch::Tensor& c,
                            const torch::Tensor& text, const torch::Tensor& g, int t,
                            double guidance);
+
+// Which open-gripper placements X_OG put a cloud point inside one of `boxes` grown by margin_m
+// (evaluator.cpp): 1 = collides. Pure geometry, deterministic, independent of thread count.
+std::vector<uint8_t> GripperCloudCollisions(const std::vector<Eigen::Vector3f>& points_O,
+                                            const std::vector<Pose7>& X_OG,
+                                            const std::vector<GripperBoxG>& boxes,
+                                            double margin_m);
+
+// The evaluator selection of Detect (evaluator.cpp): from the candidates `g` [M,7] (normalised)
+// of one text, the best n (collision-free first, then by score), optionally refined. xyz [1,N,3]
+// normalised cloud, fp [1,N,Fd] projected features, text [Dt].
+struct SelectedPoses {
+  std::vector<Pose7> poses;
+  std::vector<float> scores;
+  std::vector<uint8_t> collides;
+  int collision_dropped = 0;
+};
+SelectedPoses SelectWithEvaluator(ModelImpl& model, const torch::Tensor& xyz,
+                                  const torch::Tensor& fp, const torch::Tensor& text,
+                                  const torch::Tensor& g, const Eigen::Vector3d& centroid,
+                                  const std::vector<Eigen::Vector3f>& points_O, int n,
+                                  const DetectOptions& options);
 
 // Checkpoint I/O (checkpoint.cpp). Extra tensors (optimizer state) and a JSON blob (training
 // progress) ride along for training; Model::Save writes neither.

@@ -14,6 +14,7 @@
 #include "affordbench/core/random.h"
 #include "affordbench/metrics/affordance_metrics.h"
 #include "affordbench/metrics/pose_metrics.h"
+#include "affordbench/metrics/ranking_metrics.h"
 #include "network.h"
 
 namespace affordbench::engine {
@@ -267,18 +268,21 @@ torch::Tensor CacheGlobalFeatures(ModelImpl& impl, const std::vector<DatasetSamp
   return out;
 }
 
-// Copies the backbone's and head's tensors from another checkpoint of the same shapes.
-void InitBackboneAndHead(ModelImpl& impl, const std::string& path) {
+// Copies the backbone's and head's tensors (and with `denoiser` the denoiser's) from another
+// checkpoint of the same shapes.
+void InitFromCheckpoint(ModelImpl& impl, const std::string& path, bool denoiser) {
   const CheckpointContents contents = ReadCheckpoint(path);
   std::map<std::string, torch::Tensor> by_name(contents.tensors.begin(), contents.tensors.end());
   torch::NoGradGuard no_grad;
   for (auto& [name, tensor] : NamedModelTensors(*impl.network)) {
-    if (name.rfind("backbone.", 0) != 0 && name.rfind("head.", 0) != 0) continue;
+    if (name.rfind("backbone.", 0) != 0 && name.rfind("head.", 0) != 0 &&
+        !(denoiser && name.rfind("denoiser.", 0) == 0))
+      continue;
     auto it = by_name.find(name);
     if (it == by_name.end() || it->second.sizes() != tensor.sizes()) {
       throw InputError(path, name,
                        "missing or of another shape; --init-from needs the same "
-                       "backbone and head configuration");
+                       "backbone, head (and with --init-denoiser denoiser) configuration");
     }
     tensor.copy_(it->second);
   }
@@ -299,6 +303,7 @@ class Trainer {
     std::map<std::string, int> text_index;
     std::vector<std::string> texts;
     pairs_ = MakePairs(train, config_.length_scale, &text_index, &texts);
+    text_names_ = texts;
     std::vector<std::string> table = texts;
     table.push_back("none");
     text_table_ = impl_->EncodeTexts(table);  // [K+1, Dt], frozen
@@ -333,7 +338,14 @@ class Trainer {
       RunPoseStage(&result);
     }
     impl_->network->eval();
+    if (impl_->network->evaluator && epochs_done_ >= options_.epochs &&
+        pose_steps_done_ >= options_.pose_steps &&
+        evaluator_steps_done_ < options_.evaluator_steps) {
+      RunEvaluatorStage();
+    }
+    impl_->network->eval();
     result.pose_steps_done = pose_steps_done_;
+    result.evaluator_steps_done = evaluator_steps_done_;
     return result;
   }
 
@@ -342,6 +354,8 @@ class Trainer {
   // --out with its optimizer state and progress (--resume).
   void CreateOrResumeModel() {
     config_ = options_.config;
+    // A fresh model has an evaluator only if this run trains it.
+    if (options_.evaluator_steps <= 0) config_.evaluator.enabled = false;
     std::string encoder_id = options_.encoder_id;
     CheckpointContents resumed;
     const bool resuming =
@@ -355,15 +369,33 @@ class Trainer {
       config_ = resumed.config;
       encoder_id = resumed.encoder_id;
     }
+    if (!resuming && !options_.init_from.empty()) {
+      // The network is the one being initialised from; only the evaluator is this run's.
+      const EvaluatorConfig evaluator = config_.evaluator;
+      const CheckpointContents init = ReadCheckpoint(options_.init_from);
+      config_ = init.config;
+      config_.evaluator = evaluator;
+      encoder_id = init.encoder_id;
+    }
     auto encoder = MakeTextEncoder(encoder_id, options_.out_path);
     model_ = Model::Create(config_, encoder, DeriveSeed(options_.seed, {1}));
     impl_ = &model_->impl();
     config_ = impl_->config;
     std::vector<std::pair<std::string, torch::Tensor>> params;
     for (const auto& item : impl_->network->named_parameters()) {
+      // The evaluator has its own stage and optimizer, on the frozen backbone.
+      if (item.key().rfind("evaluator.", 0) == 0) continue;
       params.emplace_back(item.key(), item.value());
     }
     adam_ = std::make_unique<Adam>(params, options_.lr, options_.weight_decay);
+    if (impl_->network->evaluator) {
+      std::vector<std::pair<std::string, torch::Tensor>> evaluator_params;
+      for (const auto& item : impl_->network->evaluator->named_parameters()) {
+        evaluator_params.emplace_back("evaluator." + item.key(), item.value());
+      }
+      evaluator_adam_ = std::make_unique<Adam>(evaluator_params, options_.evaluator_lr,
+                                               options_.weight_decay, "optim_evaluator/");
+    }
     std::vector<std::pair<std::string, torch::Tensor>> denoiser_params;
     for (const auto& item : impl_->network->denoiser->named_parameters()) {
       denoiser_params.emplace_back("denoiser." + item.key(), item.value());
@@ -371,7 +403,9 @@ class Trainer {
     pose_adam_ = std::make_unique<Adam>(denoiser_params, options_.pose_lr, options_.weight_decay,
                                         "optim_pose/");
     if (!resuming) {
-      if (!options_.init_from.empty()) InitBackboneAndHead(*impl_, options_.init_from);
+      if (!options_.init_from.empty()) {
+        InitFromCheckpoint(*impl_, options_.init_from, options_.init_denoiser);
+      }
       return;
     }
     LoadModelTensors(*impl_->network, resumed.tensors, options_.out_path);
@@ -381,6 +415,10 @@ class Trainer {
     pose_steps_done_ = state.value("pose_steps_done", 0);
     if (pose_steps_done_ > 0) {
       pose_adam_->LoadState(resumed.tensors, pose_steps_done_, options_.out_path);
+    }
+    evaluator_steps_done_ = state.value("evaluator_steps_done", 0);
+    if (evaluator_steps_done_ > 0 && evaluator_adam_) {
+      evaluator_adam_->LoadState(resumed.tensors, evaluator_steps_done_, options_.out_path);
     }
     history_ = state.value("history", nlohmann::json::array());
     Log(options_, "resuming " + options_.out_path + " after epoch " + std::to_string(epochs_done_));
@@ -394,9 +432,11 @@ class Trainer {
     contents.tensors = NamedModelTensors(*impl_->network);
     adam_->AppendState(&contents.tensors);
     if (pose_steps_done_ > 0) pose_adam_->AppendState(&contents.tensors);
+    if (evaluator_steps_done_ > 0) evaluator_adam_->AppendState(&contents.tensors);
     nlohmann::json state = {{"epochs_done", epochs_done_},
                             {"adam_step", adam_->step()},
                             {"pose_steps_done", pose_steps_done_},
+                            {"evaluator_steps_done", evaluator_steps_done_},
                             {"seed", options_.seed},
                             {"batch", options_.batch},
                             {"poses_per_pair", poses_per_pair_},
@@ -601,14 +641,182 @@ class Trainer {
     result->pose_stage_seconds = std::chrono::duration<double>(Clock::now() - stage_start).count();
   }
 
+  // The evaluator alone (its own Adam, cosine-decayed rate, BCE on logits) on point features of
+  // the frozen backbone cached at `evaluator_rotations` azimuths; rows are (text, candidate) of
+  // the dataset's candidates, failures included, labelled 1 iff the candidate is a verified pose
+  // of the text. Validation (AP on the val split's candidates) and a checkpoint every
+  // `evaluator_val_every` steps.
+  void RunEvaluatorStage() {
+    torch::NoGradGuard outer_no_grad;
+    const int R = std::max(1, options_.evaluator_rotations);
+    // Per training sample with candidates: its labelled texts (indices into the text table) and
+    // per text the candidate labels; the normalised candidate poses.
+    struct EvalObject {
+      size_t sample = 0;
+      std::vector<int> texts;
+      std::vector<std::vector<uint8_t>> labels;  // per text, per candidate
+      std::vector<float> poses;                  // (C x 7) normalised
+      int64_t candidates = 0;
+    };
+    std::vector<EvalObject> objects;
+    std::vector<const Pair*> cloud_of(train_.size(), nullptr);
+    for (const Pair& p : pairs_) {
+      if (!cloud_of[p.sample]) cloud_of[p.sample] = &p;
+    }
+    long rows_total = 0, positives_total = 0;
+    for (size_t si = 0; si < train_.size(); ++si) {
+      const DatasetSample& sample = train_[si];
+      if (!cloud_of[si] || sample.candidate_poses.empty()) continue;
+      EvalObject o;
+      o.sample = si;
+      o.candidates = static_cast<int64_t>(sample.candidate_poses.size());
+      Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
+      for (const auto& q : sample.cloud.points) centroid += q.cast<double>();
+      centroid /= static_cast<double>(sample.cloud.points.size());
+      const torch::Tensor g = NormalisePoses(sample.candidate_poses, centroid, config_.length_scale);
+      o.poses.assign(g.data_ptr<float>(), g.data_ptr<float>() + g.numel());
+      for (const Pair& p : pairs_) {
+        if (p.sample != si) continue;
+        o.texts.push_back(p.text);
+        std::vector<uint8_t> label(o.candidates, 0);
+        const auto served = sample.candidate_served.find(text_names_[p.text]);
+        if (served != sample.candidate_served.end()) {
+          for (int i : served->second) label[i] = 1;
+        }
+        for (uint8_t l : label) positives_total += l;
+        rows_total += o.candidates;
+        o.labels.push_back(std::move(label));
+      }
+      objects.push_back(std::move(o));
+    }
+    if (objects.empty()) {
+      throw InputError("", "--data",
+                       "no training object has candidates (the evaluator stage needs the grasps "
+                       "files' candidates)");
+    }
+    Log(options_, Fmt("evaluator stage: %.0f objects, %.0f (text, candidate) rows, %.1f %% "
+                      "positive, %.0f azimuths",
+                      objects.size(), rows_total, 100.0 * positives_total / std::max(1L, rows_total),
+                      R));
+    // Point features F of the frozen backbone per (object, azimuth), and the rotated clouds.
+    impl_->network->eval();
+    const int64_t N = n_points_, D = config_.point_feature_dim;
+    const int64_t n_cached = static_cast<int64_t>(objects.size()) * R;
+    torch::Tensor cached_xyz = torch::empty({n_cached, N, 3});
+    torch::Tensor cached_features = torch::empty({n_cached, N, D});
+    {
+      ProgressBar bar("features", objects.size(), "clouds", options_.progress);
+      for (size_t k = 0; k < objects.size(); ++k) {
+        const std::vector<float>& xyz0 = cloud_of[objects[k].sample]->xyz;
+        for (int r = 0; r < R; ++r) {
+          float* x = cached_xyz[k * R + r].data_ptr<float>();
+          std::copy(xyz0.begin(), xyz0.end(), x);
+          if (r != 0) RotateZ(2.0 * M_PI * r / R, x, N, nullptr);
+        }
+        const std::vector<int64_t> starts(R, 0);
+        cached_features.slice(0, k * R, (k + 1) * R)
+            .copy_(impl_->network->backbone->forward(cached_xyz.slice(0, k * R, (k + 1) * R),
+                                                     starts)
+                       .point_features);
+        bar.Advance();
+      }
+      bar.Finish();
+    }
+    net::GraspEvaluatorImpl& evaluator = *impl_->network->evaluator;
+    const int B = std::max(1, options_.evaluator_objects);
+    const int64_t rows = std::max(1, options_.evaluator_rows);
+    ProgressBar bar("evaluator", options_.evaluator_steps - evaluator_steps_done_, "steps",
+                    options_.progress);
+    double window_loss = 0;
+    int64_t window_n = 0;
+    while (evaluator_steps_done_ < options_.evaluator_steps) {
+      Rng rng(DeriveSeed(options_.seed, {6, static_cast<uint64_t>(evaluator_steps_done_)}));
+      std::vector<int64_t> cache_row(B), text_row(B * rows);
+      std::vector<float> g0(B * rows * 7), target(B * rows);
+      for (int b = 0; b < B; ++b) {
+        const EvalObject& o = objects[rng.UniformInt(objects.size())];
+        const int azimuth = static_cast<int>(rng.UniformInt(static_cast<uint64_t>(R)));
+        const size_t k = &o - objects.data();
+        cache_row[b] = static_cast<int64_t>(k) * R + azimuth;
+        for (int64_t r = 0; r < rows; ++r) {
+          const size_t t = rng.UniformInt(o.texts.size());
+          const size_t c = rng.UniformInt(static_cast<uint64_t>(o.candidates));
+          float* pose = g0.data() + (b * rows + r) * 7;
+          std::copy(o.poses.begin() + c * 7, o.poses.begin() + c * 7 + 7, pose);
+          if (azimuth != 0) RotateZ(2.0 * M_PI * azimuth / R, nullptr, 0, pose);
+          text_row[b * rows + r] = o.texts[t];
+          target[b * rows + r] = o.labels[t][c];
+        }
+      }
+      const torch::Tensor index = torch::tensor(cache_row, torch::kLong);
+      const torch::Tensor xyz = cached_xyz.index_select(0, index);
+      const torch::Tensor features = cached_features.index_select(0, index);
+      const torch::Tensor g = torch::from_blob(g0.data(), {B, rows, 7}, torch::kFloat).clone();
+      const torch::Tensor text = text_table_.index_select(0, torch::tensor(text_row, torch::kLong))
+                                     .view({B, rows, -1});
+      const torch::Tensor y = torch::from_blob(target.data(), {B, rows}, torch::kFloat).clone();
+      double loss_value = 0;
+      {
+        torch::AutoGradMode enable(true);
+        evaluator.train();
+        evaluator_adam_->ZeroGrad();
+        const torch::Tensor logits =
+            evaluator.forward(xyz, evaluator.ProjectFeatures(features), g, text);
+        const torch::Tensor loss = torch::binary_cross_entropy_with_logits(logits, y);
+        loss.backward();
+        loss_value = loss.item<double>();
+      }
+      const double progress = double(evaluator_steps_done_) / options_.evaluator_steps;
+      evaluator_adam_->set_lr(options_.evaluator_lr *
+                              (0.01 + 0.99 * 0.5 * (1.0 + std::cos(M_PI * progress))));
+      evaluator_adam_->Step();
+      ++evaluator_steps_done_;
+      window_loss += loss_value;
+      ++window_n;
+      bar.SetStatus(Fmt("bce %.4f", window_loss / window_n));
+      bar.Advance();
+      const bool done = evaluator_steps_done_ == options_.evaluator_steps;
+      const bool out_of_time = OutOfTime();
+      if (evaluator_steps_done_ % std::max(1, options_.evaluator_val_every) == 0 || done ||
+          out_of_time) {
+        impl_->network->eval();
+        nlohmann::json entry = {{"evaluator_step", evaluator_steps_done_},
+                                {"loss_evaluator", window_loss / window_n}};
+        if (!val_.empty()) {
+          const EvaluatorMetrics m = EvaluateGraspEvaluator(*model_, val_);
+          entry["val"] = {{"evaluator_ap", 100.0 * m.average_precision},
+                          {"evaluator_accuracy", 100.0 * m.accuracy},
+                          {"evaluator_base_rate", 100.0 * m.base_rate}};
+          Log(options_, Fmt("evaluator step %.0f  bce %.4f  val AP %.1f %% (base rate %.1f %%), "
+                            "accuracy %.1f %%",
+                            evaluator_steps_done_, window_loss / window_n,
+                            100.0 * m.average_precision, 100.0 * m.base_rate,
+                            100.0 * m.accuracy));
+        }
+        history_.push_back(entry);
+        window_loss = 0;
+        window_n = 0;
+        SaveCheckpoint();
+        if (out_of_time && !done) {
+          Log(options_, "time limit reached after evaluator step " +
+                            std::to_string(evaluator_steps_done_) + "; resume with --resume");
+          break;
+        }
+      }
+    }
+    bar.Finish();
+    impl_->network->eval();
+  }
+
   const std::vector<DatasetSample>& train_;
   const std::vector<DatasetSample>& val_;
   const TrainOptions& options_;
   ModelConfig config_;
   std::shared_ptr<Model> model_;
   ModelImpl* impl_ = nullptr;
-  std::unique_ptr<Adam> adam_, pose_adam_;
-  int epochs_done_ = 0, pose_steps_done_ = 0;
+  std::unique_ptr<Adam> adam_, pose_adam_, evaluator_adam_;
+  int epochs_done_ = 0, pose_steps_done_ = 0, evaluator_steps_done_ = 0;
+  std::vector<std::string> text_names_;  // the text table's texts (without "none")
   nlohmann::json history_ = nlohmann::json::array();
   std::vector<Pair> pairs_;
   torch::Tensor text_table_;  // the pairs' texts, then "none"
@@ -660,7 +868,53 @@ EvaluationMetrics Evaluate(const Model& model, const std::vector<DatasetSample>&
   EvaluationMetrics m;
   m.affordance = metrics::ComputeAffordanceMetrics(masks);
   m.poses = metrics::ComputePoseMetrics(poses);
+  m.evaluator = EvaluateGraspEvaluator(model, samples);
   return m;
+}
+
+EvaluatorMetrics EvaluateGraspEvaluator(const Model& model,
+                                        const std::vector<DatasetSample>& samples) {
+  EvaluatorMetrics out;
+  if (!model.has_evaluator()) return out;
+  ModelImpl& impl = model.impl();
+  torch::NoGradGuard no_grad;
+  std::vector<float> scores;
+  std::vector<uint8_t> labels;
+  for (const DatasetSample& sample : samples) {
+    if (sample.candidate_poses.empty() || sample.cloud.affordances.empty()) continue;
+    std::vector<std::string> texts;
+    for (const auto& label : sample.cloud.affordances) texts.push_back(label.text);
+    Eigen::Vector3d centroid;
+    const torch::Tensor xyz = impl.NormalisedCloud(sample.cloud.points, &centroid);
+    const net::PointNetOutput feats = impl.network->backbone->forward(xyz, {0});
+    const torch::Tensor fp = impl.network->evaluator->ProjectFeatures(feats.point_features);
+    const torch::Tensor g =
+        NormalisePoses(sample.candidate_poses, centroid, impl.config.length_scale);
+    const int64_t C = g.size(0);
+    const torch::Tensor emb = impl.EncodeTexts(texts);
+    for (size_t j = 0; j < texts.size(); ++j) {
+      const torch::Tensor s =
+          torch::sigmoid(impl.network->evaluator->forward(
+                             xyz, fp, g.unsqueeze(0),
+                             emb[static_cast<int64_t>(j)].view({1, 1, -1}).expand({1, C, -1})))
+              .contiguous();
+      std::vector<uint8_t> label(C, 0);
+      const auto served = sample.candidate_served.find(texts[j]);
+      if (served != sample.candidate_served.end()) {
+        for (int i : served->second) label[i] = 1;
+      }
+      scores.insert(scores.end(), s.data_ptr<float>(), s.data_ptr<float>() + C);
+      labels.insert(labels.end(), label.begin(), label.end());
+    }
+  }
+  if (scores.empty()) return out;
+  out.available = true;
+  out.rows = static_cast<long>(scores.size());
+  for (uint8_t l : labels) out.positives += l;
+  out.accuracy = metrics::ThresholdAccuracy(scores, labels, 0.5f);
+  out.average_precision = metrics::AveragePrecision(scores, labels);
+  out.base_rate = static_cast<double>(out.positives) / static_cast<double>(out.rows);
+  return out;
 }
 
 }  // namespace affordbench::engine

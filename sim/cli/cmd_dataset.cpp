@@ -157,6 +157,13 @@ void AddDatasetCommands(CLI::App& app, int& exit_code) {
                    "bumps, facets); the physics stays on the clean object")
       ->check(CLI::Range(0.0, 1.0))
       ->capture_default_str();
+  build
+      ->add_option("--perturbed", build_args->options.perturbed,
+                   "Hard negatives for the grasp evaluator: per object, K copies of antipodal "
+                   "candidates moved by random noise (1.5 cm, 15 deg), trialled and stored "
+                   "flagged `perturbed`")
+      ->check(CLI::Range(0, 100000))
+      ->capture_default_str();
   build->add_flag("--no-part-labels", build_args->no_part_labels,
                   "do not label mesh objects' parts by the geometric rules (grasp only)");
   build

@@ -84,8 +84,11 @@ void AddTrain(CLI::App& app, int& exit_code) {
     int epochs = 60, batch = 16, poses_per_pair = 16, threads = 2, val_every = 5;
     int pose_steps = 0, pose_batch = 1024, pose_rotations = 24, pose_val_every = 2000;
     double pose_lr = 1e-3;
+    int evaluator_steps = 0, evaluator_objects = 16, evaluator_rows = 64, evaluator_rotations = 4;
+    int evaluator_val_every = 1000;
+    double evaluator_lr = 1e-3;
     std::vector<int> denoiser_widths;
-    bool resume = false, no_rotate = false;
+    bool resume = false, no_rotate = false, init_denoiser = false;
     uint64_t seed = 1;
     double lr = 1e-3, time_limit_min = 0;
   };
@@ -125,8 +128,30 @@ void AddTrain(CLI::App& app, int& exit_code) {
   cmd->add_option("--pose-val-every", o->pose_val_every,
                   "pose steps between validation passes and checkpoint saves")
       ->capture_default_str();
+  cmd->add_option("--evaluator-steps", o->evaluator_steps,
+                  "after the pose stage, train the grasp evaluator for this many steps on the "
+                  "dataset's candidates, failures included (0 = the model has no evaluator)")
+      ->capture_default_str();
+  cmd->add_option("--evaluator-objects", o->evaluator_objects,
+                  "(cloud, azimuth) pairs per evaluator step")
+      ->capture_default_str();
+  cmd->add_option("--evaluator-rows", o->evaluator_rows,
+                  "(text, candidate) rows per cloud per evaluator step")
+      ->capture_default_str();
+  cmd->add_option("--evaluator-rotations", o->evaluator_rotations,
+                  "azimuths per training cloud whose point features the evaluator stage caches")
+      ->capture_default_str();
+  cmd->add_option("--evaluator-lr", o->evaluator_lr,
+                  "evaluator-stage Adam rate (cosine-decayed to 1 %)")
+      ->capture_default_str();
+  cmd->add_option("--evaluator-val-every", o->evaluator_val_every,
+                  "evaluator steps between validation passes (AP on val) and checkpoint saves")
+      ->capture_default_str();
   cmd->add_option("--init-from", o->init_from,
-                  "start the backbone and affordance head from this checkpoint (same config)");
+                  "start the backbone and affordance head from this checkpoint (its network "
+                  "configuration and text encoder; --config then only sets the evaluator)");
+  cmd->add_flag("--init-denoiser", o->init_denoiser,
+                "with --init-from: the denoiser too (fine-tune a trained model on new data)");
   cmd->add_flag("--resume", o->resume, "continue from --out if it exists (same config)");
   cmd->add_flag("--no-rotate", o->no_rotate, "disable rotation augmentation about z");
   cmd->add_option("--seed", o->seed, "training seed")->capture_default_str();
@@ -161,6 +186,21 @@ void AddTrain(CLI::App& app, int& exit_code) {
     t.pose_lr = o->pose_lr;
     t.pose_val_every = o->pose_val_every;
     t.init_from = o->init_from;
+    t.init_denoiser = o->init_denoiser;
+    if (t.init_denoiser && t.init_from.empty()) {
+      throw InputError("", "--init-denoiser", "needs --init-from CKPT");
+    }
+    t.evaluator_steps = o->evaluator_steps;
+    t.evaluator_objects = o->evaluator_objects;
+    t.evaluator_rows = o->evaluator_rows;
+    t.evaluator_rotations = o->evaluator_rotations;
+    t.evaluator_lr = o->evaluator_lr;
+    t.evaluator_val_every = o->evaluator_val_every;
+    if (t.evaluator_steps < 0 || t.evaluator_objects < 1 || t.evaluator_rows < 1 ||
+        t.evaluator_rotations < 1 || t.evaluator_val_every < 1) {
+      throw InputError("", "--evaluator-*",
+                       "expected evaluator steps >= 0 and objects, rows, rotations, val-every >= 1");
+    }
     if (t.pose_batch < 1 || t.pose_rotations < 1 || t.pose_val_every < 1 || t.pose_steps < 0) {
       throw InputError("", "--pose-*",
                        "expected pose steps >= 0 and batch, rotations, "
@@ -180,6 +220,9 @@ void AddTrain(CLI::App& app, int& exit_code) {
     if (o->pose_steps > 0) {
       std::printf("; pose stage %d steps in total (%.1f s here, last loss %.4f)", r.pose_steps_done,
                   r.pose_stage_seconds, r.pose_stage_loss);
+    }
+    if (o->evaluator_steps > 0) {
+      std::printf("; evaluator stage %d steps in total", r.evaluator_steps_done);
     }
     std::printf("; wrote %s\n", o->out.c_str());
     exit_code = kExitOk;
@@ -344,6 +387,14 @@ void AddEvaluate(CLI::App& app, int& exit_code) {
                           {"mesm_dropped_above_1", p.esm_dropped},
                           {"mcr", PercentJson(p.mcr)},
                           {"iou_per_affordance", iou_per_affordance}};
+      const engine::EvaluatorMetrics& ev = m.evaluator;
+      j["evaluator"] = ev.available ? nlohmann::json{{"rows", ev.rows},
+                                                     {"positives", ev.positives},
+                                                     {"accuracy", 100.0 * ev.accuracy},
+                                                     {"average_precision",
+                                                      100.0 * ev.average_precision},
+                                                     {"base_rate", 100.0 * ev.base_rate}}
+                                    : nlohmann::json(nullptr);
       std::printf("%s\n", j.dump(2).c_str());
     } else {
       std::printf("split %s (%s phrasings), %d pairs, %d poses each (%s)\n", o->split.c_str(),
@@ -356,6 +407,17 @@ void AddEvaluate(CLI::App& app, int& exit_code) {
                   PercentText(p.mcr).c_str(), p.pairs_with_truth);
       for (const auto& [text, iou] : iou_per_affordance.items()) {
         std::printf("    IoU %-24s %6.2f %%\n", text.c_str(), iou.get<double>());
+      }
+      const engine::EvaluatorMetrics& ev = m.evaluator;
+      if (ev.available) {
+        std::printf("  grasp evaluator on the split's candidates: AP %.1f %% (random ranking %.1f "
+                    "%%), accuracy %.1f %% at 0.5, %ld rows, %ld positive\n",
+                    100.0 * ev.average_precision, 100.0 * ev.base_rate, 100.0 * ev.accuracy,
+                    ev.rows, ev.positives);
+      } else {
+        std::printf("  grasp evaluator: %s\n", model->has_evaluator()
+                                                   ? "n/a (the split has no candidates)"
+                                                   : "none in this checkpoint");
       }
     }
     exit_code = kExitOk;

@@ -411,8 +411,8 @@ std::vector<Case> Catalogue() {
   });
   add("train_ResumeFromACheckpointOfAnotherVersion", [](CaseDir& c) {
     const std::string ckpt = Checkpoint(
-        c, "v2.abck", [](std::string b) { return clitest::CheckpointWithVersion(b, 2); });
-    return Train(c.world.dataset, ckpt, ckpt, "version 2", {"--resume"});
+        c, "v9.abck", [](std::string b) { return clitest::CheckpointWithVersion(b, 9); });
+    return Train(c.world.dataset, ckpt, ckpt, "version 9", {"--resume"});
   });
   add("train_DiskFull", [](CaseDir& c) {
     Invocation inv = Train(c.world.dataset, c.Path("m.abck"), c.Path("m.abck"), "File too large");
@@ -450,8 +450,8 @@ std::vector<Case> Catalogue() {
   });
   add("detect_CheckpointOfAnotherVersion", [](CaseDir& c) {
     const std::string ckpt = Checkpoint(
-        c, "v2.abck", [](std::string b) { return clitest::CheckpointWithVersion(b, 2); });
-    return Detect(c, ckpt, c.world.cloud, "grasp", c.Path("o.json"), ckpt, "version 2");
+        c, "v9.abck", [](std::string b) { return clitest::CheckpointWithVersion(b, 9); });
+    return Detect(c, ckpt, c.world.cloud, "grasp", c.Path("o.json"), ckpt, "version 9");
   });
   add("detect_EmptyCloudFile", [](CaseDir& c) {
     const std::string cloud = c.Write("empty.ply", "");
@@ -515,8 +515,8 @@ std::vector<Case> Catalogue() {
   // --- evaluate
   add("evaluate_CheckpointOfAnotherVersion", [](CaseDir& c) {
     const std::string ckpt = Checkpoint(
-        c, "v2.abck", [](std::string b) { return clitest::CheckpointWithVersion(b, 2); });
-    return Evaluate(ckpt, c.world.dataset, ckpt, "version 2");
+        c, "v9.abck", [](std::string b) { return clitest::CheckpointWithVersion(b, 9); });
+    return Evaluate(ckpt, c.world.dataset, ckpt, "version 9");
   });
   add("evaluate_UnknownSplit", [](CaseDir& c) {
     // (The message names the option by its field name, "split", not the file.)
@@ -603,8 +603,8 @@ std::vector<Case> Catalogue() {
   });
   add("run_ModelOfAnotherVersion", [](CaseDir& c) {
     const std::string ckpt = Checkpoint(
-        c, "v2.abck", [](std::string b) { return clitest::CheckpointWithVersion(b, 2); });
-    return Run(c.Scenario("s.yaml", "", ckpt), c.OutWithStore(), ckpt, "version 2");
+        c, "v9.abck", [](std::string b) { return clitest::CheckpointWithVersion(b, 9); });
+    return Run(c.Scenario("s.yaml", "", ckpt), c.OutWithStore(), ckpt, "version 9");
   });
   add("run_ZeroAreaMeshObject", [](CaseDir& c) {
     const std::string mesh = c.Write("flat.obj", kZeroAreaObj);

@@ -115,8 +115,11 @@ TEST_F(DatasetFormatTest, TheGripperIsRecordedAndVersionOneManifestsReadAsTheyWe
   ASSERT_NE(at, std::string::npos);
   manifest.replace(at, 12, "\"version\": 1");
   WriteText("manifest.json", manifest);
-  EXPECT_NE(ReadFileOrThrow(dir_ + "/objects/mug_0000.grasps.json").find("\"version\": 1"),
-            std::string::npos);
+  std::string grasps = ReadFileOrThrow(dir_ + "/objects/mug_0000.grasps.json");
+  const size_t grasps_at = grasps.find("\"version\": 3");
+  ASSERT_NE(grasps_at, std::string::npos);
+  grasps.replace(grasps_at, 12, "\"version\": 1");
+  WriteText("objects/mug_0000.grasps.json", grasps);
   EXPECT_EQ(LoadDatasetSplit(LoadDatasetManifest(dir_), "train").size(), 1u);
   WriteText("manifest.json", R"({"format": "affordbench-dataset", "version": 2, "seed": 1,
       "source": "procedural", "gripper": "panda", "points_per_cloud": 3, "affordances": [],
@@ -208,19 +211,49 @@ TEST_F(DatasetFormatTest, GraspsRoundTripExactly) {
   EXPECT_EQ(g.affordance_poses.at("grasp"), std::vector<int>{0});
 }
 
-TEST_F(DatasetFormatTest, GraspsFilesWrittenAsVersionTwoStillReadAndLaterVersionsAreRefused) {
+TEST_F(DatasetFormatTest, GraspsFilesOfVersionsOneAndTwoStillReadAndLaterVersionsAreRefused) {
   WriteTiny();
   const std::string path = dir_ + "/objects/mug_0000.grasps.json";
-  const std::string version_one = ReadFileOrThrow(path);
-  const size_t at = version_one.find("\"version\": 1");
+  const std::string current = ReadFileOrThrow(path);
+  const size_t at = current.find("\"version\": 3");
   ASSERT_NE(at, std::string::npos);
-  std::string other = version_one;
-  other.replace(at, 12, "\"version\": 2");  // what builds tying it to the manifest wrote
-  WriteText("objects/mug_0000.grasps.json", other);
-  EXPECT_EQ(ReadObjectGrasps(path).candidates.size(), 2u);
-  other.replace(at, 12, "\"version\": 3");
-  WriteText("objects/mug_0000.grasps.json", other);
+  for (const char* older : {"\"version\": 1", "\"version\": 2"}) {
+    std::string other = current;
+    other.replace(at, 12, older);  // 2: what builds tying it to the manifest wrote
+    WriteText("objects/mug_0000.grasps.json", other);
+    EXPECT_EQ(ReadObjectGrasps(path).candidates.size(), 2u) << older;
+  }
+  std::string later = current;
+  later.replace(at, 12, "\"version\": 4");
+  WriteText("objects/mug_0000.grasps.json", later);
   EXPECT_THROW(ReadObjectGrasps(path), InputError);
+}
+
+TEST_F(DatasetFormatTest, PerturbedFlagRoundTripsAndMustBeABoolean) {
+  const DatasetManifest m = WriteTiny();
+  const std::string path = dir_ + "/objects/mug_0000.grasps.json";
+  ObjectGrasps g = ReadObjectGrasps(path);
+  ASSERT_EQ(g.candidates.size(), 2u);
+  EXPECT_FALSE(g.candidates[1].perturbed);
+  g.candidates[1].perturbed = true;
+  WriteObjectGrasps(path, g);
+  EXPECT_TRUE(ReadObjectGrasps(path).candidates[1].perturbed);
+  EXPECT_FALSE(ReadObjectGrasps(path).candidates[0].perturbed);
+  // Every candidate reaches the sample, with the verified poses' indices among them.
+  const std::vector<DatasetSample> train = LoadDatasetSplit(m, "train");
+  ASSERT_EQ(train[0].candidate_poses.size(), 2u);
+  EXPECT_EQ(train[0].candidate_served.at("grasp"), std::vector<int>{0});
+  std::string text = ReadFileOrThrow(path);
+  const size_t at = text.find("\"perturbed\": true");
+  ASSERT_NE(at, std::string::npos);
+  text.replace(at, 17, "\"perturbed\": 1.0");
+  WriteText("objects/mug_0000.grasps.json", text);
+  try {
+    ReadObjectGrasps(path);
+    ADD_FAILURE() << "expected an InputError";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("candidates[1].perturbed"), std::string::npos) << e.what();
+  }
 }
 
 TEST_F(DatasetFormatTest, SplitLoadsCloudAndVerifiedPosesOnly) {

@@ -57,6 +57,15 @@ inline DatasetSample MakeBoxSample(int index, int n_points, uint64_t seed) {
     sample.poses["grasp"].push_back(TopDownGrasp(k * M_PI / 8, sz));
     sample.poses["contain"].push_back(SideGrasp(-sx / 2, sz * (0.15 + 0.05 * k)));
   }
+  // Candidates as a dataset's grasps file lists them: the verified poses of both texts, then
+  // eight misses 15 cm above the box (the grasp evaluator's negatives).
+  for (const char* text : {"grasp", "contain"}) {
+    for (const Pose7& pose : sample.poses[text]) {
+      sample.candidate_served[text].push_back(static_cast<int>(sample.candidate_poses.size()));
+      sample.candidate_poses.push_back(pose);
+    }
+  }
+  for (int k = 0; k < 8; ++k) sample.candidate_poses.push_back(TopDownGrasp(k * M_PI / 8, sz + 0.15));
   return sample;
 }
 

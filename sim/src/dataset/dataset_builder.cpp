@@ -41,6 +41,7 @@ void CheckOptions(const DatasetBuildOptions& o) {
   }
   if (o.candidates < 0) throw InputError("--candidates", "", "expected a count >= 0");
   if (o.rotations < 0) throw InputError("--rotations", "", "expected a count >= 0");
+  if (o.perturbed < 0) throw InputError("--perturbed", "", "expected a count >= 0");
   if (!(o.defects >= 0.0 && o.defects <= 1.0)) {
     throw InputError("--defects", "", "expected a share in [0, 1]");
   }
@@ -54,6 +55,44 @@ void CheckOptions(const DatasetBuildOptions& o) {
       throw InputError("heldout_categories", "", "unknown category '" + c + "'");
     }
   }
+}
+
+// Appends options.perturbed hard negatives (DatasetBuildOptions::perturbed) drawn from the
+// pre-check-passed candidates among `candidates`; returns how many were appended.
+int AppendPerturbedCandidates(std::vector<GraspCandidate>* candidates, const SurfaceSamples& dense,
+                              const GripperModel& gripper, const DatasetBuildOptions& options,
+                              uint64_t seed) {
+  std::vector<size_t> sources;
+  for (size_t i = 0; i < candidates->size(); ++i) {
+    if (!(*candidates)[i].precheck_collision) sources.push_back(i);
+  }
+  if (sources.empty() || options.perturbed <= 0) return 0;
+  Rng rng(seed);
+  // The turn is about the open pads' centre, so that it does not also move the grasp point by
+  // the 13 cm lever of the fingers.
+  const Eigen::Vector3d p_GC(0.0, 0.0, gripper.PadCentreDepth(gripper.min_angle()));
+  for (int k = 0; k < options.perturbed; ++k) {
+    GraspCandidate g = (*candidates)[sources[rng.UniformInt(sources.size())]];
+    Eigen::Vector3d axis(rng.Normal(), rng.Normal(), rng.Normal());
+    if (axis.norm() < 1e-9) axis = Eigen::Vector3d::UnitZ();
+    const double angle = options.perturb_rotation_rad * rng.Normal();
+    const Eigen::Vector3d shift(rng.Normal(), rng.Normal(), rng.Normal());
+    Eigen::Isometry3d X_GG2 = Eigen::Isometry3d::Identity();
+    X_GG2.linear() = Eigen::AngleAxisd(angle, axis.normalized()).toRotationMatrix();
+    X_GG2.translation() = p_GC - X_GG2.linear() * p_GC;
+    g.X_OG = g.X_OG * X_GG2;
+    g.X_OG.translation() += options.perturb_translation_m * shift;
+    g.precheck_collision =
+        GripperOverlapsSurface(gripper, g.X_OG, dense.p_O, options.antipodal.precheck_margin_m);
+    candidates->push_back(g);
+  }
+  return options.perturbed;
+}
+
+// Flags the last `perturbed` records (those AppendPerturbedCandidates appended).
+void MarkPerturbed(int perturbed, ObjectGrasps* grasps) {
+  const int n = static_cast<int>(grasps->candidates.size());
+  for (int i = n - perturbed; i < n; ++i) grasps->candidates[i].perturbed = true;
 }
 
 bool IsMeshFile(const std::filesystem::path& p) {
@@ -365,9 +404,11 @@ ObjectBuildResult BuildDatasetObject(const PlannedObject& planned, const Gripper
                                              DeriveSeed(planned.seed, {2}));
   result.cloud = MakeLabelledCloud(object, dense, static_cast<size_t>(options.points_per_cloud));
   const std::vector<uint8_t> preferred = GraspRegionMask(object, dense);
-  const std::vector<GraspCandidate> candidates = SampleAntipodalCandidates(
+  std::vector<GraspCandidate> candidates = SampleAntipodalCandidates(
       solid, dense, gripper, options.candidates, DeriveSeed(planned.seed, {3}), options.antipodal,
       &result.sampler, &preferred);
+  const int perturbed = AppendPerturbedCandidates(&candidates, dense, gripper, options,
+                                                  DeriveSeed(planned.seed, {8}));
 
   const ObjectAsset asset = ObjectFromParts(object.id, object.AllPieces(), 150.0, false);
   VerifiedCandidates verified = VerifyCandidates(candidates, asset, result.cloud, gripper,
@@ -378,6 +419,7 @@ ObjectBuildResult BuildDatasetObject(const PlannedObject& planned, const Gripper
   grasps.protocol = options.protocol.name;
   grasps.candidates = std::move(verified.candidates);
   grasps.affordance_poses = std::move(verified.affordance_poses);
+  MarkPerturbed(perturbed, &grasps);
   result.trials = verified.trials;
   result.successes = verified.successes;
   // Scan-like defects touch the cloud only, after the poses were selected on the clean one (the
@@ -435,6 +477,8 @@ ObjectBuildResult BuildMeshDatasetObject(const PlannedObject& planned, const Obj
       solid, dense, gripper, options.candidates - handle_share, DeriveSeed(planned.seed, {3}),
       options.antipodal, &result.sampler, &preferred);
   candidates.insert(candidates.end(), rest.begin(), rest.end());
+  const int perturbed = AppendPerturbedCandidates(&candidates, dense, gripper, options,
+                                                  DeriveSeed(planned.seed, {8}));
   VerifiedCandidates verified = VerifyCandidates(candidates, asset, result.cloud, gripper,
                                                  options.protocol, options.contact_tolerance_m);
   ObjectGrasps& grasps = result.grasps;
@@ -443,6 +487,7 @@ ObjectBuildResult BuildMeshDatasetObject(const PlannedObject& planned, const Obj
   grasps.protocol = options.protocol.name;
   grasps.candidates = std::move(verified.candidates);
   grasps.affordance_poses = std::move(verified.affordance_poses);
+  MarkPerturbed(perturbed, &grasps);
   result.trials = verified.trials;
   result.successes = verified.successes;
   return result;

@@ -85,12 +85,19 @@ struct DatasetSample {
   DatasetObjectEntry entry;
   LabelledCloud cloud;
   std::map<std::string, std::vector<Pose7>> poses;  // text -> X_OG as [qx,qy,qz,qw,tx,ty,tz]
+  // Every candidate of the grasps file, failures included (the grasp evaluator's training rows):
+  // its pose, and per text the indices of the candidates that are its verified poses.
+  std::vector<Pose7> candidate_poses;
+  std::map<std::string, std::vector<int>> candidate_served;
 };
 
 /// One candidate pose and what happened to it.
 struct GraspCandidateRecord {
   Pose7 pose{};         // X_OG as [qx,qy,qz,qw,tx,ty,tz], quaternion scalar-last
   std::string outcome;  // trial outcome ("success", "slipped", ...) or "imported"
+  // A hard negative (grasps version 3): a copy of an antipodal candidate moved by random noise
+  // (dataset build --perturbed), trialled like the others for the grasp evaluator's training.
+  bool perturbed = false;
   std::vector<PadContact> contacts_after_close;
   std::vector<PadContact> contacts_final;  // after lift + shake
 };
@@ -108,8 +115,8 @@ struct ObjectGrasps {
 inline constexpr const char* kGraspsFormat = "affordbench-grasps";
 /// The grasps file has its own version, independent of the manifest's. Builds between the
 /// manifest's version 2 and this split wrote "version": 2 on grasps files identical to version 1;
-/// both read.
-inline constexpr int kGraspsFormatVersion = 1;
+/// both read. Version 3 adds the optional per-candidate "perturbed" flag.
+inline constexpr int kGraspsFormatVersion = 3;
 
 /// Writes atomically; numbers are printed shortest-round-trip so output is byte-stable.
 void WriteObjectGrasps(const std::string& path, const ObjectGrasps& grasps);

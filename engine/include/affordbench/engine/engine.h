@@ -42,6 +42,23 @@ struct SetAbstractionConfig {          // one multi-scale-grouping SA layer
   std::vector<std::vector<int>> mlps;  // per scale, widths (Linear+BN+ReLU)
 };
 
+// The grasp evaluator on top of the sampler (engine/README.md, "Grasp evaluator"): the
+// `neighbours` cloud points nearest a point crop_depth_m ahead of G's origin along the approach
+// (near the open pads' centre), in G and normalised units, each with the backbone's point
+// feature projected to feature_dim, through a shared MLP and a max-pool; joined with the text
+// projected to text_dim, an MLP gives one logit of P(the grasp holds through shake-v2 and its
+// pads lie on the text's grasp region). Trained on the dataset's candidates, failures included,
+// on the frozen backbone (TrainOptions::evaluator_steps).
+struct EvaluatorConfig {
+  bool enabled = false;  // false: no evaluator (every checkpoint of format version 1)
+  int feature_dim = 32;
+  int text_dim = 32;
+  int neighbours = 64;
+  double crop_depth_m = 0.12;
+  std::vector<int> point_mlp = {64, 64};
+  std::vector<int> head_mlp = {64, 32};
+};
+
 struct ModelConfig {
   std::string name = "light";
   // Geometry normalisation: the network sees p' = (p_O - centroid) / length_scale and poses
@@ -63,6 +80,7 @@ struct ModelConfig {
   double p_uncond = 0.1;      // both conditions dropped together
   double guidance = 0.2;      // default w for sampling
   double eta_init = 2.65926;  // ln(1/0.07), used raw (not exponentiated)
+  EvaluatorConfig evaluator;  // enabled by the three named configs below
 };
 
 // The paper's network (PointNet++ MSG, 2048 points, F 512, c 1024).
@@ -115,7 +133,7 @@ struct DetectOptions {
   // a cloud point lies inside a box grown by collision_margin_m; if fewer than num_poses remain,
   // the best-scored dropped ones fill up (flagged in Detection::pose_collides).
   std::vector<GripperBoxG> gripper_boxes_G;
-  double collision_margin_m = 0.0;
+  double collision_margin_m = 0.002;  // the cloud is sparse (~4 mm spacing): a thin margin
 };
 
 struct AffordanceMap {
@@ -207,9 +225,24 @@ struct TrainOptions {
   int pose_rotations = 24;
   double pose_lr = 1e-3;      // cosine-decayed to 1 % over the stage
   int pose_val_every = 2000;  // steps between validation passes and checkpoint saves
-  // Initialise the backbone and affordance head from this checkpoint (same config), e.g. to
-  // re-run the pose stage on a new dataset; "" = from scratch.
+  // Initialise the backbone and affordance head from this checkpoint, e.g. to re-run the pose
+  // stage on a new dataset; "" = from scratch. The network's configuration and text encoder
+  // are then the checkpoint's (`config` contributes only its evaluator). With init_denoiser,
+  // the denoiser too (fine-tuning a trained model, or training only its evaluator).
   std::string init_from;
+  bool init_denoiser = false;
+  // Evaluator stage, after the pose stage: evaluator_steps steps of Adam (evaluator_lr,
+  // cosine-decayed to 1 %) on the evaluator alone, each on evaluator_objects (cloud, azimuth)
+  // pairs x evaluator_rows (text, candidate) rows drawn from the dataset's candidates, failures
+  // included (label: the candidate is a verified pose of the text), on point features of the
+  // frozen backbone cached for evaluator_rotations azimuths per training cloud. With
+  // evaluator_steps 0 a fresh model has no evaluator (ModelConfig::evaluator.enabled false).
+  int evaluator_steps = 0;
+  int evaluator_objects = 16;
+  int evaluator_rows = 64;
+  int evaluator_rotations = 4;
+  double evaluator_lr = 1e-3;
+  int evaluator_val_every = 1000;
   bool progress = true;
   std::function<void(const std::string&)> log;  // lines for the user (default: stderr)
 };
@@ -223,6 +256,7 @@ struct TrainResult {
   std::vector<EpochStats> epochs;  // those run in this call
   int epochs_done = 0;             // in total, including resumed ones
   int pose_steps_done = 0;         // pose-stage steps in total
+  int evaluator_steps_done = 0;    // evaluator-stage steps in total
   double pose_stage_seconds = 0;   // wall time of the pose stage in this call
   double pose_stage_loss = 0;      // mean pose loss over the last pose_val_every steps
   std::shared_ptr<Model> model;
@@ -248,10 +282,25 @@ struct EvaluateOptions {
   bool progress = true;
 };
 
+// The grasp evaluator scored on a split's candidates (every candidate of every labelled
+// (object, text) pair, failures included; positive = a verified pose of the text).
+struct EvaluatorMetrics {
+  bool available = false;  // the model has an evaluator and the split has candidates
+  long rows = 0, positives = 0;
+  double accuracy = 0;           // at score 0.5, [0, 1]
+  double average_precision = 0;  // metrics::AveragePrecision, [0, 1]
+  double base_rate = 0;          // positives / rows: the AP of a random ranking
+};
+
 struct EvaluationMetrics {
   metrics::AffordanceMetrics affordance;  // Acc, mAcc, mIoU (per text and pair weighted), [0, 1]
   metrics::PoseMetrics poses;             // mCR, mESM (paper-compatible); AffordBench coverage
+  EvaluatorMetrics evaluator;
 };
+
+// Only the evaluator's figures (no detection): what the training stage validates with.
+EvaluatorMetrics EvaluateGraspEvaluator(const Model& model,
+                                        const std::vector<DatasetSample>& samples);
 
 EvaluationMetrics Evaluate(const Model& model, const std::vector<DatasetSample>& samples,
                            const EvaluateOptions& options);

@@ -77,6 +77,15 @@ struct DatasetBuildOptions {
   int rotations = 0;
   double defects = 0.0;
   int candidates = 500;  // antipodal candidates per object (pre-check survivors are tried)
+  // Hard negatives for the grasp evaluator (README, "Perturbed candidates"): per object this
+  // many copies of random pre-check-passed antipodal candidates, shifted by N(0, sigma_t) per
+  // axis and turned by N(0, sigma_r) about a random axis through the open pads' centre, then
+  // pre-checked and trialled like the others; stored flagged `perturbed`. Most fail (what the
+  // evaluator must learn to reject); those that hold on a grasp region are verified poses like
+  // any other.
+  int perturbed = 0;
+  double perturb_translation_m = 0.015;
+  double perturb_rotation_rad = 0.26;  // 15 degrees
   uint64_t seed = 1;
   int threads = 0;  // 0: std::thread::hardware_concurrency()
   int points_per_cloud = 2048;

@@ -1,0 +1,270 @@
+// The grasp evaluator: the cloud-collision filter, the evaluator selection of Detect, the
+// checkpoint format (version 1 files have no evaluator) and the evaluator training stage.
+#include <gtest/gtest.h>
+
+#include <cstring>
+#include <filesystem>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <set>
+
+#include "../../engine/src/network.h"
+#include "affordbench/core/error.h"
+#include "affordbench/core/files.h"
+#include "affordbench/engine/engine.h"
+#include "engine_fixtures.h"
+
+namespace affordbench::engine {
+namespace {
+
+std::shared_ptr<const TextEncoder> Encoder() {
+  static auto encoder = MakeWordNetTextEncoder(256);
+  return encoder;
+}
+
+GripperBoxG Box(const Eigen::Vector3d& p_GB, const Eigen::Vector3d& size_m) {
+  GripperBoxG box;
+  box.X_GB.translation() = p_GB;
+  box.size_m = size_m;
+  return box;
+}
+
+TEST(GripperCloudCollisions, FindsPointsInsideTheBoxesInTheGrippersFrame) {
+  const std::vector<GripperBoxG> boxes = {
+      Box({0, 0, 0.1}, {0.02, 0.02, 0.02}),  // +-1 cm around (0, 0, 10 cm) in G
+  };
+  const Pose7 identity = {0, 0, 0, 1, 0, 0, 0};
+  const Pose7 shifted = {0, 0, 0, 1, 1.0, 0, 0};  // G 1 m along +x of O
+  const Pose7 flipped = {1, 0, 0, 0, 0, 0, 0};    // 180 deg about x: +z of G = -z of O
+  const std::vector<Pose7> poses = {identity, shifted, flipped};
+  EXPECT_EQ(GripperCloudCollisions({{0.f, 0.f, 0.1f}}, poses, boxes, 0.0),
+            (std::vector<uint8_t>{1, 0, 0}));
+  EXPECT_EQ(GripperCloudCollisions({{1.f, 0.f, 0.1f}}, poses, boxes, 0.0),
+            (std::vector<uint8_t>{0, 1, 0}));
+  EXPECT_EQ(GripperCloudCollisions({{0.f, 0.f, -0.1f}}, poses, boxes, 0.0),
+            (std::vector<uint8_t>{0, 0, 1}));
+  // 0.5 mm outside the face: clear without a margin, a collision with 1 mm.
+  EXPECT_EQ(GripperCloudCollisions({{0.0105f, 0.f, 0.1f}}, {identity}, boxes, 0.0),
+            (std::vector<uint8_t>{0}));
+  EXPECT_EQ(GripperCloudCollisions({{0.0105f, 0.f, 0.1f}}, {identity}, boxes, 0.001),
+            (std::vector<uint8_t>{1}));
+  // A rotated box: 45 deg about z, so the point at (1.2 cm, 0) lies inside its diagonal.
+  GripperBoxG turned = Box({0, 0, 0.1}, {0.02, 0.02, 0.02});
+  turned.X_GB.linear() = Eigen::AngleAxisd(M_PI / 4, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  EXPECT_EQ(GripperCloudCollisions({{0.012f, 0.f, 0.1f}}, {identity}, {turned}, 0.0),
+            (std::vector<uint8_t>{1}));
+  EXPECT_EQ(GripperCloudCollisions({{0.012f, 0.f, 0.1f}}, {identity}, boxes, 0.0),
+            (std::vector<uint8_t>{0}));
+  // No boxes: nothing collides.
+  EXPECT_EQ(GripperCloudCollisions({{0.f, 0.f, 0.1f}}, {identity}, {}, 0.0),
+            (std::vector<uint8_t>{0}));
+}
+
+class EvaluatorSelection : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    ModelConfig c = TinyConfig();
+    c.diffusion_steps = 50;
+    model_ = Model::Create(c, Encoder(), 5);
+    sample_ = testing::MakeBoxSample(0, 256, 9);
+  }
+  DetectOptions Options(Selection select, int num_poses) const {
+    DetectOptions d;
+    d.num_poses = num_poses;
+    d.sampler = Sampler::kFast;
+    d.seed = 11;
+    d.select = select;
+    d.oversample = 4;
+    // A palm-sized box 5 cm ahead of G: the untrained model's draws hit the box cloud often.
+    d.gripper_boxes_G = {Box({0, 0, 0.05}, {0.08, 0.04, 0.06})};
+    return d;
+  }
+  std::shared_ptr<Model> model_;
+  DatasetSample sample_;
+};
+
+TEST_F(EvaluatorSelection, ReturnsTheBestCollisionFreeDrawsOfTheOversampledSet) {
+  ASSERT_TRUE(model_->has_evaluator());
+  const Detection raw =
+      model_->Detect(sample_.cloud.points, {"grasp"}, Options(Selection::kRaw, 32));
+  const Detection best =
+      model_->Detect(sample_.cloud.points, {"grasp"}, Options(Selection::kEvaluator, 8));
+  ASSERT_EQ(best.poses[0].size(), 8u);
+  ASSERT_EQ(best.pose_scores[0].size(), 8u);
+  ASSERT_EQ(best.candidates, std::vector<int>{32});
+  EXPECT_TRUE(raw.pose_scores.empty());
+  // The 32 candidates are the raw selection's 32 draws (same seed): every returned pose is one.
+  for (const Pose7& pose : best.poses[0]) {
+    bool found = false;
+    for (const Pose7& draw : raw.poses[0]) {
+      double d = 0;
+      for (int k = 0; k < 7; ++k) d = std::max(d, std::abs(pose[k] - draw[k]));
+      found = found || d < 1e-5;
+    }
+    EXPECT_TRUE(found);
+  }
+  // Collision flags are the filter's on the returned poses; collision-free ones come first,
+  // each group by descending score; the dropped count is the filter's on all 32 draws.
+  const std::vector<uint8_t> flags =
+      GripperCloudCollisions(sample_.cloud.points, best.poses[0],
+                             Options(Selection::kEvaluator, 8).gripper_boxes_G, 0.002);
+  EXPECT_EQ(best.pose_collides[0], flags);
+  const std::vector<uint8_t> all = GripperCloudCollisions(
+      sample_.cloud.points, raw.poses[0], Options(Selection::kEvaluator, 8).gripper_boxes_G, 0.002);
+  int dropped = 0;
+  for (uint8_t f : all) dropped += f;
+  EXPECT_EQ(best.collision_dropped, std::vector<int>{dropped});
+  EXPECT_GT(dropped, 0);
+  EXPECT_LT(dropped, 32);
+  const int free_count = std::min(8, 32 - dropped);
+  for (int i = 0; i < 8; ++i) EXPECT_EQ(best.pose_collides[0][i], i < free_count ? 0 : 1) << i;
+  for (int i = 1; i < free_count; ++i) {
+    EXPECT_GE(best.pose_scores[0][i - 1], best.pose_scores[0][i]);
+  }
+  for (float s : best.pose_scores[0]) {
+    EXPECT_GE(s, 0.f);
+    EXPECT_LE(s, 1.f);
+  }
+}
+
+TEST_F(EvaluatorSelection, RefinementNeverLowersAScoreAndIsDeterministic) {
+  DetectOptions d = Options(Selection::kEvaluator, 8);
+  const Detection plain = model_->Detect(sample_.cloud.points, {"grasp"}, d);
+  d.refine_steps = 3;
+  const Detection refined = model_->Detect(sample_.cloud.points, {"grasp"}, d);
+  const Detection again = model_->Detect(sample_.cloud.points, {"grasp"}, d);
+  ASSERT_EQ(refined.pose_scores[0].size(), 8u);
+  for (int i = 0; i < 8; ++i) {
+    EXPECT_GE(refined.pose_scores[0][i], plain.pose_scores[0][i]) << i;
+    EXPECT_LE(refined.pose_collides[0][i], plain.pose_collides[0][i]) << i;
+  }
+  EXPECT_EQ(refined.poses, again.poses);
+}
+
+TEST_F(EvaluatorSelection, BadSelectionOptionsAreInputErrors) {
+  DetectOptions d = Options(Selection::kEvaluator, 8);
+  d.oversample = 0;
+  EXPECT_THROW(model_->Detect(sample_.cloud.points, {"grasp"}, d), InputError);
+  d.oversample = 2;
+  d.refine_steps = -1;
+  EXPECT_THROW(model_->Detect(sample_.cloud.points, {"grasp"}, d), InputError);
+  EXPECT_EQ(ParseSelection("raw"), Selection::kRaw);
+  EXPECT_EQ(ParseSelection("evaluator"), Selection::kEvaluator);
+  EXPECT_STREQ(SelectionName(Selection::kEvaluator), "evaluator");
+  EXPECT_THROW(ParseSelection("best"), InputError);
+}
+
+TEST(EvaluatorCheckpoint, RoundTripsAndAVersionOneFileHasNoEvaluator) {
+  ModelConfig c = TinyConfig();
+  c.diffusion_steps = 50;
+  const auto model = Model::Create(c, Encoder(), 7);
+  const std::string path = testing::TempPath("with_evaluator.abck");
+  model->Save(path);
+  const auto loaded = Model::Load(path);
+  ASSERT_TRUE(loaded->has_evaluator());
+  const DatasetSample sample = testing::MakeBoxSample(1, 256, 9);
+  DetectOptions d;
+  d.num_poses = 4;
+  d.sampler = Sampler::kFast;
+  d.select = Selection::kEvaluator;
+  EXPECT_EQ(model->Detect(sample.cloud.points, {"grasp"}, d).pose_scores,
+            loaded->Detect(sample.cloud.points, {"grasp"}, d).pose_scores);
+
+  // A format-1 file: a model without the evaluator, its version field set to 1, CRC fixed up.
+  c.evaluator.enabled = false;
+  const std::string v1 = testing::TempPath("version1.abck");
+  Model::Create(c, Encoder(), 7)->Save(v1);
+  std::string bytes = ReadFileOrThrow(v1);
+  const uint32_t version = 1;
+  std::memcpy(&bytes[8], &version, 4);
+  const uint32_t crc = CheckpointCrc32(bytes.data(), bytes.size() - 4);
+  std::memcpy(&bytes[bytes.size() - 4], &crc, 4);
+  WriteFileAtomic(v1, bytes);
+  const auto old = Model::Load(v1);
+  EXPECT_FALSE(old->has_evaluator());
+  try {
+    old->Detect(sample.cloud.points, {"grasp"}, d);
+    ADD_FAILURE() << "expected an InputError";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("no grasp evaluator"), std::string::npos) << e.what();
+  }
+  d.select = Selection::kRaw;
+  EXPECT_EQ(old->Detect(sample.cloud.points, {"grasp"}, d).poses[0].size(), 4u);
+}
+
+// The evaluator stage: only evaluator tensors change, the model learns to rank the verified
+// poses above the misses (val AP well above the base rate), and a run stopped by the time limit
+// and resumed ends bit-identical to an uninterrupted one.
+TEST(EngineTraining, EvaluatorStageTrainsOnlyTheEvaluatorAndResumesExactly) {
+  const auto data = testing::MakeBoxDataset(4, 256, 21);
+  const auto val = testing::MakeBoxDataset(2, 256, 22);
+  TrainOptions o;
+  o.config = TinyConfig();
+  o.config.diffusion_steps = 50;
+  o.epochs = 1;
+  o.batch = 4;
+  o.val_every = 0;
+  o.progress = false;
+  o.log = [](const std::string&) {};
+  o.evaluator_steps = 1;  // a model with an evaluator, trained for one step
+  o.out_path = testing::TempPath("evaluator_base.abck");
+  std::filesystem::remove(o.out_path);
+  Train(data, {}, o);
+  const CheckpointContents base = ReadCheckpoint(o.out_path);
+  const auto before_model = Model::Load(o.out_path);
+  const EvaluatorMetrics before = EvaluateGraspEvaluator(*before_model, val);
+
+  auto copy_base = [&](const std::string& name) {
+    const std::string p = testing::TempPath(name);
+    std::filesystem::copy_file(o.out_path, p, std::filesystem::copy_options::overwrite_existing);
+    return p;
+  };
+  TrainOptions more = o;
+  more.resume = true;
+  more.evaluator_steps = 150;
+  more.evaluator_objects = 4;
+  more.evaluator_rows = 32;
+  more.evaluator_rotations = 2;
+  more.evaluator_val_every = 50;
+  more.evaluator_lr = 3e-3;
+  more.out_path = copy_base("evaluator_full.abck");
+  const TrainResult full = Train(data, val, more);
+  EXPECT_EQ(full.evaluator_steps_done, 150);
+  const CheckpointContents after = ReadCheckpoint(more.out_path);
+  std::map<std::string, torch::Tensor> base_tensors(base.tensors.begin(), base.tensors.end());
+  int evaluator_changed = 0;
+  for (const auto& [name, t] : after.tensors) {
+    if (name.rfind("optim", 0) == 0) continue;
+    if (name.rfind("evaluator.", 0) == 0) {
+      evaluator_changed += !torch::equal(t, base_tensors.at(name));
+    } else {
+      EXPECT_TRUE(torch::equal(t, base_tensors.at(name))) << name;
+    }
+  }
+  EXPECT_GT(evaluator_changed, 5);
+  const EvaluatorMetrics trained = EvaluateGraspEvaluator(*full.model, val);
+  ASSERT_TRUE(trained.available);
+  // 2 objects x 2 texts x 24 candidates, 8 positives per (object, text).
+  EXPECT_EQ(trained.rows, 96);
+  EXPECT_EQ(trained.positives, 32);
+  EXPECT_NEAR(trained.base_rate, 1.0 / 3, 1e-9);
+  EXPECT_GT(trained.average_precision, before.average_precision);
+  EXPECT_GT(trained.average_precision, 0.6);
+
+  TrainOptions stopped = more;
+  stopped.out_path = copy_base("evaluator_resumed.abck");
+  stopped.time_limit_s = 1e-9;  // already out of time: one step, saved, stopped
+  const TrainResult first = Train(data, val, stopped);
+  EXPECT_LT(first.evaluator_steps_done, 150);
+  stopped.time_limit_s = 0;
+  Train(data, val, stopped);
+  const CheckpointContents resumed = ReadCheckpoint(stopped.out_path);
+  ASSERT_EQ(resumed.tensors.size(), after.tensors.size());
+  for (size_t i = 0; i < after.tensors.size(); ++i) {
+    EXPECT_TRUE(torch::equal(resumed.tensors[i].second, after.tensors[i].second))
+        << after.tensors[i].first;
+  }
+}
+
+}  // namespace
+}  // namespace affordbench::engine
