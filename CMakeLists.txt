@@ -15,6 +15,9 @@ option(AFFORDBENCH_WITH_TORCH "Build the LibTorch engine and everything that nee
 # The second physics engine of `affordbench crosscheck` (Debian's libmujoco-dev). Without it the
 # command and its tests still exist and say that MuJoCo is missing.
 option(AFFORDBENCH_WITH_MUJOCO "Build the MuJoCo referee of affordbench crosscheck" ON)
+# MPI scale-out of `affordbench run` (Debian's OpenMPI, libopenmpi-dev). Without it `run --shard`
+# and `merge` still work, and a run started by mpirun says that this build has no MPI.
+option(AFFORDBENCH_WITH_MPI "Build mpirun support into affordbench run" ON)
 
 add_compile_options(-Wall -Wextra -Wpedantic -Wno-sign-compare)
 if(AFFORDBENCH_SANITIZE)

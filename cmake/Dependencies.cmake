@@ -58,3 +58,18 @@ else()
   message(STATUS "AFFORDBENCH_WITH_MUJOCO=OFF: `affordbench crosscheck` will report MuJoCo "
                  "missing and its tests will skip")
 endif()
+
+if(AFFORDBENCH_WITH_MPI)
+  find_package(MPI COMPONENTS CXX QUIET)
+  if(MPI_CXX_FOUND)
+    message(STATUS "MPI ${MPI_CXX_VERSION} (${MPIEXEC_EXECUTABLE}): mpirun -np N affordbench run "
+                   "is built")
+  else()
+    message(WARNING "MPI (libopenmpi-dev) not found: affordbench is built WITHOUT MPI; under "
+                    "mpirun it refuses to run, and its MPI tests skip. run --shard K/N and merge "
+                    "still work. Run scripts/setup.sh to install it.")
+  endif()
+else()
+  message(STATUS "AFFORDBENCH_WITH_MPI=OFF: affordbench is built without MPI (run --shard and "
+                 "merge still work)")
+endif()

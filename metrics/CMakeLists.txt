@@ -11,7 +11,7 @@ add_library(affordbench::metrics_core ALIAS affordbench_metrics_core)
 target_include_directories(affordbench_metrics_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(affordbench_metrics_core PUBLIC affordbench_core Eigen3::Eigen)
 
-add_library(affordbench_metrics STATIC src/bench.cpp src/crosscheck.cpp src/digest.cpp src/grasp_stats.cpp src/records.cpp
+add_library(affordbench_metrics STATIC src/bench.cpp src/crosscheck.cpp src/digest.cpp src/grasp_stats.cpp src/merge.cpp src/records.cpp
                                        src/report.cpp src/store.cpp)
 add_library(affordbench::metrics ALIAS affordbench_metrics)
 target_include_directories(affordbench_metrics PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

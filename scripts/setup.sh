@@ -11,7 +11,7 @@ PACKAGES=(
   libosmesa6-dev libgl-dev libpng-dev libtorch-dev libopenblas0-openmp
   libmujoco-dev libsqlite3-dev sqlite3 libyaml-cpp-dev nlohmann-json3-dev libcli11-dev
   libgtest-dev libgmock-dev libbenchmark-dev wordnet-base wordnet-dev
-  libopenmpi-dev openmpi-bin  # not linked yet: the MPI scale-out (issue 19) will use them
+  libopenmpi-dev openmpi-bin  # mpirun -np N affordbench run (README "Running on a cluster")
 )
 
 missing=()

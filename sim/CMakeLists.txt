@@ -65,3 +65,8 @@ target_link_libraries(affordbench PRIVATE affordbench_runner affordbench_sim aff
   affordbench_metrics affordbench_core CLI11::CLI11 nlohmann_json::nlohmann_json yaml-cpp
   Threads::Threads)
 target_compile_definitions(affordbench PRIVATE AFFORDBENCH_VERSION="${PROJECT_VERSION}")
+# MPI glue lives only in cli/mpi_run.cpp (the runner and metrics know nothing of MPI).
+if(AFFORDBENCH_WITH_MPI AND TARGET MPI::MPI_CXX)
+  target_link_libraries(affordbench PRIVATE MPI::MPI_CXX)
+  target_compile_definitions(affordbench PRIVATE AFFORDBENCH_HAVE_MPI=1)
+endif()

@@ -171,6 +171,22 @@ CREATE TABLE IF NOT EXISTS trial_functions(
   function_clearance_m REAL);
 )SQL";
 
+// Version 6: shards of a run (metrics/merge.h), in tables of their own. A store without a
+// run_shard row is a whole run.
+constexpr const char* kShardSchema = R"SQL(
+CREATE TABLE IF NOT EXISTS run_shard(
+  run_id INTEGER PRIMARY KEY REFERENCES runs(run_id),
+  scheme TEXT NOT NULL CHECK(scheme IN ('static', 'mpi')),
+  shard_index INTEGER NOT NULL,
+  shard_count INTEGER NOT NULL,
+  plan_objects INTEGER NOT NULL);
+CREATE TABLE IF NOT EXISTS shard_objects(
+  run_id INTEGER NOT NULL REFERENCES runs(run_id),
+  object_id TEXT NOT NULL,
+  trials INTEGER NOT NULL,
+  PRIMARY KEY(run_id, object_id));
+)SQL";
+
 // A prepared statement with 1-based binds and 0-based column reads.
 class Stmt {
  public:
@@ -363,6 +379,7 @@ ResultsStore::ResultsStore(const std::string& path, Mode mode)
         if (version < 3) Exec(kObjectChecksSchema);
         if (version < 4) Exec(kReplaySchema);
         if (version < 5) Exec(kFunctionSchema);
+        if (version < 6) Exec(kShardSchema);
         Exec(("PRAGMA user_version = " + std::to_string(kStoreSchemaVersion)).c_str());
         tx.Commit();
         version = kStoreSchemaVersion;
@@ -373,6 +390,8 @@ ResultsStore::ResultsStore(const std::string& path, Mode mode)
     has_replay_ = replay.Step();
     Stmt functions(db_, path_, "SELECT 1 FROM sqlite_master WHERE name = 'trial_functions'");
     has_functions_ = functions.Step();
+    Stmt shards(db_, path_, "SELECT 1 FROM sqlite_master WHERE name = 'run_shard'");
+    has_shards_ = shards.Step();
   } catch (...) {
     sqlite3_close(db_);
     db_ = nullptr;
@@ -732,6 +751,62 @@ std::vector<TrialRecord> ResultsStore::LoadTrials(int64_t run_id) const {
     if (t.output_digest.empty()) t.output_digest = TrialOutputDigest(t);
   }
   return trials;
+}
+
+int64_t ResultsStore::InsertTrials(const std::vector<TrialRecord>& trials) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (read_only_) throw InputError(path_, "", "store was opened read-only");
+  Transaction tx(db_, path_);
+  int64_t inserted = 0;
+  for (const TrialRecord& t : trials) inserted += InsertTrialLocked(t);
+  tx.Commit();
+  return inserted;
+}
+
+void ResultsStore::PutRunShard(int64_t run_id, const ShardInfo& shard) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (read_only_) throw InputError(path_, "", "store was opened read-only");
+  Stmt s(db_, path_,
+         "INSERT OR REPLACE INTO run_shard(run_id, scheme, shard_index, shard_count, "
+         "plan_objects) VALUES (?,?,?,?,?)");
+  s.Bind(1, run_id).Bind(2, shard.scheme).Bind(3, static_cast<int64_t>(shard.index));
+  s.Bind(4, static_cast<int64_t>(shard.count)).Bind(5, shard.plan_objects);
+  s.Step();
+}
+
+std::optional<ShardInfo> ResultsStore::LoadRunShard(int64_t run_id) const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (!has_shards_) return std::nullopt;
+  Stmt s(db_, path_,
+         "SELECT scheme, shard_index, shard_count, plan_objects FROM run_shard WHERE run_id = ?");
+  s.Bind(1, run_id);
+  if (!s.Step()) return std::nullopt;
+  ShardInfo shard;
+  shard.scheme = s.Text(0);
+  shard.index = static_cast<int>(s.Int(1));
+  shard.count = static_cast<int>(s.Int(2));
+  shard.plan_objects = s.Int(3);
+  return shard;
+}
+
+void ResultsStore::PutShardObjectDone(int64_t run_id, const std::string& object_id,
+                                      int64_t trials) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (read_only_) throw InputError(path_, "", "store was opened read-only");
+  Stmt s(db_, path_,
+         "INSERT OR REPLACE INTO shard_objects(run_id, object_id, trials) VALUES (?,?,?)");
+  s.Bind(1, run_id).Bind(2, object_id).Bind(3, trials);
+  s.Step();
+}
+
+std::map<std::string, int64_t> ResultsStore::LoadShardObjectsDone(int64_t run_id) const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  std::map<std::string, int64_t> done;
+  if (!has_shards_) return done;
+  Stmt s(db_, path_, "SELECT object_id, trials FROM shard_objects WHERE run_id = ?");
+  s.Bind(1, run_id);
+  while (s.Step()) done[s.Text(0)] = s.Int(1);
+  return done;
 }
 
 void ResultsStore::PutRunReplay(int64_t run_id, const RunReplayInfo& info) {

@@ -26,6 +26,7 @@ struct RunArgs {
   bool resume = false;
   bool no_report = false;
   bool quiet = false;
+  std::string shard;  // K/N (run only)
 };
 
 struct BenchArgs {
@@ -36,10 +37,45 @@ struct BenchArgs {
   metrics::BenchOptions options;
 };
 
+// `--shard K/N`: 0 <= K < N.
+metrics::ShardInfo ParseShard(const std::string& text) {
+  const size_t slash = text.find('/');
+  auto number = [](const std::string& digits, long* value) {
+    if (digits.empty() || digits.size() > 7 ||
+        digits.find_first_not_of("0123456789") != std::string::npos) {
+      return false;
+    }
+    *value = std::stol(digits);
+    return true;
+  };
+  long k = -1, n = -1;
+  if (slash == std::string::npos || !number(text.substr(0, slash), &k) ||
+      !number(text.substr(slash + 1), &n) || n < 1 || k >= n) {
+    throw InputError("--shard", "",
+                     "expected K/N with 0 <= K < N (shard K of N, counted from 0, e.g. "
+                     "--shard 0/4), got '" + text + "'");
+  }
+  metrics::ShardInfo shard;
+  shard.scheme = "static";
+  shard.index = static_cast<int>(k);
+  shard.count = static_cast<int>(n);
+  return shard;
+}
+
 runner::RunSummary Execute(const RunArgs& args) {
+  std::optional<metrics::ShardInfo> shard;
+  if (!args.shard.empty()) shard = ParseShard(args.shard);  // before the scenario: cheap first
   const Scenario scenario = LoadScenario(args.scenario);
   runner::RunOptions options;
   options.out_dir = args.out;
+  if (shard) {
+    shard->plan_objects = static_cast<int64_t>(runner::PlanObjectIds(scenario).size());
+    options.shard = shard;
+    if (options.out_dir.empty()) {  // shards of one machine must not share a store
+      options.out_dir = scenario.out_dir + "/shards/" + std::to_string(shard->index) + "-of-" +
+                        std::to_string(shard->count);
+    }
+  }
   options.threads = args.threads;
   options.resume = args.resume;
   options.report = !args.no_report;
@@ -94,9 +130,43 @@ void AddRunCommands(CLI::App& app, int& exit_code) {
   AddRunOptions(run, *run_args);
   run->add_flag("--resume", run_args->resume,
                 "continue the scenario's run in DIR/results.sqlite, skipping stored trials");
+  run->add_option("--shard", run_args->shard,
+                  "run only shard K of N (0 <= K < N; objects at positions p with p % N == K) "
+                  "into a shard store, default DIR = <scenario out>/shards/K-of-N; join the N "
+                  "shards with `affordbench merge`. Under mpirun (MPI) the ranks share the work "
+                  "dynamically instead");
   run->callback([run_args, &exit_code] {
-    const runner::RunSummary summary = Execute(*run_args);
-    runner::PrintAffordanceTable(summary);
+    const RunArgs& args = *run_args;
+    const int launched = MpiLaunchSize();
+    if (launched > 1) {
+      if (!args.shard.empty()) {
+        throw InputError("--shard", "",
+                         "is for job arrays without MPI; under mpirun the ranks share the work "
+                         "themselves (drop --shard)");
+      }
+      if (!MpiBuilt()) {
+        throw InputError("mpirun", "",
+                         "this affordbench was built without MPI (libopenmpi-dev missing at "
+                         "configure time, or AFFORDBENCH_WITH_MPI=OFF): " +
+                             std::to_string(launched) +
+                             " processes would each run the whole scenario. Rebuild after "
+                             "scripts/setup.sh, or use run --shard K/N and merge");
+      }
+      exit_code = RunMpiJob({args.scenario, args.out, args.threads, args.resume, args.no_report,
+                             args.quiet});
+      return;
+    }
+    const runner::RunSummary summary = Execute(args);
+    if (summary.shard) {
+      std::printf(
+          "shard %d/%d of run: %ld objects, %ld trials (%ld run now, %.1f trials/s), %.1f s\n"
+          "shard store: %s\nmerge every shard: affordbench merge <the %d shard folders> --out DIR\n",
+          summary.shard->index, summary.shard->count, summary.objects, summary.trials_total,
+          summary.trials_run_now, summary.trials_per_s, summary.wall_s,
+          summary.store_path.c_str(), summary.shard->count);
+    } else {
+      runner::PrintAffordanceTable(summary);
+    }
     exit_code = kExitOk;
   });
 

@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <vector>
 
 #include "affordbench/sim/object.h"
 #include "affordbench/sim/object_check.h"
@@ -42,5 +43,27 @@ void AddReportCommands(CLI::App& app, int& exit_code);  // report
 void AddEngineCommands(CLI::App& app, int& exit_code);  // train, detect, evaluate (cmd_engine.cpp)
 void AddRunCommands(CLI::App& app, int& exit_code);     // run, bench (cmd_run.cpp)
 void AddCrosscheckCommand(CLI::App& app, int& exit_code);  // crosscheck (cmd_crosscheck.cpp)
+void AddMergeCommand(CLI::App& app, int& exit_code);       // merge (cmd_merge.cpp)
+// Merges shard stores into OUT/results.sqlite (metrics/merge.h), prints the per-affordance table
+// and (with `report`) writes OUT/report/. `replace`: an existing OUT/results.sqlite is replaced.
+void MergeAndReport(const std::vector<std::string>& stores, const std::string& out_dir,
+                    bool replace, bool report);
+
+// `affordbench run` under mpirun (mpi_run.cpp, the only MPI code): rank 0 plans the objects and
+// hands them out one at a time, every rank runs its objects into DIR/shards/rank-K.sqlite, rank 0
+// merges them into DIR/results.sqlite and writes the report.
+struct MpiRunRequest {
+  std::string scenario;
+  std::string out;
+  int threads = -1;  // per rank; -1: the cores over the ranks on this machine
+  bool resume = false;
+  bool no_report = false;
+  bool quiet = false;
+};
+// How many processes mpirun started, from its environment (0 when not started by mpirun), and
+// whether this binary was built with MPI.
+int MpiLaunchSize();
+bool MpiBuilt();
+int RunMpiJob(const MpiRunRequest& request);  // the exit code
 
 }  // namespace affordbench::cli

@@ -57,7 +57,8 @@ int main(int argc, char** argv) {
       "engine, executes them with a floating Robotiq 2F-85 in Bullet, and reports per "
       "affordance.",
       "affordbench"};
-  app.set_version_flag("--version", AFFORDBENCH_VERSION);
+  app.set_version_flag("--version", std::string(AFFORDBENCH_VERSION) +
+                                        (affordbench::cli::MpiBuilt() ? " (MPI)" : " (no MPI)"));
   app.require_subcommand(1);
   app.fallthrough(false);
 
@@ -70,6 +71,7 @@ int main(int argc, char** argv) {
   affordbench::cli::AddEngineCommands(app, exit_code);
   affordbench::cli::AddRunCommands(app, exit_code);
   affordbench::cli::AddCrosscheckCommand(app, exit_code);
+  affordbench::cli::AddMergeCommand(app, exit_code);
 
   try {
     app.parse(argc, argv);

@@ -81,15 +81,18 @@ std::string GripperHash(const GripperModel& gripper) {
   return metrics::Digest().Add(text).Hex();
 }
 
-std::vector<RunObject> MaterializeObjects(const Scenario& scenario, int threads) {
-  // Ids and categories are checked first, in scenario order; then every object is built on
-  // `threads` threads (each is independent, so the result does not depend on the count).
-  struct Job {
-    const ObjectSpec* spec;
-    std::string id;
-    uint64_t seed = 0;  // generated instances
-  };
-  std::vector<Job> jobs;
+namespace {
+
+// One object of the scenario, in scenario order (generated blocks expanded).
+struct ObjectJob {
+  const ObjectSpec* spec;
+  std::string id;
+  uint64_t seed = 0;  // generated instances
+};
+
+// Ids and categories are checked here, in scenario order.
+std::vector<ObjectJob> PlanObjectJobs(const Scenario& scenario) {
+  std::vector<ObjectJob> jobs;
   std::set<std::string> ids;
   for (const ObjectSpec& spec : scenario.objects) {
     if (spec.kind == ObjectSpec::Kind::kGenerated) {
@@ -113,6 +116,28 @@ std::vector<RunObject> MaterializeObjects(const Scenario& scenario, int threads)
       }
       jobs.push_back({&spec, spec.mesh.id, 0});
     }
+  }
+  return jobs;
+}
+
+}  // namespace
+
+std::vector<std::string> PlanObjectIds(const Scenario& scenario) {
+  std::vector<std::string> ids;
+  for (const ObjectJob& job : PlanObjectJobs(scenario)) ids.push_back(job.id);
+  return ids;
+}
+
+std::vector<RunObject> MaterializeObjects(const Scenario& scenario, int threads,
+                                          const std::vector<int>* only) {
+  // Ids and categories are checked first, in scenario order; then every object is built on
+  // `threads` threads (each is independent, so the result does not depend on the count).
+  using Job = ObjectJob;
+  std::vector<Job> jobs = PlanObjectJobs(scenario);
+  if (only) {
+    std::vector<Job> chosen;
+    for (int position : *only) chosen.push_back(jobs.at(static_cast<size_t>(position)));
+    jobs = std::move(chosen);
   }
 
   std::vector<RunObject> objects(jobs.size());

@@ -8,6 +8,7 @@
 #include <set>
 #include <thread>
 
+#include "affordbench/core/error.h"
 #include "affordbench/core/files.h"
 #include "affordbench/core/stats.h"
 #include "affordbench/engine/engine.h"
@@ -56,35 +57,93 @@ void FillSpeedRatios(const Detections& detections, const TrialTimings& timings,
 
 }  // namespace
 
+std::vector<int> StaticShardObjects(int object_count, int index, int count) {
+  std::vector<int> positions;
+  for (int p = 0; p < object_count; ++p) {
+    if (p % count == index) positions.push_back(p);
+  }
+  return positions;
+}
+
+namespace {
+
+// Appends the measurements of one batch of objects to the run's.
+void AppendDetections(Detections& total, const Detections& part) {
+  auto append = [](std::vector<double>& to, const std::vector<double>& from) {
+    to.insert(to.end(), from.begin(), from.end());
+  };
+  append(total.detect_ms, part.detect_ms);
+  append(total.detect_cpu_ms, part.detect_cpu_ms);
+  append(total.calibration_wall_ms, part.calibration_wall_ms);
+  append(total.calibration_cpu_ms, part.calibration_cpu_ms);
+}
+
+// A store that already holds the run must hold the same shard (or, for a whole run, none).
+void CheckShardOfStore(const metrics::ResultsStore& store, int64_t run_id,
+                       const std::optional<metrics::ShardInfo>& shard) {
+  const std::optional<metrics::ShardInfo> stored = store.LoadRunShard(run_id);
+  auto name = [](const std::optional<metrics::ShardInfo>& s) {
+    return s ? s->scheme + " shard " + std::to_string(s->index) + "/" + std::to_string(s->count)
+             : std::string("a whole run");
+  };
+  if (stored) {
+    if (shard && stored->scheme == shard->scheme && stored->index == shard->index &&
+        stored->count == shard->count && stored->plan_objects == shard->plan_objects) {
+      return;
+    }
+  } else if (!shard || (store.TrialCount(run_id) == 0 && store.LoadObjectChecks(run_id).empty())) {
+    return;  // a whole run, or nothing of the run stored yet
+  }
+  throw InputError(store.path(), "run_shard",
+                   "holds " + name(stored) + " of this run; this is " + name(shard) +
+                       "; resume it with the same --shard (or mpirun -np), or use another --out");
+}
+
+}  // namespace
+
 RunSummary RunScenario(const Scenario& scenario, const RunOptions& options) {
   const auto start = std::chrono::steady_clock::now();
   RunSummary summary;
   summary.out_dir = options.out_dir.empty() ? scenario.out_dir : options.out_dir;
-  summary.store_path = summary.out_dir + "/results.sqlite";
+  summary.store_path =
+      options.store_path.empty() ? summary.out_dir + "/results.sqlite" : options.store_path;
+  summary.shard = options.shard;
   int threads = options.threads >= 0 ? options.threads : scenario.threads;
   if (threads <= 0) threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
 
-  // Everything that can fail on bad input happens before the store is touched.
+  // Everything that can fail on bad input happens before the store is touched (for a dynamic
+  // hand-out, an object's own mesh is read when it is handed out).
   const std::string scenario_text = ReadFileOrThrow(scenario.source);
   const std::string checkpoint_bytes = ReadFileOrThrow(scenario.model);
   const std::shared_ptr<const GripperModel> gripper =
       GripperModel::Load(GripperModel::DefaultUrdfPath());
-  std::vector<RunObject> objects = MaterializeObjects(scenario, threads);
-  summary.objects = static_cast<long>(objects.size());
-  summary.objects_with_warnings = ReportObjectChecks(scenario, objects, false);
-  MakeClouds(objects);
+  const std::vector<std::string> object_ids = PlanObjectIds(scenario);
+  auto materialize = [&](const std::vector<int>* only) {
+    std::vector<RunObject> objects = MaterializeObjects(scenario, threads, only);
+    summary.objects += static_cast<long>(objects.size());
+    summary.objects_with_warnings += ReportObjectChecks(scenario, objects, false);
+    MakeClouds(objects);
+    return objects;
+  };
+  std::vector<RunObject> first_objects;  // all objects, or the static shard's
+  std::vector<int> static_shard;
+  if (options.shard && !options.next_object) {
+    static_shard = StaticShardObjects(static_cast<int>(object_ids.size()), options.shard->index,
+                                      options.shard->count);
+  }
+  if (!options.next_object) first_objects = materialize(options.shard ? &static_shard : nullptr);
   // Detection runs on one LibTorch thread whatever `threads` is: a run's batches are small
   // (tens of poses), so OpenMP's second thread buys little on an idle machine and costs 10-100x
   // on a busy one (spin barriers; measured: quickstart median detect 29 s at 2 threads under
   // load vs 1.8 s at 1), and the poses (float reduction order) then never depend on `threads`.
   engine::SetNumThreads(1);
   const std::shared_ptr<engine::Model> model = engine::Model::Load(scenario.model);
-  const QueryPlan plan = PlanQueries(scenario, objects);
-  summary.pairs_skipped = plan.skipped;
 
   const metrics::RunInfo info = MakeRunInfo(scenario, scenario_text, checkpoint_bytes);
   const OpenedRun run = OpenRunStore(summary.store_path, info, options.resume);
   metrics::ResultsStore& store = *run.store;
+  CheckShardOfStore(store, run.run_id, options.shard);
+  if (options.shard) store.PutRunShard(run.run_id, *options.shard);
   metrics::RunReplayInfo replay;
   replay.gripper_hash = GripperHash(*gripper);
   replay.protocol_name = scenario.protocol.name;
@@ -92,33 +151,60 @@ RunSummary RunScenario(const Scenario& scenario, const RunOptions& options) {
   replay.fingerprint_json = summary.fingerprint_json = MachineFingerprintJson(info.bullet_version);
   replay.performance_json = "{}";
   store.PutRunReplay(run.run_id, replay);  // the digest once the run is complete
-  for (const RunObject& object : objects) {
-    store.PutObjectCheck(run.run_id, ObjectCheckRecordOf(object));
-    store.PutObjectAssetHash(run.run_id, object.id, object.asset_hash);
-  }
 
-  std::set<MapKey> stored;
-  for (const auto& map : store.LoadAffordanceMaps(run.run_id)) {
-    stored.insert({map.object_id, map.text});
-  }
-  const PosesByPair ground_truth =
-      VerifyGroundTruthPoses(scenario, objects, plan, *gripper, stored, threads, options.progress);
-  // Predicted maps and poses are stored before any trial runs: a resumed run trials them.
-  const Detections detections = DetectAffordances(*model, scenario, objects, plan, ground_truth,
-                                                  store, run.run_id, options.progress);
-  summary.detect_ms_median = Median(detections.detect_ms);
-
-  const std::vector<TrialJob> jobs = PlanTrials(scenario, objects, plan, detections.maps,
-                                                run.run_id, store.DoneTrialKeys(run.run_id));
-  const auto trials_start = std::chrono::steady_clock::now();
+  // The stages for a batch of objects (all of them in a whole run).
+  Detections detections;
   TrialTimings timings;
-  RunTrials(
-      *gripper, scenario.protocol, objects, jobs, run.run_id, threads,
-      [&store](const metrics::TrialRecord& record) { store.InsertTrial(record); }, options.progress,
-      &timings);
-  const double trial_seconds = SecondsSince(trials_start);
-  summary.trials_run_now = static_cast<long>(jobs.size());
-  summary.trials_per_s = trial_seconds > 0 ? jobs.size() / trial_seconds : 0.0;
+  double trial_seconds = 0;
+  auto run_objects = [&](const std::vector<RunObject>& objects) {
+    const QueryPlan plan = PlanQueries(scenario, objects);
+    summary.pairs_skipped += plan.skipped;
+    for (const RunObject& object : objects) {
+      store.PutObjectCheck(run.run_id, ObjectCheckRecordOf(object));
+      store.PutObjectAssetHash(run.run_id, object.id, object.asset_hash);
+    }
+    std::set<MapKey> stored;
+    for (const auto& map : store.LoadAffordanceMaps(run.run_id)) {
+      stored.insert({map.object_id, map.text});
+    }
+    const PosesByPair ground_truth = VerifyGroundTruthPoses(scenario, objects, plan, *gripper,
+                                                            stored, threads, options.progress);
+    // Predicted maps and poses are stored before any trial runs: a resumed run trials them.
+    const Detections part = DetectAffordances(*model, scenario, objects, plan, ground_truth,
+                                              store, run.run_id, options.progress);
+    AppendDetections(detections, part);
+    const std::vector<TrialJob> jobs = PlanTrials(scenario, objects, plan, part.maps, run.run_id,
+                                                  store.DoneTrialKeys(run.run_id));
+    const auto trials_start = std::chrono::steady_clock::now();
+    RunTrials(
+        *gripper, scenario.protocol, objects, jobs, run.run_id, threads,
+        [&store](const metrics::TrialRecord& record) { store.InsertTrial(record); },
+        options.progress, &timings);
+    trial_seconds += SecondsSince(trials_start);
+    summary.trials_run_now += static_cast<long>(jobs.size());
+    if (!options.shard) return;
+    // The shard's objects are finished: every sampled pose of every pair is stored.
+    for (int o = 0; o < static_cast<int>(objects.size()); ++o) {
+      int64_t trials = 0;
+      for (const QueryPair& pair : plan.pairs) {
+        if (pair.object != o) continue;
+        trials += static_cast<int64_t>(
+            part.maps.at({objects[o].id, scenario.queries[pair.query].text})
+                .predicted_poses.size());
+      }
+      store.PutShardObjectDone(run.run_id, objects[o].id, trials);
+    }
+  };
+  if (!options.next_object) {
+    run_objects(first_objects);
+  } else {
+    for (int position = options.next_object(); position >= 0; position = options.next_object()) {
+      const std::vector<int> only = {position};
+      run_objects(materialize(&only));
+    }
+  }
+  summary.detect_ms_median = Median(detections.detect_ms);
+  summary.trials_per_s = trial_seconds > 0 ? summary.trials_run_now / trial_seconds : 0.0;
   summary.trials_total = store.TrialCount(run.run_id);
   FillSpeedRatios(detections, timings, summary);
   replay.performance_json = summary.performance_json;
@@ -126,6 +212,10 @@ RunSummary RunScenario(const Scenario& scenario, const RunOptions& options) {
       metrics::RunDigest(store.LoadTrials(run.run_id), store.LoadAffordanceMaps(run.run_id),
                          store.LoadObjectClouds(run.run_id));
   store.PutRunReplay(run.run_id, replay);
+  if (options.shard) {  // the report is the merged run's
+    summary.wall_s = SecondsSince(start);
+    return summary;
+  }
 
   // The summary table comes from the same computation as the report.
   const metrics::Report report =

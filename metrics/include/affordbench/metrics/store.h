@@ -25,12 +25,22 @@ namespace affordbench::metrics {
 
 // Version 5: the schema in metrics/README.md (version 1, plus the crosscheck tables in 2, the
 // `object_checks` table in 3, the replay-digest tables run_replay, object_assets,
-// trial_digests in 4, and the functional tests' table trial_functions in 5). An older store is
+// trial_digests in 4, the functional tests' table trial_functions in 5, and the shard tables
+// run_shard and shard_objects in 6: `run --shard K/N` and MPI ranks). An older store is
 // read as before (no object checks; no digests: LoadTrials recomputes output digests from the
 // stored columns, LoadRunReplay is empty; every trial's function test off) and
 // upgraded in place (the new, empty tables) when opened for writing. A store written by a newer
 // binary (higher PRAGMA user_version) is refused with InputError rather than misread.
-inline constexpr int kStoreSchemaVersion = 5;
+inline constexpr int kStoreSchemaVersion = 6;
+
+// Schema v6: the store is one shard of a run (`run --shard K/N`, or one MPI rank's part of
+// `mpirun -np N affordbench run`), to be merged with the others (metrics/merge.h).
+struct ShardInfo {
+  std::string scheme;        // "static" (run --shard K/N) or "mpi" (rank K of N, dynamic hand-out)
+  int index = 0;             // K, 0-based
+  int count = 1;             // N
+  int64_t plan_objects = 0;  // objects of the whole run (every shard)
+};
 
 struct StoredCrosscheck {
   int64_t id = 0;
@@ -82,6 +92,18 @@ class ResultsStore {
   std::set<TrialKey> DoneTrialKeys(int64_t run_id) const;
   int64_t TrialCount(int64_t run_id) const;
 
+  // Many trials in one transaction (the merge); those whose key is already stored are skipped.
+  // Returns how many were inserted.
+  int64_t InsertTrials(const std::vector<TrialRecord>& trials);
+
+  // Shards (schema v6): the run's shard identity (nullopt: not a shard, or an older store), and
+  // the objects this shard has finished (every trial stored), with their trial counts. An object
+  // with an object_checks row but no done row was claimed and not finished (a killed rank).
+  void PutRunShard(int64_t run_id, const ShardInfo& shard);
+  std::optional<ShardInfo> LoadRunShard(int64_t run_id) const;
+  void PutShardObjectDone(int64_t run_id, const std::string& object_id, int64_t trials);
+  std::map<std::string, int64_t> LoadShardObjectsDone(int64_t run_id) const;
+
   // In key order; with their digests (an older store's trials: output digest recomputed, input
   // digest empty).
   std::vector<TrialRecord> LoadTrials(int64_t run_id) const;
@@ -115,6 +137,7 @@ class ResultsStore {
   bool has_object_checks_ = false;  // the table exists (version >= 3, or upgraded)
   bool has_replay_ = false;         // the schema-v4 tables exist (not in an older store read-only)
   bool has_functions_ = false;      // the schema-v5 table trial_functions exists
+  bool has_shards_ = false;         // the schema-v6 tables run_shard, shard_objects exist
   mutable std::mutex mutex_;
 };
 

@@ -11,8 +11,12 @@
 // are stored before any trial runs, so a resumed run re-uses them instead of re-sampling.
 #pragma once
 
+#include <functional>
+#include <optional>
 #include <string>
 #include <vector>
+
+#include "affordbench/metrics/store.h"
 
 #include "affordbench/runner/stages.h"
 #include "affordbench/sim/scenario.h"
@@ -26,7 +30,18 @@ struct RunOptions {
   bool resume = false;
   bool progress = true;
   bool report = true;  // write DIR/report/ (the scenario may also turn it off)
+  // A shard of the run (metrics/merge.h merges them): only some objects, into a store marked as
+  // shard `shard` (schema v6), without report or summary table. Without `next_object` the
+  // objects are the static partition: positions p of PlanObjectIds with p % count == index
+  // (`run --shard K/N`). With it (MPI's dynamic hand-out) the objects come one at a time: it
+  // returns the next position, or -1 when there is no more work.
+  std::optional<metrics::ShardInfo> shard;
+  std::function<int()> next_object;
+  std::string store_path;  // overrides DIR/results.sqlite (MPI ranks: DIR/shards/rank-K.sqlite)
 };
+
+/// The positions (in PlanObjectIds order) of shard `index` of `count`: p % count == index.
+std::vector<int> StaticShardObjects(int object_count, int index, int count);
 
 /// What a run did, for the summary table and `bench`.
 struct RunSummary {
@@ -56,6 +71,7 @@ struct RunSummary {
   double bullet_calibration_ms = 0;  // medians
   double matmul_calibration_ms = 0;
   std::string performance_json;  // all of the above as stored in run_replay
+  std::optional<metrics::ShardInfo> shard;  // a shard's run (no report, no table)
 };
 
 /// Runs (or, with options.resume, continues) the scenario. Throws InputError on bad input before

@@ -75,7 +75,14 @@ struct RunObject {
 /// Builds and checks (CheckObject) every scenario object (procedural instances, meshes) on
 /// `threads` threads; the result does not depend on the count. Throws InputError naming the
 /// scenario entry for an unknown category, a repeated id or a bad mesh.
-std::vector<RunObject> MaterializeObjects(const Scenario& scenario, int threads = 1);
+/// With `only`, just the objects at those positions of PlanObjectIds' order (a shard's; each
+/// object is built exactly as in the whole run: its seeds derive from its id).
+std::vector<RunObject> MaterializeObjects(const Scenario& scenario, int threads = 1,
+                                          const std::vector<int>* only = nullptr);
+
+/// The ids of every scenario object in run order (generated blocks expanded), without building
+/// any: what a shard plan partitions. Throws InputError like MaterializeObjects.
+std::vector<std::string> PlanObjectIds(const Scenario& scenario);
 
 // Prints every object's plausibility warnings (and with `verbose` its information notes) to
 // stderr, one line each; with the scenario's `strict`, throws InputError on the first object
