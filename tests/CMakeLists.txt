@@ -55,6 +55,9 @@ else()
   if(TARGET mujoco::mujoco)
     target_compile_definitions(cli_tests PRIVATE AFFORDBENCH_HAVE_MUJOCO=1)
   endif()
+  if(MPIEXEC_EXECUTABLE)  # the MPI tests skip visibly without mpirun or an MPI build
+    target_compile_definitions(cli_tests PRIVATE AFFORDBENCH_MPIEXEC="${MPIEXEC_EXECUTABLE}")
+  endif()
 endif()
 
 # The regression benchmark on the shipped model (scenarios/ci-smoke.yaml against its committed

@@ -85,8 +85,7 @@ void CheckSameRun(const Shard& a, const Shard& b) {
   }
   if (a.replay) {
     if (a.replay->gripper_hash != b.replay->gripper_hash) {
-      refuse("run_replay.gripper_hash", "gripper", a.replay->gripper_hash,
-             b.replay->gripper_hash);
+      refuse("run_replay.gripper_hash", "gripper", a.replay->gripper_hash, b.replay->gripper_hash);
     }
     if (a.replay->protocol_name != b.replay->protocol_name ||
         a.replay->physics_version != b.replay->physics_version) {
@@ -98,9 +97,9 @@ void CheckSameRun(const Shard& a, const Shard& b) {
   if (a.info.scheme != b.info.scheme || a.info.count != b.info.count) {
     throw InputError(b.path, "run_shard",
                      "is shard " + std::to_string(b.info.index) + "/" +
-                         std::to_string(b.info.count) + " (" + b.info.scheme + "), but " +
-                         a.path + " is of a partition into " + std::to_string(a.info.count) +
-                         " (" + a.info.scheme + ")");
+                         std::to_string(b.info.count) + " (" + b.info.scheme + "), but " + a.path +
+                         " is of a partition into " + std::to_string(a.info.count) + " (" +
+                         a.info.scheme + ")");
   }
 }
 
@@ -119,9 +118,9 @@ std::string MergedPerformance(const std::vector<Shard>& shards) {
     const double w = p.value("trials_measured", 0.0);
     weight += w;
     trials_per_s += p.value("trials_per_s", 0.0);
-    for (const char* key : {"detect_ms", "bullet_calibration_ms", "matmul_calibration_ms",
-                            "trial_cost_ratio", "trial_cpu_cost_ratio", "detect_cost_ratio",
-                            "detect_cpu_cost_ratio"}) {
+    for (const char* key :
+         {"detect_ms", "bullet_calibration_ms", "matmul_calibration_ms", "trial_cost_ratio",
+          "trial_cpu_cost_ratio", "detect_cost_ratio", "detect_cpu_cost_ratio"}) {
       sums[key] += w * p.value(key, 0.0);
     }
   }
@@ -180,8 +179,10 @@ MergeResult MergeShardStores(const std::vector<std::string>& shard_paths,
   }
   if (objects != first.info.plan_objects) {
     throw InputError(first.path, "run_shard.plan_objects",
-                     "the shards hold " + std::to_string(objects) + " finished objects; the run "
-                         "planned " + std::to_string(first.info.plan_objects));
+                     "the shards hold " + std::to_string(objects) +
+                         " finished objects; the run "
+                         "planned " +
+                         std::to_string(first.info.plan_objects));
   }
   if (fs::exists(out_path) && !options.replace) {
     throw InputError(out_path, "",
@@ -227,8 +228,8 @@ MergeResult MergeShardStores(const std::vector<std::string>& shard_paths,
         for (TrialRecord& t : trials) all_trials.push_back(std::move(t));
       }
       result.trials = static_cast<int64_t>(all_trials.size());
-      result.run_digest = RunDigest(std::move(all_trials), std::move(all_maps),
-                                    std::move(all_clouds));
+      result.run_digest =
+          RunDigest(std::move(all_trials), std::move(all_maps), std::move(all_clouds));
       if (first.replay) {
         RunReplayInfo replay = *first.replay;
         replay.run_digest = result.run_digest;
@@ -236,7 +237,8 @@ MergeResult MergeShardStores(const std::vector<std::string>& shard_paths,
         out.PutRunReplay(run_id, replay);
       }
     }  // closed: the WAL is checkpointed into the file
-    for (const char* suffix : {"-wal", "-shm"}) fs::remove(out_path + suffix);  // a replaced store's
+    for (const char* suffix : {"-wal", "-shm"})
+      fs::remove(out_path + suffix);  // a replaced store's
     fs::rename(partial, out_path);
   } catch (...) {
     for (const char* suffix : {"", "-wal", "-shm"}) fs::remove(partial + suffix);

@@ -50,8 +50,7 @@ void MergeAndReport(const std::vector<std::string>& stores, const std::string& o
     summary.report_dir = out_dir + "/report";
     runner::WriteRunReport(computed, summary.report_dir);
   }
-  summary.wall_s =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  summary.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   runner::PrintAffordanceTable(summary);
   std::printf("merged %d shards of run '%s': %lld objects, %lld trials in %.2f s (merge %.2f s)\n",
               merged.shards, merged.run_name.c_str(), static_cast<long long>(merged.objects),
@@ -66,10 +65,8 @@ void AddMergeCommand(CLI::App& app, int& exit_code) {
       "one results store equal to a single-process run (same trials and run digest), then print "
       "its table and write its report. Refuses shards of different scenarios, models, protocols "
       "or partitions, overlapping, missing or unfinished shards (exit 2)");
-  cmd->add_option("shards", args->shards, "shard folders (or their results.sqlite)")
-      ->required();
-  cmd->add_option("--out", args->out, "output folder for results.sqlite and report/")
-      ->required();
+  cmd->add_option("shards", args->shards, "shard folders (or their results.sqlite)")->required();
+  cmd->add_option("--out", args->out, "output folder for results.sqlite and report/")->required();
   cmd->add_flag("--no-report", args->no_report, "do not write DIR/report/");
   cmd->callback([args, &exit_code] {
     std::vector<std::string> stores;

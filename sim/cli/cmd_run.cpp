@@ -26,7 +26,7 @@ struct RunArgs {
   bool resume = false;
   bool no_report = false;
   bool quiet = false;
-  std::string shard;  // K/N (run only)
+  std::optional<std::string> shard;  // K/N (run only)
 };
 
 struct BenchArgs {
@@ -53,7 +53,8 @@ metrics::ShardInfo ParseShard(const std::string& text) {
       !number(text.substr(slash + 1), &n) || n < 1 || k >= n) {
     throw InputError("--shard", "",
                      "expected K/N with 0 <= K < N (shard K of N, counted from 0, e.g. "
-                     "--shard 0/4), got '" + text + "'");
+                     "--shard 0/4), got '" +
+                         text + "'");
   }
   metrics::ShardInfo shard;
   shard.scheme = "static";
@@ -64,7 +65,7 @@ metrics::ShardInfo ParseShard(const std::string& text) {
 
 runner::RunSummary Execute(const RunArgs& args) {
   std::optional<metrics::ShardInfo> shard;
-  if (!args.shard.empty()) shard = ParseShard(args.shard);  // before the scenario: cheap first
+  if (args.shard) shard = ParseShard(*args.shard);  // before the scenario: cheap first
   const Scenario scenario = LoadScenario(args.scenario);
   runner::RunOptions options;
   options.out_dir = args.out;
@@ -139,7 +140,7 @@ void AddRunCommands(CLI::App& app, int& exit_code) {
     const RunArgs& args = *run_args;
     const int launched = MpiLaunchSize();
     if (launched > 1) {
-      if (!args.shard.empty()) {
+      if (args.shard) {
         throw InputError("--shard", "",
                          "is for job arrays without MPI; under mpirun the ranks share the work "
                          "themselves (drop --shard)");
@@ -152,18 +153,19 @@ void AddRunCommands(CLI::App& app, int& exit_code) {
                              " processes would each run the whole scenario. Rebuild after "
                              "scripts/setup.sh, or use run --shard K/N and merge");
       }
-      exit_code = RunMpiJob({args.scenario, args.out, args.threads, args.resume, args.no_report,
-                             args.quiet});
+      exit_code = RunMpiJob(
+          {args.scenario, args.out, args.threads, args.resume, args.no_report, args.quiet});
       return;
     }
     const runner::RunSummary summary = Execute(args);
     if (summary.shard) {
       std::printf(
           "shard %d/%d of run: %ld objects, %ld trials (%ld run now, %.1f trials/s), %.1f s\n"
-          "shard store: %s\nmerge every shard: affordbench merge <the %d shard folders> --out DIR\n",
+          "shard store: %s\nmerge every shard: affordbench merge <the %d shard folders> --out "
+          "DIR\n",
           summary.shard->index, summary.shard->count, summary.objects, summary.trials_total,
-          summary.trials_run_now, summary.trials_per_s, summary.wall_s,
-          summary.store_path.c_str(), summary.shard->count);
+          summary.trials_run_now, summary.trials_per_s, summary.wall_s, summary.store_path.c_str(),
+          summary.shard->count);
     } else {
       runner::PrintAffordanceTable(summary);
     }

@@ -79,7 +79,7 @@ std::string ShardPath(const std::string& out_dir, int rank) {
 struct WorkQueue {
   std::mutex mutex;
   std::deque<int> open;
-  std::map<int, std::deque<int>> pinned;
+  std::map<int, std::deque<int> > pinned;
   int Next(int rank) {
     std::lock_guard<std::mutex> lock(mutex);
     std::deque<int>& mine = pinned[rank];

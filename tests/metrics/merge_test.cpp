@@ -85,8 +85,8 @@ TEST(Merge, TwoShardsMergeIntoTheWholeRun) {
   WriteRun(dir / "whole.sqlite", TestRun(), {"a", "bb", "ccc"}, std::nullopt);
   WriteRun(dir / "s0.sqlite", TestRun(), {"a", "ccc"}, Static(0, 2));
   WriteRun(dir / "s1.sqlite", TestRun(), {"bb"}, Static(1, 2));
-  const MergeResult merged = MergeShardStores({dir / "s1.sqlite", dir / "s0.sqlite"},
-                                              dir / "out/results.sqlite");
+  const MergeResult merged =
+      MergeShardStores({dir / "s1.sqlite", dir / "s0.sqlite"}, dir / "out/results.sqlite");
   EXPECT_EQ(merged.shards, 2);
   EXPECT_EQ(merged.objects, 3);
   EXPECT_EQ(merged.trials, 3 * kPoses);
@@ -212,8 +212,9 @@ TEST(Merge, ShardTablesRoundTripAndAVersion5StoreReadsAsAWholeRun) {
   // What a version-5 binary wrote: no shard tables.
   sqlite3* db = nullptr;
   ASSERT_EQ(sqlite3_open(path.c_str(), &db), SQLITE_OK);
-  ASSERT_EQ(sqlite3_exec(db, "DROP TABLE run_shard; DROP TABLE shard_objects; "
-                             "PRAGMA user_version = 5",
+  ASSERT_EQ(sqlite3_exec(db,
+                         "DROP TABLE run_shard; DROP TABLE shard_objects; "
+                         "PRAGMA user_version = 5",
                          nullptr, nullptr, nullptr),
             SQLITE_OK);
   sqlite3_close(db);

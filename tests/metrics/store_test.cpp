@@ -116,7 +116,7 @@ TEST(ResultsStore, CloudsAndMapsRoundTrip) {
 TEST(ResultsStore, FunctionalOutcomesRoundTripAndATrialWithoutTheTestReadsOff) {
   TempDir dir;
   ResultsStore store(dir / "r.sqlite");
-  EXPECT_EQ(testing::UserVersion(dir / "r.sqlite"), 5);
+  EXPECT_EQ(testing::UserVersion(dir / "r.sqlite"), kStoreSchemaVersion);
   const int64_t run = store.OpenRun(TestRun());
   TrialRecord pour = TestTrial(run, "mug_1", "pour", 0);
   pour.function_test = "pour";
@@ -196,7 +196,7 @@ TEST(ResultsStore, AVersion4StoreReadsWithEveryFunctionTestOff) {
     EXPECT_EQ(trials[0].output_digest, digest);
     EXPECT_EQ(trials[1].functional_outcome, kFunctionalPass);
   }
-  EXPECT_EQ(testing::UserVersion(path), 5);
+  EXPECT_EQ(testing::UserVersion(path), kStoreSchemaVersion);
 }
 
 TEST(ResultsStore, NewerSchemaVersionIsAClearInputError) {

@@ -6,15 +6,15 @@
 #include <set>
 
 #include "affordbench/core/error.h"
-#include "affordbench/core/parallel.h"
 #include "affordbench/core/files.h"
+#include "affordbench/core/parallel.h"
 #include "affordbench/core/random.h"
 #include "affordbench/core/sampling.h"
 #include "affordbench/metrics/digest.h"
 #include "affordbench/runner/stages.h"
 #include "affordbench/sim/grasp_sampler.h"
-#include "affordbench/sim/object_check.h"
 #include "affordbench/sim/gripper.h"
+#include "affordbench/sim/object_check.h"
 
 namespace affordbench::runner {
 namespace {

@@ -170,11 +170,11 @@ RunSummary RunScenario(const Scenario& scenario, const RunOptions& options) {
     const PosesByPair ground_truth = VerifyGroundTruthPoses(scenario, objects, plan, *gripper,
                                                             stored, threads, options.progress);
     // Predicted maps and poses are stored before any trial runs: a resumed run trials them.
-    const Detections part = DetectAffordances(*model, scenario, objects, plan, ground_truth,
-                                              store, run.run_id, options.progress);
+    const Detections part = DetectAffordances(*model, scenario, objects, plan, ground_truth, store,
+                                              run.run_id, options.progress);
     AppendDetections(detections, part);
-    const std::vector<TrialJob> jobs = PlanTrials(scenario, objects, plan, part.maps, run.run_id,
-                                                  store.DoneTrialKeys(run.run_id));
+    const std::vector<TrialJob> jobs =
+        PlanTrials(scenario, objects, plan, part.maps, run.run_id, store.DoneTrialKeys(run.run_id));
     const auto trials_start = std::chrono::steady_clock::now();
     RunTrials(
         *gripper, scenario.protocol, objects, jobs, run.run_id, threads,
@@ -188,9 +188,9 @@ RunSummary RunScenario(const Scenario& scenario, const RunOptions& options) {
       int64_t trials = 0;
       for (const QueryPair& pair : plan.pairs) {
         if (pair.object != o) continue;
-        trials += static_cast<int64_t>(
-            part.maps.at({objects[o].id, scenario.queries[pair.query].text})
-                .predicted_poses.size());
+        trials +=
+            static_cast<int64_t>(part.maps.at({objects[o].id, scenario.queries[pair.query].text})
+                                     .predicted_poses.size());
       }
       store.PutShardObjectDone(run.run_id, objects[o].id, trials);
     }

@@ -17,7 +17,6 @@
 #include <vector>
 
 #include "affordbench/metrics/store.h"
-
 #include "affordbench/runner/stages.h"
 #include "affordbench/sim/scenario.h"
 
@@ -70,7 +69,7 @@ struct RunSummary {
   double detect_cpu_cost_ratio = 0;  // the same on thread-CPU time
   double bullet_calibration_ms = 0;  // medians
   double matmul_calibration_ms = 0;
-  std::string performance_json;  // all of the above as stored in run_replay
+  std::string performance_json;             // all of the above as stored in run_replay
   std::optional<metrics::ShardInfo> shard;  // a shard's run (no report, no table)
 };
 
