@@ -225,7 +225,15 @@ MergeResult MergeShardStores(const std::vector<std::string>& shard_paths,
         std::vector<TrialRecord> trials = s.store->LoadTrials(s.run.id);
         for (TrialRecord& t : trials) t.key.run_id = run_id;
         out.InsertTrials(trials);
-        for (TrialRecord& t : trials) all_trials.push_back(std::move(t));
+        // The digest needs only each trial's key and digests: keep those, not the contacts
+        // (a million trials then take ~100 MB, not gigabytes).
+        for (TrialRecord& t : trials) {
+          TrialRecord key;
+          key.key = std::move(t.key);
+          key.input_digest = std::move(t.input_digest);
+          key.output_digest = std::move(t.output_digest);
+          all_trials.push_back(std::move(key));
+        }
       }
       result.trials = static_cast<int64_t>(all_trials.size());
       result.run_digest =
