@@ -1,6 +1,6 @@
 # The MPI scaling figure (scripts/mpi_scaling.sh, README "Running on a cluster"): a small run on
 # the shipped model, one process against mpirun -np 2 on the same machine. 8 procedural objects
-# (so 2 ranks get 4 each), 3 queries, 32 poses per pair: 768 trials, about a minute on one core.
+# (so 2 ranks get 4 each), 3 queries, 12 poses per pair: 228 trials (cut is asked of knives only).
 name: scaling
 seed: 23
 report: false
@@ -12,5 +12,5 @@ queries:
   - grasp
   - cut
   - {text: grip, ground_truth: grasp}
-poses_per_query: 32
+poses_per_query: 12
 sampler: {name: fast, guidance: 0.2}

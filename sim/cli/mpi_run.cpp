@@ -137,6 +137,13 @@ void PlanJob(const MpiRunRequest& request, const Scenario& scenario, const std::
     }
   }
   const std::string merged = out_dir + "/results.sqlite";
+  if (request.resume && fs::is_directory(out_dir, error)) {  // a merge killed with the job
+    for (const auto& entry : fs::directory_iterator(out_dir)) {
+      if (entry.path().filename().string().rfind("results.sqlite.partial-", 0) == 0) {
+        fs::remove(entry.path(), error);
+      }
+    }
+  }
   if (!request.resume && fs::exists(merged)) {
     throw InputError(merged, "",
                      "already exists; pass --resume to continue the job, or --out to write "
