@@ -202,9 +202,9 @@ MergeResult MergeShardStores(const std::vector<std::string>& shard_paths,
   try {
     {
       ResultsStore out(partial);
+      out.SetBulkLoad(true);  // a new private file: renamed into place only when complete
       RunInfo info = first.run.info;
       const int64_t run_id = out.OpenRun(info);
-      std::vector<TrialRecord> all_trials;
       std::vector<AffordanceMapRecord> all_maps;
       std::vector<ObjectCloudRecord> all_clouds;
       for (const Shard& s : shards) {
@@ -222,19 +222,11 @@ MergeResult MergeShardStores(const std::vector<std::string>& shard_paths,
           out.PutAffordanceMap(run_id, m);
           all_maps.push_back(std::move(m));
         }
-        std::vector<TrialRecord> trials = s.store->LoadTrials(s.run.id);
-        for (TrialRecord& t : trials) t.key.run_id = run_id;
-        out.InsertTrials(trials);
-        // The digest needs only each trial's key and digests: keep those, not the contacts
-        // (a million trials then take ~100 MB, not gigabytes).
-        for (TrialRecord& t : trials) {
-          TrialRecord key;
-          key.key = std::move(t.key);
-          key.input_digest = std::move(t.input_digest);
-          key.output_digest = std::move(t.output_digest);
-          all_trials.push_back(std::move(key));
-        }
+        // By SQL, shard to store (the merge's cost is the trials').
+        out.CopyTrialsFrom(s.path, s.run.id, run_id);
       }
+      // The digest needs only each trial's key and digests (~100 B a trial).
+      std::vector<TrialRecord> all_trials = out.LoadTrialDigests(run_id);
       result.trials = static_cast<int64_t>(all_trials.size());
       result.run_digest =
           RunDigest(std::move(all_trials), std::move(all_maps), std::move(all_clouds));
@@ -244,7 +236,8 @@ MergeResult MergeShardStores(const std::vector<std::string>& shard_paths,
         replay.performance_json = MergedPerformance(shards);
         out.PutRunReplay(run_id, replay);
       }
-    }  // closed: the WAL is checkpointed into the file
+      out.SetBulkLoad(false);  // the store's own journal mode again
+    }                          // closed: the WAL is checkpointed into the file
     for (const char* suffix : {"-wal", "-shm"})
       fs::remove(out_path + suffix);  // a replaced store's
     fs::rename(partial, out_path);

@@ -763,6 +763,104 @@ int64_t ResultsStore::InsertTrials(const std::vector<TrialRecord>& trials) {
   return inserted;
 }
 
+int64_t ResultsStore::CopyTrialsFrom(const std::string& from_path, int64_t from_run,
+                                     int64_t run_id) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (read_only_) throw InputError(path_, "", "store was opened read-only");
+  {
+    Stmt attach(db_, path_, "ATTACH DATABASE ? AS shard");
+    attach.Bind(1, from_path);
+    attach.Step();
+  }
+  struct Detach {
+    sqlite3* db;
+    ~Detach() { sqlite3_exec(db, "DETACH DATABASE shard", nullptr, nullptr, nullptr); }
+  } detach{db_};
+  bool shard_functions = false;
+  {
+    Stmt version(db_, path_, "PRAGMA shard.user_version");
+    if (!version.Step() || version.Int(0) < 4) {
+      throw InputError(from_path, "schema_version",
+                       "copying trials needs schema version 4 or newer");
+    }
+    Stmt f(db_, path_, "SELECT 1 FROM shard.sqlite_master WHERE name = 'trial_functions'");
+    shard_functions = f.Step();
+  }
+  Transaction tx(db_, path_);
+  int64_t offset = 0;
+  {
+    Stmt max(db_, path_, "SELECT coalesce(max(trial_id), 0) FROM main.trials");
+    if (max.Step()) offset = max.Int(0);
+  }
+  const char* kTrials =
+      "INSERT INTO main.trials(trial_id, run_id, object_id, category, affordance, kind, "
+      "pose_index, qx, qy, qz, qw, tx, ty, tz, outcome, spawn_penetration_m, "
+      "opening_after_close_m, object_translation_m, object_rotation_rad, sim_time_s, "
+      "wall_time_s, steps) SELECT trial_id + ?1, ?2, object_id, category, affordance, kind, "
+      "pose_index, qx, qy, qz, qw, tx, ty, tz, outcome, spawn_penetration_m, "
+      "opening_after_close_m, object_translation_m, object_rotation_rad, sim_time_s, "
+      "wall_time_s, steps FROM shard.trials WHERE run_id = ?3";
+  const char* kContacts =
+      "INSERT INTO main.contacts(trial_id, phase, seq, pad, px, py, pz, nx, ny, nz, impulse) "
+      "SELECT c.trial_id + ?1, c.phase, c.seq, c.pad, c.px, c.py, c.pz, c.nx, c.ny, c.nz, "
+      "c.impulse FROM shard.contacts c JOIN shard.trials t ON t.trial_id = c.trial_id WHERE "
+      "t.run_id = ?3 AND ?2 = ?2";
+  const char* kDigests =
+      "INSERT INTO main.trial_digests(trial_id, input_digest, output_digest) SELECT d.trial_id "
+      "+ ?1, d.input_digest, d.output_digest FROM shard.trial_digests d JOIN shard.trials t ON "
+      "t.trial_id = d.trial_id WHERE t.run_id = ?3 AND ?2 = ?2";
+  const char* kFunctions =
+      "INSERT INTO main.trial_functions(trial_id, function_test, functional_outcome, "
+      "function_clearance_m) SELECT f.trial_id + ?1, f.function_test, f.functional_outcome, "
+      "f.function_clearance_m FROM shard.trial_functions f JOIN shard.trials t ON t.trial_id = "
+      "f.trial_id WHERE t.run_id = ?3 AND ?2 = ?2";
+  int64_t copied = 0;
+  for (const char* sql : {kTrials, kContacts, kDigests, kFunctions}) {
+    if (sql == kFunctions && !shard_functions) continue;
+    Stmt s(db_, path_, sql);
+    s.Bind(1, offset).Bind(2, run_id).Bind(3, from_run);
+    if (s.StepRaw() != SQLITE_DONE) {
+      throw InputError(from_path, "trials",
+                       std::string("cannot copy its trials: ") + sqlite3_errmsg(db_) +
+                           " (a trial key stored twice?)");
+    }
+    if (sql == kTrials) copied = sqlite3_changes(db_);
+  }
+  tx.Commit();
+  return copied;
+}
+
+std::vector<TrialRecord> ResultsStore::LoadTrialDigests(int64_t run_id) const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  std::vector<TrialRecord> trials;
+  if (!has_replay_) throw InputError(path_, "trial_digests", "the store predates schema version 4");
+  Stmt s(db_, path_,
+         "SELECT t.object_id, t.affordance, t.pose_index, d.input_digest, d.output_digest FROM "
+         "trials t JOIN trial_digests d ON d.trial_id = t.trial_id WHERE t.run_id = ? ORDER BY "
+         "t.object_id, t.affordance, t.pose_index");
+  s.Bind(1, run_id);
+  while (s.Step()) {
+    TrialRecord t;
+    t.key = {run_id, s.Text(0), s.Text(1), static_cast<int>(s.Int(2))};
+    t.input_digest = s.Text(3);
+    t.output_digest = s.Text(4);
+    trials.push_back(std::move(t));
+  }
+  return trials;
+}
+
+void ResultsStore::SetBulkLoad(bool on) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (read_only_) throw InputError(path_, "", "store was opened read-only");
+  if (on) {
+    Exec("PRAGMA journal_mode = OFF");
+    Exec("PRAGMA synchronous = OFF");
+  } else {
+    Exec("PRAGMA journal_mode = WAL");
+    Exec("PRAGMA synchronous = NORMAL");
+  }
+}
+
 void ResultsStore::PutRunShard(int64_t run_id, const ShardInfo& shard) {
   std::lock_guard<std::mutex> lock(mutex_);
   if (read_only_) throw InputError(path_, "", "store was opened read-only");

@@ -96,6 +96,17 @@ class ResultsStore {
   // Returns how many were inserted.
   int64_t InsertTrials(const std::vector<TrialRecord>& trials);
 
+  // Copies every trial of run `from_run` of the store at `from_path` (schema v4 or newer) into
+  // run `run_id` with its contacts, digests and functional tests, in one transaction, by SQL
+  // (the merge: ~10x faster than InsertTrials). A key already stored here is an InputError and
+  // nothing is copied. Returns the number of trials copied.
+  int64_t CopyTrialsFrom(const std::string& from_path, int64_t from_run, int64_t run_id);
+  // For a new file nobody else reads, renamed into place only when complete (the merge's output):
+  // no journal, no syncs (a crash leaves a file that is thrown away). Off again: WAL + NORMAL.
+  void SetBulkLoad(bool on);
+  // Each trial's key and digests only (what RunDigest needs), in key order; schema v4 or newer.
+  std::vector<TrialRecord> LoadTrialDigests(int64_t run_id) const;
+
   // Shards (schema v6): the run's shard identity (nullopt: not a shard, or an older store), and
   // the objects this shard has finished (every trial stored), with their trial counts. An object
   // with an object_checks row but no done row was claimed and not finished (a killed rank).
