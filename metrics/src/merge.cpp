@@ -233,7 +233,7 @@ MergeResult MergeShardStores(const std::vector<std::string>& shard_paths,
       if (first.replay) {
         RunReplayInfo replay = *first.replay;
         replay.run_digest = result.run_digest;
-        replay.performance_json = MergedPerformance(shards);
+        replay.performance_json = result.performance_json = MergedPerformance(shards);
         out.PutRunReplay(run_id, replay);
       }
       out.SetBulkLoad(false);  // the store's own journal mode again

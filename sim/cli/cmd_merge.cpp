@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
+#include <nlohmann/json.hpp>
 
 #include "affordbench/core/error.h"
 #include "affordbench/metrics/merge.h"
@@ -46,6 +47,13 @@ void MergeAndReport(const std::vector<std::string>& stores, const std::string& o
   const metrics::Report computed =
       metrics::ComputeReport(metrics::LoadReportInputs(out_store, merged.run_name));
   summary.affordances = runner::SummariseRun(computed);
+  {  // the shards' speed (their trial-weighted means)
+    const nlohmann::json p = nlohmann::json::parse(merged.performance_json, nullptr, false);
+    if (p.is_object()) {
+      summary.trials_per_s = p.value("trials_per_s", 0.0);
+      summary.detect_ms_median = p.value("detect_ms", 0.0);
+    }
+  }
   if (report) {
     summary.report_dir = out_dir + "/report";
     runner::WriteRunReport(computed, summary.report_dir);

@@ -196,9 +196,14 @@ int RunMpiJob(const MpiRunRequest& request) {
     problem = e.what();
   }
   std::string agreed = rank == 0 ? problem : std::string();
-  Broadcast(agreed);
-  if (!agreed.empty() || !problem.empty()) {
-    if (rank == 0) std::fprintf(stderr, "affordbench: error: %s\n", agreed.c_str());
+  Broadcast(agreed);  // rank 0's message, if any, is the job's
+  int failed = problem.empty() ? 0 : 1, any_failed = 0;
+  MPI_Allreduce(&failed, &any_failed, 1, MPI_INT, MPI_MAX, MPI_COMM_WORLD);
+  if (any_failed) {
+    if (rank == 0 && failed) std::fprintf(stderr, "affordbench: error: %s\n", agreed.c_str());
+    if (rank != 0 && failed && agreed.empty()) {  // this rank alone (another file system?)
+      std::fprintf(stderr, "affordbench: error (rank %d): %s\n", rank, problem.c_str());
+    }
     MPI_Finalize();
     return kExitBadInput;
   }

@@ -22,7 +22,8 @@ struct MergeResult {
   int shards = 0;
   int64_t objects = 0;
   int64_t trials = 0;
-  std::string run_digest;  // RunDigest of the merged run
+  std::string run_digest;        // RunDigest of the merged run
+  std::string performance_json;  // as stored in its run_replay ("" without replay records)
 };
 
 // Merges the stores `shard_paths` (each a results.sqlite holding one shard of one run) into a
