@@ -171,6 +171,22 @@ CREATE TABLE IF NOT EXISTS trial_functions(
   function_clearance_m REAL);
 )SQL";
 
+// Version 6: shards of a run (metrics/merge.h), in tables of their own. A store without a
+// run_shard row is a whole run.
+constexpr const char* kShardSchema = R"SQL(
+CREATE TABLE IF NOT EXISTS run_shard(
+  run_id INTEGER PRIMARY KEY REFERENCES runs(run_id),
+  scheme TEXT NOT NULL CHECK(scheme IN ('static', 'mpi')),
+  shard_index INTEGER NOT NULL,
+  shard_count INTEGER NOT NULL,
+  plan_objects INTEGER NOT NULL);
+CREATE TABLE IF NOT EXISTS shard_objects(
+  run_id INTEGER NOT NULL REFERENCES runs(run_id),
+  object_id TEXT NOT NULL,
+  trials INTEGER NOT NULL,
+  PRIMARY KEY(run_id, object_id));
+)SQL";
+
 // A prepared statement with 1-based binds and 0-based column reads.
 class Stmt {
  public:
@@ -363,6 +379,7 @@ ResultsStore::ResultsStore(const std::string& path, Mode mode)
         if (version < 3) Exec(kObjectChecksSchema);
         if (version < 4) Exec(kReplaySchema);
         if (version < 5) Exec(kFunctionSchema);
+        if (version < 6) Exec(kShardSchema);
         Exec(("PRAGMA user_version = " + std::to_string(kStoreSchemaVersion)).c_str());
         tx.Commit();
         version = kStoreSchemaVersion;
@@ -373,6 +390,8 @@ ResultsStore::ResultsStore(const std::string& path, Mode mode)
     has_replay_ = replay.Step();
     Stmt functions(db_, path_, "SELECT 1 FROM sqlite_master WHERE name = 'trial_functions'");
     has_functions_ = functions.Step();
+    Stmt shards(db_, path_, "SELECT 1 FROM sqlite_master WHERE name = 'run_shard'");
+    has_shards_ = shards.Step();
   } catch (...) {
     sqlite3_close(db_);
     db_ = nullptr;
@@ -732,6 +751,160 @@ std::vector<TrialRecord> ResultsStore::LoadTrials(int64_t run_id) const {
     if (t.output_digest.empty()) t.output_digest = TrialOutputDigest(t);
   }
   return trials;
+}
+
+int64_t ResultsStore::InsertTrials(const std::vector<TrialRecord>& trials) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (read_only_) throw InputError(path_, "", "store was opened read-only");
+  Transaction tx(db_, path_);
+  int64_t inserted = 0;
+  for (const TrialRecord& t : trials) inserted += InsertTrialLocked(t);
+  tx.Commit();
+  return inserted;
+}
+
+int64_t ResultsStore::CopyTrialsFrom(const std::string& from_path, int64_t from_run,
+                                     int64_t run_id) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (read_only_) throw InputError(path_, "", "store was opened read-only");
+  {
+    Stmt attach(db_, path_, "ATTACH DATABASE ? AS shard");
+    attach.Bind(1, from_path);
+    attach.Step();
+  }
+  struct Detach {
+    sqlite3* db;
+    ~Detach() { sqlite3_exec(db, "DETACH DATABASE shard", nullptr, nullptr, nullptr); }
+  } detach{db_};
+  bool shard_functions = false;
+  {
+    Stmt version(db_, path_, "PRAGMA shard.user_version");
+    if (!version.Step() || version.Int(0) < 4) {
+      throw InputError(from_path, "schema_version",
+                       "copying trials needs schema version 4 or newer");
+    }
+    Stmt f(db_, path_, "SELECT 1 FROM shard.sqlite_master WHERE name = 'trial_functions'");
+    shard_functions = f.Step();
+  }
+  Transaction tx(db_, path_);
+  int64_t offset = 0;
+  {
+    Stmt max(db_, path_, "SELECT coalesce(max(trial_id), 0) FROM main.trials");
+    if (max.Step()) offset = max.Int(0);
+  }
+  const char* kTrials =
+      "INSERT INTO main.trials(trial_id, run_id, object_id, category, affordance, kind, "
+      "pose_index, qx, qy, qz, qw, tx, ty, tz, outcome, spawn_penetration_m, "
+      "opening_after_close_m, object_translation_m, object_rotation_rad, sim_time_s, "
+      "wall_time_s, steps) SELECT trial_id + ?1, ?2, object_id, category, affordance, kind, "
+      "pose_index, qx, qy, qz, qw, tx, ty, tz, outcome, spawn_penetration_m, "
+      "opening_after_close_m, object_translation_m, object_rotation_rad, sim_time_s, "
+      "wall_time_s, steps FROM shard.trials WHERE run_id = ?3";
+  const char* kContacts =
+      "INSERT INTO main.contacts(trial_id, phase, seq, pad, px, py, pz, nx, ny, nz, impulse) "
+      "SELECT c.trial_id + ?1, c.phase, c.seq, c.pad, c.px, c.py, c.pz, c.nx, c.ny, c.nz, "
+      "c.impulse FROM shard.contacts c JOIN shard.trials t ON t.trial_id = c.trial_id WHERE "
+      "t.run_id = ?3 AND ?2 = ?2";
+  const char* kDigests =
+      "INSERT INTO main.trial_digests(trial_id, input_digest, output_digest) SELECT d.trial_id "
+      "+ ?1, d.input_digest, d.output_digest FROM shard.trial_digests d JOIN shard.trials t ON "
+      "t.trial_id = d.trial_id WHERE t.run_id = ?3 AND ?2 = ?2";
+  const char* kFunctions =
+      "INSERT INTO main.trial_functions(trial_id, function_test, functional_outcome, "
+      "function_clearance_m) SELECT f.trial_id + ?1, f.function_test, f.functional_outcome, "
+      "f.function_clearance_m FROM shard.trial_functions f JOIN shard.trials t ON t.trial_id = "
+      "f.trial_id WHERE t.run_id = ?3 AND ?2 = ?2";
+  int64_t copied = 0;
+  for (const char* sql : {kTrials, kContacts, kDigests, kFunctions}) {
+    if (sql == kFunctions && !shard_functions) continue;
+    Stmt s(db_, path_, sql);
+    s.Bind(1, offset).Bind(2, run_id).Bind(3, from_run);
+    if (s.StepRaw() != SQLITE_DONE) {
+      throw InputError(from_path, "trials",
+                       std::string("cannot copy its trials: ") + sqlite3_errmsg(db_) +
+                           " (a trial key stored twice?)");
+    }
+    if (sql == kTrials) copied = sqlite3_changes(db_);
+  }
+  tx.Commit();
+  return copied;
+}
+
+std::vector<TrialRecord> ResultsStore::LoadTrialDigests(int64_t run_id) const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  std::vector<TrialRecord> trials;
+  if (!has_replay_) throw InputError(path_, "trial_digests", "the store predates schema version 4");
+  Stmt s(db_, path_,
+         "SELECT t.object_id, t.affordance, t.pose_index, d.input_digest, d.output_digest FROM "
+         "trials t JOIN trial_digests d ON d.trial_id = t.trial_id WHERE t.run_id = ? ORDER BY "
+         "t.object_id, t.affordance, t.pose_index");
+  s.Bind(1, run_id);
+  while (s.Step()) {
+    TrialRecord t;
+    t.key = {run_id, s.Text(0), s.Text(1), static_cast<int>(s.Int(2))};
+    t.input_digest = s.Text(3);
+    t.output_digest = s.Text(4);
+    trials.push_back(std::move(t));
+  }
+  return trials;
+}
+
+void ResultsStore::SetBulkLoad(bool on) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (read_only_) throw InputError(path_, "", "store was opened read-only");
+  if (on) {
+    Exec("PRAGMA journal_mode = OFF");
+    Exec("PRAGMA synchronous = OFF");
+  } else {
+    Exec("PRAGMA journal_mode = WAL");
+    Exec("PRAGMA synchronous = NORMAL");
+  }
+}
+
+void ResultsStore::PutRunShard(int64_t run_id, const ShardInfo& shard) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (read_only_) throw InputError(path_, "", "store was opened read-only");
+  Stmt s(db_, path_,
+         "INSERT OR REPLACE INTO run_shard(run_id, scheme, shard_index, shard_count, "
+         "plan_objects) VALUES (?,?,?,?,?)");
+  s.Bind(1, run_id).Bind(2, shard.scheme).Bind(3, static_cast<int64_t>(shard.index));
+  s.Bind(4, static_cast<int64_t>(shard.count)).Bind(5, shard.plan_objects);
+  s.Step();
+}
+
+std::optional<ShardInfo> ResultsStore::LoadRunShard(int64_t run_id) const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (!has_shards_) return std::nullopt;
+  Stmt s(db_, path_,
+         "SELECT scheme, shard_index, shard_count, plan_objects FROM run_shard WHERE run_id = ?");
+  s.Bind(1, run_id);
+  if (!s.Step()) return std::nullopt;
+  ShardInfo shard;
+  shard.scheme = s.Text(0);
+  shard.index = static_cast<int>(s.Int(1));
+  shard.count = static_cast<int>(s.Int(2));
+  shard.plan_objects = s.Int(3);
+  return shard;
+}
+
+void ResultsStore::PutShardObjectDone(int64_t run_id, const std::string& object_id,
+                                      int64_t trials) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (read_only_) throw InputError(path_, "", "store was opened read-only");
+  Stmt s(db_, path_,
+         "INSERT OR REPLACE INTO shard_objects(run_id, object_id, trials) VALUES (?,?,?)");
+  s.Bind(1, run_id).Bind(2, object_id).Bind(3, trials);
+  s.Step();
+}
+
+std::map<std::string, int64_t> ResultsStore::LoadShardObjectsDone(int64_t run_id) const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  std::map<std::string, int64_t> done;
+  if (!has_shards_) return done;
+  Stmt s(db_, path_, "SELECT object_id, trials FROM shard_objects WHERE run_id = ?");
+  s.Bind(1, run_id);
+  while (s.Step()) done[s.Text(0)] = s.Int(1);
+  return done;
 }
 
 void ResultsStore::PutRunReplay(int64_t run_id, const RunReplayInfo& info) {
