@@ -32,8 +32,10 @@ affordbench_sim_component(affordbench_sim_dataset dataset
   PRIVATE deps_bullet nlohmann_json::nlohmann_json)
 affordbench_sim_component(affordbench_sim_scenario scenario
   PUBLIC affordbench_sim_physics PRIVATE yaml-cpp)
+# The depth camera thins its points with PCL's voxel grid (pcl_filters, not in deps_pcl).
+find_library(PCL_filters_LIBRARY pcl_filters REQUIRED)
 affordbench_sim_component(affordbench_sim_render render
-  PUBLIC affordbench_sim_objects PRIVATE PkgConfig::OSMESA PNG::PNG)
+  PUBLIC affordbench_sim_objects PRIVATE PkgConfig::OSMESA PNG::PNG deps_pcl ${PCL_filters_LIBRARY})
 
 # The MuJoCo referee: always a library, with the MuJoCo trial or, in a build without MuJoCo,
 # functions that say so (MujocoAvailable() false).

@@ -10,44 +10,12 @@
 
 #include "affordbench/core/error.h"
 #include "affordbench/core/robotiq_2f85.h"
+#include "offscreen.h"
 
 namespace affordbench::render {
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
-
-std::mutex& RenderMutex() {
-  static std::mutex m;
-  return m;
-}
-
-// OSMesa context + colour buffer, released on scope exit.
-class OffscreenContext {
- public:
-  OffscreenContext(int width, int height) : buffer_(static_cast<size_t>(width) * height * 4) {
-    const int attribs[] = {OSMESA_FORMAT,
-                           OSMESA_RGBA,
-                           OSMESA_DEPTH_BITS,
-                           24,
-                           OSMESA_PROFILE,
-                           OSMESA_COMPAT_PROFILE,
-                           0};
-    context_ = OSMesaCreateContextAttribs(attribs, nullptr);
-    if (!context_) throw std::runtime_error("render: OSMesaCreateContextAttribs failed");
-    if (!OSMesaMakeCurrent(context_, buffer_.data(), GL_UNSIGNED_BYTE, width, height)) {
-      OSMesaDestroyContext(context_);
-      throw std::runtime_error("render: OSMesaMakeCurrent failed");
-    }
-  }
-  ~OffscreenContext() { OSMesaDestroyContext(context_); }
-  OffscreenContext(const OffscreenContext&) = delete;
-  OffscreenContext& operator=(const OffscreenContext&) = delete;
-  const std::vector<uint8_t>& buffer() const { return buffer_; }
-
- private:
-  std::vector<uint8_t> buffer_;  // (height x width x 4) RGBA, rows bottom-up
-  OSMesaContext context_ = nullptr;
-};
 
 // Column-major 4x4 for glLoadMatrixd.
 using Mat4 = Eigen::Matrix<double, 4, 4, Eigen::ColMajor>;
