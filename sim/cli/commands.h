@@ -65,5 +65,6 @@ struct MpiRunRequest {
 int MpiLaunchSize();
 bool MpiBuilt();
 int RunMpiJob(const MpiRunRequest& request);  // the exit code
+void AddViewCommand(CLI::App& app, int& exit_code);        // view (cmd_view.cpp)
 
 }  // namespace affordbench::cli

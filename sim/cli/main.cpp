@@ -72,6 +72,7 @@ int main(int argc, char** argv) {
   affordbench::cli::AddRunCommands(app, exit_code);
   affordbench::cli::AddCrosscheckCommand(app, exit_code);
   affordbench::cli::AddMergeCommand(app, exit_code);
+  affordbench::cli::AddViewCommand(app, exit_code);
 
   try {
     app.parse(argc, argv);
