@@ -184,6 +184,7 @@ class Parser {
       s.protocol = ParseProtocol(top.Take("protocol"), source_);
     }
 
+    if (top.Has("view")) s.views = ParseViews(top.Take("view"), "view");
     ParseObjects(top, &s);
     ParseQueries(top, &s);
     top.Finish();
@@ -253,9 +254,105 @@ class Parser {
         }
         m.Finish();
       }
+      if (item.Has("view")) spec.views = ParseViews(item.Take("view"), path + ".view");
       item.Finish();
       s->objects.push_back(std::move(spec));
     }
+  }
+
+  // `view`: full, one camera mapping, or a non-empty list of them (names unique).
+  std::vector<ViewSpec> ParseViews(const YAML::Node& node, const std::string& path) {
+    std::vector<ViewSpec> views;
+    if (node.IsSequence()) {
+      if (node.size() == 0) {
+        Fail(node, path, "expected full, a camera mapping or a non-empty list of them");
+      }
+      for (size_t i = 0; i < node.size(); ++i) {
+        views.push_back(ParseView(node[i], path + "[" + std::to_string(i) + "]", i));
+      }
+    } else {
+      views.push_back(ParseView(node, path, 0));
+    }
+    std::set<std::string> names;
+    for (size_t i = 0; i < views.size(); ++i) {
+      if (!names.insert(views[i].name).second) {
+        Fail(
+            node.IsSequence() ? node[i] : node, path,
+            "view '" + views[i].name + "' repeats; give each view of a sweep its own pose or name");
+      }
+    }
+    return views;
+  }
+
+  ViewSpec ParseView(const YAML::Node& node, const std::string& path, size_t index) {
+    ViewSpec v;
+    if (node.IsScalar()) {
+      if (node.Scalar() != "full") {
+        Fail(node, path,
+             "expected full or {camera: d435, azimuth_deg, elevation_deg, distance_m, noise}, "
+             "got '" +
+                 node.Scalar() + "'");
+      }
+      return v;
+    }
+    if (!node.IsMap()) {
+      Fail(node, path, "expected full or a camera mapping, got " + StrictMap::Describe(node));
+    }
+    StrictMap m(node, path, source_);
+    v.full = false;
+    v.camera = m.String("camera", "d435");
+    if (v.camera != "d435")
+      m.Fail(m.Take("camera"), path + ".camera", "expected d435, got '" + v.camera + "'");
+    v.azimuth_deg = m.Number("azimuth_deg", 0.0, -3600.0, 3600.0);
+    v.elevation_deg = m.Number("elevation_deg", 30.0, -90.0, 90.0);
+    v.distance_m = m.Number("distance_m", 0.5, 0.01, 100.0);
+    v.noise = m.Bool("noise", false);
+    if (m.Has("X_OC")) {
+      const YAML::Node x = m.Take("X_OC");
+      if (!x.IsSequence() || x.size() != 7) {
+        m.Fail(x, path + ".X_OC",
+               "expected [qx, qy, qz, qw, tx, ty, tz] (7 numbers, scalar last, metres)");
+      }
+      for (int k = 0; k < 7; ++k) {
+        double value = 0;
+        if (!x[k].IsScalar() || !YAML::convert<double>::decode(x[k], value) ||
+            !std::isfinite(value)) {
+          m.Fail(x[k], path + ".X_OC", "expected 7 finite numbers [qx, qy, qz, qw, tx, ty, tz]");
+        }
+        v.X_OC[k] = value;
+      }
+      const double q = std::sqrt(v.X_OC[0] * v.X_OC[0] + v.X_OC[1] * v.X_OC[1] +
+                                 v.X_OC[2] * v.X_OC[2] + v.X_OC[3] * v.X_OC[3]);
+      if (!(q > 1e-9)) m.Fail(x, path + ".X_OC", "the quaternion must not be zero");
+      v.has_X_OC = true;
+      if (m.Has("azimuth_deg") || m.Has("elevation_deg") || m.Has("distance_m")) {
+        m.Fail(x, path + ".X_OC",
+               "give either X_OC or azimuth_deg/elevation_deg/distance_m, not both");
+      }
+    }
+    char name[96];
+    if (v.has_X_OC) {
+      std::snprintf(name, sizeof(name), "%s_xoc%zu%s", v.camera.c_str(), index,
+                    v.noise ? "_noise" : "");
+    } else {
+      std::snprintf(name, sizeof(name), "%s_az%g_el%g_d%g%s", v.camera.c_str(), v.azimuth_deg,
+                    v.elevation_deg, v.distance_m, v.noise ? "_noise" : "");
+    }
+    v.name = m.String("name", name);
+    if (v.name.empty() || v.name == "full" || v.name.find_first_of("/@ ") != std::string::npos) {
+      m.Fail(m.Take("name"), path + ".name",
+             "expected a non-empty name other than full, without '/', '@' or spaces");
+    }
+    m.Finish();
+    return v;
+  }
+
+  [[noreturn]] void Fail(const YAML::Node& at, const std::string& key_path,
+                         const std::string& problem) const {
+    const YAML::Mark mark = at.Mark();
+    const std::string where =
+        mark.line >= 0 ? source_ + ":" + std::to_string(mark.line + 1) : source_;
+    throw InputError(where, key_path, problem);
   }
 
   void ParseQueries(StrictMap& top, Scenario* s) {

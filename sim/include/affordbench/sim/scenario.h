@@ -4,6 +4,7 @@
 // key path (e.g. "scenarios/x.yaml:7: objects[1].mesh.scale: expected a number > 0, got -1").
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -33,12 +34,28 @@ struct MeshObjectSpec {
   std::string category;        // free text for grouping; defaults to "mesh"
 };
 
+/// What the engine is shown of an object (`view`): the full 2048-point cloud (today's default)
+/// or a partial view of a virtual depth camera (sim/depth_camera.h). Plain data: the runner
+/// renders it.
+struct ViewSpec {
+  bool full = true;
+  std::string camera = "d435";  // the only camera model so far
+  double azimuth_deg = 0.0;     // about +z of O, from +x
+  double elevation_deg = 30.0;  // above the xy plane of O
+  double distance_m = 0.5;      // from the centre of the object's bounds
+  bool noise = false;           // the D435 noise model (seeded per object and view)
+  bool has_X_OC = false;        // `X_OC` given: the camera pose instead of the orbit
+  std::array<double, 7> X_OC{0, 0, 0, 1, 0, 0, 0};  // [qx,qy,qz,qw,tx,ty,tz], scalar last
+  std::string name = "full";  // "full", or `name`, or d435_az<a>_el<e>_d<d>[_noise] / d435_xoc<i>
+};
+
 /// One `objects` entry: generated instances or a mesh.
 struct ObjectSpec {
   enum class Kind { kGenerated, kMesh };
   Kind kind = Kind::kGenerated;
   GeneratedObjectsSpec generated;
   MeshObjectSpec mesh;
+  std::vector<ViewSpec> views;  // `view` of this entry; empty: the scenario's
   std::string where;  // "file:line objects[i]", for errors found later (e.g. unknown category)
 };
 
@@ -70,6 +87,9 @@ struct Scenario {
   int threads = 0;    // 0: all cores
   std::string model;  // checkpoint path (default: the shipped model)
   std::vector<ObjectSpec> objects;
+  /// `view`: the views every object is run under (a list sweeps them; each (object, view) is
+  /// its own run object, id "<object>@<view name>" unless the view is full). Default: full.
+  std::vector<ViewSpec> views{ViewSpec{}};
   std::vector<QuerySpec> queries;
   int poses_per_query = 8;
   /// Antipodal candidates per (labelled object, ground-truth affordance) that the dataset
