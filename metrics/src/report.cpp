@@ -6,10 +6,12 @@
 #include <map>
 #include <memory>
 #include <nlohmann/json.hpp>
+#include <set>
 #include <sstream>
 
 #include "affordbench/core/error.h"
 #include "affordbench/core/files.h"
+#include "affordbench/core/stats.h"
 
 namespace affordbench::metrics {
 namespace {
@@ -424,6 +426,7 @@ ReportInputs LoadReportInputs(const std::string& store_path, const std::string& 
   in.clouds = store.LoadObjectClouds(in.run.id);
   in.maps = store.LoadAffordanceMaps(in.run.id);
   in.object_checks = store.LoadObjectChecks(in.run.id);
+  in.views = store.LoadObjectViews(in.run.id);
   return in;
 }
 
@@ -438,12 +441,42 @@ Report ComputeReport(ReportInputs inputs) {
   for (const AffordanceMapRecord& m : in.maps) maps[{m.object_id, m.text}] = &m;
   const CloudIndex no_cloud({});
   static const std::vector<uint8_t> kNone;
+  // Partial views: the full labelled cloud of each view object, per (object, text) its labels.
+  struct ViewTruth {
+    const CloudIndex* index = nullptr;
+    const ViewLabelsRecord* labels = nullptr;
+  };
+  std::map<std::string, std::unique_ptr<CloudIndex>> view_index;
+  std::map<std::pair<std::string, std::string>, ViewTruth> view_truth;
+  std::map<std::string, const ObjectViewRecord*> view_of;
+  for (const ObjectViewRecord& v : in.views) {
+    view_of[v.object_id] = &v;
+    if (v.gt_points.empty()) continue;
+    const CloudIndex* idx =
+        (view_index[v.object_id] = std::make_unique<CloudIndex>(v.gt_points)).get();
+    for (const ViewLabelsRecord& l : v.gt_labels) view_truth[{v.object_id, l.text}] = {idx, &l};
+  }
   for (const TrialRecord& t : in.trials) {
     CheckedTrial ct;
     ct.trial = &t;
     auto ci = index.find(t.key.object_id);
     auto mi = maps.find({t.key.object_id, t.key.affordance});
-    if (ci != index.end() && mi != maps.end()) {
+    auto vi = view_truth.find({t.key.object_id, t.key.affordance});
+    if (ci != index.end() && mi != maps.end() && vi != view_truth.end()) {
+      // A partial view: the predicted region on the cloud the engine saw, the ground truth on
+      // the full labelled cloud (the pads may touch what the camera did not see).
+      try {
+        const ContactCheck pred =
+            CheckContacts(t.contacts_after_close, *ci->second, mi->second->predicted, kNone, kNone);
+        ct.check = CheckContacts(t.contacts_after_close, *vi->second.index, kNone,
+                                 vi->second.labels->grasp_region, vi->second.labels->region);
+        ct.check.share_in_pred = pred.share_in_pred;
+        ct.check.both_pads_in_pred = pred.both_pads_in_pred;
+        ct.check.agreement.reset();  // the two regions are over different clouds
+      } catch (const InputError& e) {
+        throw InputError(in.store_path, "object_views." + t.key.object_id, e.what());
+      }
+    } else if (ci != index.end() && mi != maps.end()) {
       try {
         ct.check = CheckContacts(t.contacts_after_close, *ci->second, mi->second->predicted,
                                  mi->second->gt_grasp_region, mi->second->gt_region);
@@ -480,6 +513,74 @@ Report ComputeReport(ReportInputs inputs) {
   }
   for (const auto& [text, same] : same_regions) {
     if (same) r.grasp_region_is_region.insert(text);
+  }
+  if (!in.views.empty()) {
+    auto view_name = [&](const std::string& object_id) {
+      auto it = view_of.find(object_id);
+      return it == view_of.end() ? std::string("full") : it->second->view;
+    };
+    std::map<std::string, std::vector<CheckedTrial>> trials_of;
+    std::map<std::string, std::vector<MaskPair>> masks_of;
+    std::map<std::string, std::set<std::string>> objects_of;
+    std::map<std::string, std::vector<double>> seen_of, render_of;
+    for (const CheckedTrial& ct : r.checked) {
+      trials_of[view_name(ct.trial->key.object_id)].push_back(ct);
+    }
+    for (const AffordanceMapRecord& m : in.maps) {
+      const std::string v = view_name(m.object_id);
+      objects_of[v].insert(m.object_id);
+      if (!m.gt_region.empty() && m.gt_region.size() == m.predicted.size()) {
+        masks_of[v].push_back({m.text, m.predicted, m.gt_region});
+      }
+    }
+    for (const ObjectViewRecord& v : in.views) {
+      seen_of[v.view].push_back(static_cast<double>(v.seen_points));
+      render_of[v.view].push_back(v.render_ms);
+    }
+    std::vector<std::string> names;
+    if (trials_of.count("full") || objects_of.count("full")) names.push_back("full");
+    std::set<std::string> partial;
+    for (const auto& [name, trials] : trials_of) {
+      if (name != "full") partial.insert(name);
+    }
+    for (const auto& [name, objects] : objects_of) {
+      if (name != "full") partial.insert(name);
+    }
+    names.insert(names.end(), partial.begin(), partial.end());
+    const bool pooled = partial.size() > 1;
+    if (pooled) names.push_back("partial (pooled)");
+    for (const std::string& name : names) {
+      ViewStats vs;
+      vs.view = name;
+      std::vector<CheckedTrial> trials;
+      std::vector<MaskPair> masks;
+      std::vector<double> seen, render;
+      const std::set<std::string> members =
+          name == "partial (pooled)" ? partial : std::set<std::string>{name};
+      for (const std::string& m : members) {
+        trials.insert(trials.end(), trials_of[m].begin(), trials_of[m].end());
+        masks.insert(masks.end(), masks_of[m].begin(), masks_of[m].end());
+        seen.insert(seen.end(), seen_of[m].begin(), seen_of[m].end());
+        render.insert(render.end(), render_of[m].begin(), render_of[m].end());
+        vs.objects += static_cast<int64_t>(objects_of[m].size());
+      }
+      vs.stats = Aggregate(name, trials);
+      vs.by_category = AggregateBy(GroupBy::kCategory, trials);
+      vs.affordance = ComputeAffordanceMetrics(masks);
+      if (!seen.empty()) vs.seen_points_median = Median(seen);
+      if (!render.empty()) vs.render_ms_median = Median(render);
+      r.by_view.push_back(std::move(vs));
+    }
+    if (!r.by_view.empty() && r.by_view.front().view == "full") {
+      const GroupStats& full = r.by_view.front().stats;
+      for (ViewStats& vs : r.by_view) {
+        if (vs.view == "full" || !full.success.rate || !vs.stats.success.rate) continue;
+        vs.success_drop = *full.success.rate - *vs.stats.success.rate;
+        if (full.consistent_success.rate && vs.stats.consistent_success.rate) {
+          vs.consistent_drop = *full.consistent_success.rate - *vs.stats.consistent_success.rate;
+        }
+      }
+    }
   }
   return r;
 }
@@ -552,6 +653,34 @@ std::string ReportJson(const Report& r) {
     }
   }
   j["objects_with_warnings"] = ObjectsWithWarnings(r.inputs.object_checks);
+  if (!r.by_view.empty()) {
+    j["views"] = json::array();
+    for (const ViewStats& v : r.by_view) {
+      json jv = GroupJson(v.stats, "view", r.function_enabled);
+      jv["objects"] = v.objects;
+      jv["miou_texts"] = Opt(v.affordance.miou_texts);
+      jv["map_pairs"] = v.affordance.pairs;
+      jv["seen_points_median"] = Opt(v.seen_points_median);
+      jv["render_ms_median"] = Opt(v.render_ms_median);
+      jv["success_drop_vs_full"] = Opt(v.success_drop);
+      jv["consistent_drop_vs_full"] = Opt(v.consistent_drop);
+      jv["categories"] = json::array();
+      for (const GroupStats& g : v.by_category) {
+        jv["categories"].push_back(GroupJson(g, "category", r.function_enabled));
+      }
+      j["views"].push_back(std::move(jv));
+    }
+    j["object_views"] = json::array();
+    for (const ObjectViewRecord& v : r.inputs.views) {
+      j["object_views"].push_back({{"object", v.object_id},
+                                   {"base_object", v.base_object_id},
+                                   {"view", v.view},
+                                   {"camera", json::parse(v.view_json, nullptr, false)},
+                                   {"seen_points", v.seen_points},
+                                   {"distinct_points", v.distinct_points},
+                                   {"render_ms", v.render_ms}});
+    }
+  }
 
   json a = {{"pairs", r.affordance.pairs},
             {"acc", Opt(r.affordance.acc)},
@@ -691,6 +820,39 @@ std::string SummaryMarkdown(const Report& r) {
   }
   s << "## Per category\n\n";
   table(r.by_category, "category");
+  if (!r.by_view.empty()) {
+    s << "## Per view\n\nWhat the engine was shown: the full cloud, or a virtual D435's partial "
+         "view (consistent success judged on the full labelled cloud; map IoU on the view's "
+         "cloud, labelled from the nearest full-cloud point). Drop = full minus the view, in "
+         "points.\n\n";
+    s << "| view | objects | trials | success | 95% | consistent | 95% | map mIoU | drop "
+         "(success) | drop (consistent) | seen points (median) | render ms (median) |\n";
+    s << "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n";
+    auto points = [](const std::optional<double>& d) {
+      return d ? Fixed(100 * *d, 1) : std::string("-");
+    };
+    for (const ViewStats& v : r.by_view) {
+      const GroupStats& g = v.stats;
+      s << "| " << MdEscape(v.view) << " | " << v.objects << " | " << g.trials << " | "
+        << Percent(g.success.rate) << " | " << Interval(g.success) << " | "
+        << Percent(g.consistent_success.rate) << " | " << Interval(g.consistent_success) << " | "
+        << Percent(v.affordance.miou_texts) << " | " << points(v.success_drop) << " | "
+        << points(v.consistent_drop) << " | "
+        << (v.seen_points_median ? Fixed(*v.seen_points_median, 0) : "-") << " | "
+        << (v.render_ms_median ? Fixed(*v.render_ms_median, 0) : "-") << " |\n";
+    }
+    s << "\n### Per view and category\n\n| view | category | trials | success | 95% | "
+         "consistent | 95% |\n|---|---|---:|---:|---:|---:|---:|\n";
+    for (const ViewStats& v : r.by_view) {
+      for (const GroupStats& g : v.by_category) {
+        s << "| " << MdEscape(v.view) << " | " << MdEscape(g.name) << " | " << g.trials << " | "
+          << Percent(g.success.rate) << " | " << Interval(g.success) << " | "
+          << Percent(g.consistent_success.rate) << " | " << Interval(g.consistent_success)
+          << " |\n";
+      }
+    }
+    s << "\n";
+  }
   const std::vector<ObjectCheckRecord>& checks = r.inputs.object_checks;
   if (!checks.empty()) {
     s << "## Objects\n\nHull fit: share of surface samples more than "
@@ -780,6 +942,35 @@ std::string ReportHtml(const Report& r, const std::vector<Picture>& pictures) {
   h << "<section id='categories'><h2>Per category</h2>"
     << RateChartSvg(r.by_category, r.function_enabled)
     << GroupTableHtml(r.by_category, "category", false, r.function_enabled) << "</section>";
+  if (!r.by_view.empty()) {
+    std::vector<GroupStats> views;
+    for (const ViewStats& v : r.by_view) views.push_back(v.stats);
+    h << "<section id='views'><h2>Per view</h2>" << RateChartSvg(views, r.function_enabled)
+      << GroupTableHtml(views, "view", false, r.function_enabled)
+      << "<div class='scroll'><table><thead><tr><th>view</th><th>objects</th><th>map "
+         "mIoU</th><th>drop in success</th><th>drop in consistent success</th><th>seen points "
+         "(median)</th><th>render ms (median)</th></tr></thead><tbody>";
+    auto points = [](const std::optional<double>& d) {
+      return d ? Fixed(100 * *d, 1) + " pts" : std::string("-");
+    };
+    for (const ViewStats& v : r.by_view) {
+      h << "<tr><td class='name'>" << HtmlEscape(v.view) << "</td><td>" << v.objects << "</td><td>"
+        << Percent(v.affordance.miou_texts) << "</td><td>" << points(v.success_drop) << "</td><td>"
+        << points(v.consistent_drop) << "</td><td>"
+        << (v.seen_points_median ? Fixed(*v.seen_points_median, 0) : "-") << "</td><td>"
+        << (v.render_ms_median ? Fixed(*v.render_ms_median, 0) : "-") << "</td></tr>";
+    }
+    h << "</tbody></table></div>";
+    for (const ViewStats& v : r.by_view) {
+      h << "<h3>" << HtmlEscape(v.view) << ", per category</h3>"
+        << GroupTableHtml(v.by_category, "category", false, r.function_enabled);
+    }
+    h << "<p class='note'>What the engine was shown: the full cloud, or a virtual RealSense "
+         "D435's partial view (sim/src/render/README.md, \"Depth camera\"). Consistent success "
+         "is judged on the full labelled cloud; map IoU on the view's own cloud, labelled from "
+         "the nearest full-cloud point. Drop = the full view's rate minus the view's.</p>"
+         "</section>";
+  }
 
   const std::vector<ObjectCheckRecord>& checks = r.inputs.object_checks;
   if (!checks.empty()) {

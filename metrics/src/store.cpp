@@ -187,6 +187,31 @@ CREATE TABLE IF NOT EXISTS shard_objects(
   PRIMARY KEY(run_id, object_id));
 )SQL";
 
+// Version 7: partial views (a virtual depth camera's cloud instead of the full one): which run
+// object is a view of which object, the camera, how much it saw, and the full labelled cloud
+// its trials' contacts are judged against. Objects without a row were shown the full cloud.
+constexpr const char* kViewSchema = R"SQL(
+CREATE TABLE IF NOT EXISTS object_views(
+  run_id INTEGER NOT NULL REFERENCES runs(run_id),
+  object_id TEXT NOT NULL,
+  base_object_id TEXT NOT NULL,
+  view TEXT NOT NULL,
+  view_json TEXT NOT NULL,
+  seen_points INTEGER NOT NULL,
+  distinct_points INTEGER NOT NULL,
+  render_ms REAL NOT NULL,
+  n_gt_points INTEGER NOT NULL,
+  gt_points BLOB NOT NULL,
+  PRIMARY KEY(run_id, object_id));
+CREATE TABLE IF NOT EXISTS object_view_labels(
+  run_id INTEGER NOT NULL REFERENCES runs(run_id),
+  object_id TEXT NOT NULL,
+  text TEXT NOT NULL,
+  gt_region BLOB NOT NULL,
+  gt_grasp_region BLOB NOT NULL,
+  PRIMARY KEY(run_id, object_id, text));
+)SQL";
+
 // A prepared statement with 1-based binds and 0-based column reads.
 class Stmt {
  public:
@@ -380,6 +405,7 @@ ResultsStore::ResultsStore(const std::string& path, Mode mode)
         if (version < 4) Exec(kReplaySchema);
         if (version < 5) Exec(kFunctionSchema);
         if (version < 6) Exec(kShardSchema);
+        if (version < 7) Exec(kViewSchema);
         Exec(("PRAGMA user_version = " + std::to_string(kStoreSchemaVersion)).c_str());
         tx.Commit();
         version = kStoreSchemaVersion;
@@ -392,6 +418,8 @@ ResultsStore::ResultsStore(const std::string& path, Mode mode)
     has_functions_ = functions.Step();
     Stmt shards(db_, path_, "SELECT 1 FROM sqlite_master WHERE name = 'run_shard'");
     has_shards_ = shards.Step();
+    Stmt views(db_, path_, "SELECT 1 FROM sqlite_master WHERE name = 'object_views'");
+    has_views_ = views.Step();
   } catch (...) {
     sqlite3_close(db_);
     db_ = nullptr;
@@ -935,6 +963,89 @@ std::optional<RunReplayInfo> ResultsStore::LoadRunReplay(int64_t run_id) const {
   info.run_digest = s.Text(4);
   info.performance_json = s.Text(5);
   return info;
+}
+
+void ResultsStore::PutObjectView(int64_t run_id, const ObjectViewRecord& v) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (read_only_) throw InputError(path_, "", "store was opened read-only");
+  for (const ViewLabelsRecord& l : v.gt_labels) {
+    if (l.region.size() != v.gt_points.size() || l.grasp_region.size() != v.gt_points.size()) {
+      throw InputError(path_, "object_view_labels." + v.object_id + "." + l.text,
+                       "labels must have one value per ground-truth point");
+    }
+  }
+  Transaction tx(db_, path_);
+  const std::vector<float> flat = FlattenPoints(v.gt_points);
+  Stmt s(db_, path_,
+         "INSERT OR REPLACE INTO object_views(run_id, object_id, base_object_id, view, "
+         "view_json, seen_points, distinct_points, render_ms, n_gt_points, gt_points) VALUES "
+         "(?,?,?,?,?,?,?,?,?,?)");
+  s.Bind(1, run_id).Bind(2, v.object_id).Bind(3, v.base_object_id).Bind(4, v.view);
+  s.Bind(5, v.view_json).Bind(6, v.seen_points).Bind(7, v.distinct_points).Bind(8, v.render_ms);
+  s.Bind(9, static_cast<int64_t>(v.gt_points.size()));
+  s.BindBlob(10, flat.data(), flat.size() * sizeof(float));
+  s.Step();
+  Stmt d(db_, path_, "DELETE FROM object_view_labels WHERE run_id = ? AND object_id = ?");
+  d.Bind(1, run_id).Bind(2, v.object_id);
+  d.Step();
+  Stmt l(db_, path_,
+         "INSERT INTO object_view_labels(run_id, object_id, text, gt_region, gt_grasp_region) "
+         "VALUES (?,?,?,?,?)");
+  for (const ViewLabelsRecord& label : v.gt_labels) {
+    l.Reset();
+    l.Bind(1, run_id).Bind(2, v.object_id).Bind(3, label.text);
+    l.BindBlob(4, label.region.data(), label.region.size());
+    l.BindBlob(5, label.grasp_region.data(), label.grasp_region.size());
+    l.Step();
+  }
+  tx.Commit();
+}
+
+std::vector<ObjectViewRecord> ResultsStore::LoadObjectViews(int64_t run_id) const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  std::vector<ObjectViewRecord> views;
+  if (!has_views_) return views;  // an older store opened read-only
+  Stmt s(db_, path_,
+         "SELECT object_id, base_object_id, view, view_json, seen_points, distinct_points, "
+         "render_ms, n_gt_points, gt_points FROM object_views WHERE run_id = ? ORDER BY "
+         "object_id");
+  s.Bind(1, run_id);
+  Stmt l(db_, path_,
+         "SELECT text, gt_region, gt_grasp_region FROM object_view_labels WHERE run_id = ? AND "
+         "object_id = ? ORDER BY text");
+  while (s.Step()) {
+    ObjectViewRecord v;
+    v.object_id = s.Text(0);
+    v.base_object_id = s.Text(1);
+    v.view = s.Text(2);
+    v.view_json = s.Text(3);
+    v.seen_points = s.Int(4);
+    v.distinct_points = s.Int(5);
+    v.render_ms = s.Real(6);
+    const std::vector<float> flat = s.Blob<float>(8);
+    if (static_cast<int64_t>(flat.size()) != 3 * s.Int(7)) {
+      throw InputError(
+          path_, "object_views." + v.object_id + ".gt_points",
+          "blob holds " + std::to_string(flat.size()) + " floats; expected 3 x n_gt_points");
+    }
+    v.gt_points.resize(flat.size() / 3);
+    for (size_t i = 0; i < v.gt_points.size(); ++i) {
+      v.gt_points[i] = Eigen::Vector3f(flat[3 * i], flat[3 * i + 1], flat[3 * i + 2]);
+    }
+    l.Reset();
+    l.Bind(1, run_id).Bind(2, v.object_id);
+    while (l.Step()) {
+      ViewLabelsRecord label{l.Text(0), l.Blob<uint8_t>(1), l.Blob<uint8_t>(2)};
+      if (label.region.size() != v.gt_points.size() ||
+          label.grasp_region.size() != v.gt_points.size()) {
+        throw InputError(path_, "object_view_labels." + v.object_id + "." + label.text,
+                         "labels must have one value per ground-truth point");
+      }
+      v.gt_labels.push_back(std::move(label));
+    }
+    views.push_back(std::move(v));
+  }
+  return views;
 }
 
 void ResultsStore::PutObjectAssetHash(int64_t run_id, const std::string& object_id,

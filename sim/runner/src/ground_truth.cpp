@@ -36,19 +36,20 @@ std::map<std::string, std::vector<Pose7>> VerifyObject(const RunObject& object,
   // A generated object's candidates start on the samples its cloud was thinned from (MakeClouds'
   // seed), as the builder's do.
   const SurfaceSamples dense = SampleSurface(solid, kDenseSamples, object.cloud_seed);
-  const metrics::CloudIndex index(object.cloud.points);
+  const LabelledCloud& cloud = object.TruthCloud();  // a partial view's: the full cloud
+  const metrics::CloudIndex index(cloud.points);
   std::map<std::string, std::vector<Pose7>> poses;
   for (int k : affordances) {
     // Each affordance gets its own candidates, started on its grasp region: a small region (a
     // mug's handle) would otherwise get few of a shared budget.
-    const AffordanceLabels& affordance = object.cloud.affordances[k];
+    const AffordanceLabels& affordance = cloud.affordances[k];
     const std::vector<uint8_t> preferred = GraspRegionSamples(index, affordance, dense);
     const std::vector<GraspCandidate> sampled = SampleAntipodalCandidates(
         solid, dense, gripper, candidates,
         DeriveSeed(object.cloud_seed, {HashString("gt poses"), HashString(affordance.text)}),
         AntipodalOptions{}, nullptr, &preferred);
     const VerifiedCandidates verified =
-        VerifyCandidates(sampled, object.asset, object.cloud, gripper, protocol,
+        VerifyCandidates(sampled, object.asset, cloud, gripper, protocol,
                          DatasetBuildOptions{}.contact_tolerance_m, threads);
     std::vector<Pose7>& out = poses[affordance.text];
     for (int i : verified.affordance_poses.at(affordance.text)) {
@@ -75,16 +76,26 @@ PosesByPair VerifyGroundTruthPoses(const Scenario& scenario, const std::vector<R
     todo[pair.object].push_back(&pair);
   }
   ProgressBar bar("ground truth", count, "objects", progress);
+  // The views of one object share its ground truth (same asset, full cloud and seeds, so the
+  // same poses): verified once per (object, affordances).
+  std::map<std::pair<std::string, std::set<int>>, std::map<std::string, std::vector<Pose7>>> done;
   for (size_t o = 0; o < objects.size(); ++o) {
     if (todo[o].empty()) continue;
     const RunObject& object = objects[o];
     std::set<int> affordances;
     for (const QueryPair* pair : todo[o]) affordances.insert(pair->gt_affordance);
-    const std::map<std::string, std::vector<Pose7>> verified = VerifyObject(
-        object, affordances, gripper, scenario.protocol, scenario.ground_truth_candidates, threads);
+    const std::string base = object.base_id.empty() ? object.id : object.base_id;
+    auto cached = done.find({base, affordances});
+    if (cached == done.end()) {
+      cached = done.emplace(std::make_pair(base, affordances),
+                            VerifyObject(object, affordances, gripper, scenario.protocol,
+                                         scenario.ground_truth_candidates, threads))
+                   .first;
+    }
+    const std::map<std::string, std::vector<Pose7>>& verified = cached->second;
     for (const QueryPair* pair : todo[o]) {
       out[{object.id, scenario.queries[pair->query].text}] =
-          verified.at(object.cloud.affordances[pair->gt_affordance].text);
+          verified.at(object.TruthCloud().affordances[pair->gt_affordance].text);
     }
     bar.Advance();
   }

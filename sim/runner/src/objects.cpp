@@ -3,6 +3,7 @@
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
+#include <nlohmann/json.hpp>
 #include <set>
 
 #include "affordbench/core/error.h"
@@ -12,6 +13,7 @@
 #include "affordbench/core/sampling.h"
 #include "affordbench/metrics/digest.h"
 #include "affordbench/runner/stages.h"
+#include "affordbench/sim/depth_camera.h"
 #include "affordbench/sim/grasp_sampler.h"
 #include "affordbench/sim/gripper.h"
 #include "affordbench/sim/object_check.h"
@@ -146,6 +148,8 @@ std::vector<RunObject> MaterializeObjects(const Scenario& scenario, int threads,
     const ObjectSpec& spec = *job.spec;
     RunObject& object = objects[j];
     object.id = job.id;
+    object.views = spec.views.empty() ? scenario.views : spec.views;
+    object.where = spec.where + " (" + job.id + ")";
     if (spec.kind == ObjectSpec::Kind::kGenerated) {
       object.category = spec.generated.category;
       object.source = "generated " + spec.generated.category;
@@ -250,6 +254,117 @@ void MakeClouds(std::vector<RunObject>& objects) {
       object.labelled = false;
     }
   }
+}
+
+namespace {
+
+Eigen::Isometry3d ViewPose(const ViewSpec& v) {
+  return PoseFromXyzwXyz(v.X_OC, "view " + v.name + " X_OC");
+}
+
+// The camera of a view as the store records it.
+std::string ViewJson(const RunObject& object) {
+  const ViewSpec& v = object.view;
+  const render::DepthIntrinsics k = render::D435Depth640x480();
+  const render::DepthNoise noise;
+  const Eigen::Quaterniond q(object.X_OC.linear());
+  const Eigen::Vector3d t = object.X_OC.translation();
+  nlohmann::json j = {{"camera", v.camera},
+                      {"intrinsics",
+                       {{"width", k.width},
+                        {"height", k.height},
+                        {"fx", k.fx},
+                        {"fy", k.fy},
+                        {"cx", k.cx},
+                        {"cy", k.cy},
+                        {"min_depth_m", k.min_depth_m},
+                        {"max_depth_m", k.max_depth_m}}},
+                      {"X_OC", {q.x(), q.y(), q.z(), q.w(), t.x(), t.y(), t.z()}},
+                      {"noise", v.noise},
+                      {"points", kCloudPoints},
+                      {"voxel_m", 0.001}};
+  if (v.has_X_OC) {
+    j["pose"] = "X_OC";
+  } else {
+    j["pose"] = "orbit";
+    j["azimuth_deg"] = v.azimuth_deg;
+    j["elevation_deg"] = v.elevation_deg;
+    j["distance_m"] = v.distance_m;
+  }
+  if (v.noise) {
+    j["noise_model"] = {{"depth_sigma_per_m", noise.depth_sigma_per_m},
+                        {"edge_dropout", noise.edge_dropout},
+                        {"edge_step_m", noise.edge_step_m}};
+  }
+  return j.dump();
+}
+
+}  // namespace
+
+std::vector<RunObject> ExpandViews(std::vector<RunObject> objects) {
+  std::vector<RunObject> out;
+  for (RunObject& object : objects) {
+    const std::vector<ViewSpec> views =
+        object.views.empty() ? std::vector<ViewSpec>{ViewSpec{}} : object.views;
+    for (size_t k = 0; k < views.size(); ++k) {
+      const ViewSpec& v = views[k];
+      if (v.full) {
+        RunObject full = k + 1 == views.size() ? std::move(object) : object;
+        full.view = v;
+        out.push_back(std::move(full));
+        continue;
+      }
+      const bool last = k + 1 == views.size();
+      RunObject partial = last ? std::move(object) : object;
+      // `object` may be moved from now: read everything from `partial`.
+      render::PartialViewOptions options;
+      options.n_points = kCloudPoints;
+      options.voxel_m = 0.001;
+      options.pose.azimuth_deg = v.azimuth_deg;
+      options.pose.elevation_deg = v.elevation_deg;
+      options.pose.distance_m = v.distance_m;
+      if (v.has_X_OC) options.pose.X_OC = ViewPose(v);
+      options.noise.enabled = v.noise;
+      options.noise.seed =
+          DeriveSeed(partial.cloud_seed, {HashString("view noise"), HashString(v.name)});
+      options.seed =
+          DeriveSeed(partial.cloud_seed, {HashString("view refill"), HashString(v.name)});
+      options.where = partial.where + " view " + v.name;
+      const render::PartialView seen = render::RenderPartialView(partial.asset.mesh, options);
+      partial.base_id = partial.id;
+      partial.id = partial.id + "@" + v.name;
+      partial.view = v;
+      partial.seen_points = seen.seen_points;
+      partial.distinct_points = seen.distinct_points;
+      partial.render_ms = seen.render_ms;
+      partial.X_OC = seen.X_OC;
+      partial.full_cloud = std::move(partial.cloud);
+      partial.cloud = render::TransferLabels(partial.full_cloud, seen.points);
+      partial.labelled = partial.labelled && !partial.cloud.affordances.empty();
+      out.push_back(std::move(partial));
+    }
+  }
+  return out;
+}
+
+metrics::ObjectViewRecord ObjectViewRecordOf(const RunObject& object,
+                                             const std::map<std::string, int>& gt_of_text) {
+  metrics::ObjectViewRecord r;
+  r.object_id = object.id;
+  r.base_object_id = object.base_id;
+  r.view = object.view.name;
+  r.view_json = ViewJson(object);
+  r.seen_points = object.seen_points;
+  r.distinct_points = object.distinct_points;
+  r.render_ms = object.render_ms;
+  if (!object.labelled) return r;
+  r.gt_points = object.full_cloud.points;
+  for (const auto& [text, k] : gt_of_text) {
+    if (k < 0 || k >= static_cast<int>(object.full_cloud.affordances.size())) continue;
+    const AffordanceLabels& a = object.full_cloud.affordances[k];
+    r.gt_labels.push_back({text, a.region, a.grasp_region});
+  }
+  return r;
 }
 
 }  // namespace affordbench::runner

@@ -30,7 +30,9 @@ std::string ParentFolder(const std::string& path) {
 
 }  // namespace
 
-std::string ScenarioHash(const std::string& scenario_text) { return Hex(HashString(scenario_text)); }
+std::string ScenarioHash(const std::string& scenario_text) {
+  return Hex(HashString(scenario_text));
+}
 
 metrics::RunInfo MakeRunInfo(const Scenario& scenario, const std::string& scenario_text,
                              const std::string& checkpoint_bytes) {

@@ -123,7 +123,7 @@ RunSummary RunScenario(const Scenario& scenario, const RunOptions& options) {
     summary.objects += static_cast<long>(objects.size());
     summary.objects_with_warnings += ReportObjectChecks(scenario, objects, false);
     MakeClouds(objects);
-    return objects;
+    return ExpandViews(std::move(objects));  // one object per (object, view)
   };
   std::vector<RunObject> first_objects;  // all objects, or the static shard's
   std::vector<int> static_shard;
@@ -159,9 +159,17 @@ RunSummary RunScenario(const Scenario& scenario, const RunOptions& options) {
   auto run_objects = [&](const std::vector<RunObject>& objects) {
     const QueryPlan plan = PlanQueries(scenario, objects);
     summary.pairs_skipped += plan.skipped;
-    for (const RunObject& object : objects) {
+    std::vector<std::map<std::string, int>> gt_of_text(objects.size());
+    for (const QueryPair& pair : plan.pairs) {
+      gt_of_text[pair.object][scenario.queries[pair.query].text] = pair.gt_affordance;
+    }
+    for (size_t o = 0; o < objects.size(); ++o) {
+      const RunObject& object = objects[o];
       store.PutObjectCheck(run.run_id, ObjectCheckRecordOf(object));
       store.PutObjectAssetHash(run.run_id, object.id, object.asset_hash);
+      if (!object.view.full) {
+        store.PutObjectView(run.run_id, ObjectViewRecordOf(object, gt_of_text[o]));
+      }
     }
     std::set<MapKey> stored;
     for (const auto& map : store.LoadAffordanceMaps(run.run_id)) {
@@ -221,6 +229,7 @@ RunSummary RunScenario(const Scenario& scenario, const RunOptions& options) {
   const metrics::Report report =
       metrics::ComputeReport(metrics::LoadReportInputs(summary.store_path, scenario.name));
   summary.affordances = SummariseRun(report);
+  summary.views = SummariseViews(report);
   if (options.report && scenario.report) {
     summary.report_dir = summary.out_dir + "/report";
     WriteRunReport(report, summary.report_dir);
@@ -244,6 +253,33 @@ void PrintAffordanceTable(const RunSummary& summary) {
     return std::string(text);
   };
   std::string why;  // why functional tests failed, per affordance
+  std::string view_table;
+  if (!summary.views.empty()) {
+    char line[320];
+    std::snprintf(line, sizeof(line), "\n%-28s %7s %7s  %-22s  %-22s  %-8s %-12s %s\n", "view",
+                  "objects", "trials", "success [95% CI]", "consistent [95% CI]", "map IoU",
+                  "drop (pts)", "seen points");
+    view_table += line;
+    for (const ViewRow& v : summary.views) {
+      char iou[16] = "-", drop[16] = "-", seen[24] = "-";
+      if (v.map_iou >= 0) std::snprintf(iou, sizeof(iou), "%5.1f%%", 100 * v.map_iou);
+      if (v.has_drop) std::snprintf(drop, sizeof(drop), "%+.1f", 100 * v.success_drop);
+      if (v.seen_points_median >= 0) {
+        std::snprintf(seen, sizeof(seen), "%.0f", v.seen_points_median);
+      }
+      const auto pct = [](long k, long n, double lo, double hi) {
+        char text[64];
+        std::snprintf(text, sizeof(text), "%5.1f%% [%4.1f, %5.1f]", 100.0 * k / std::max(1L, n),
+                      100 * lo, 100 * hi);
+        return std::string(text);
+      };
+      std::snprintf(
+          line, sizeof(line), "%-28s %7ld %7ld  %-22s  %-22s  %-8s %-12s %s\n", v.view.c_str(),
+          v.objects, v.trials, pct(v.successes, v.trials, v.success_lo, v.success_hi).c_str(),
+          pct(v.consistent, v.trials, v.consistent_lo, v.consistent_hi).c_str(), iou, drop, seen);
+      view_table += line;
+    }
+  }
   for (const AffordanceRow& row : summary.affordances) {
     const std::string success = rate(row.successes, row.trials, row.success_lo, row.success_hi);
     const std::string consistent =
@@ -275,6 +311,7 @@ void PrintAffordanceTable(const RunSummary& summary) {
         "ground-truth region):\n%s",
         why.c_str());
   }
+  std::printf("%s", view_table.c_str());
   std::printf("\n%ld trials (%ld run now, %.1f trials/s), median detect %.0f ms, %.1f s in total\n",
               summary.trials_total, summary.trials_run_now, summary.trials_per_s,
               summary.detect_ms_median, summary.wall_s);

@@ -34,4 +34,27 @@ std::vector<AffordanceRow> SummariseRun(const metrics::Report& report) {
   return rows;
 }
 
+std::vector<ViewRow> SummariseViews(const metrics::Report& report) {
+  std::vector<ViewRow> rows;
+  for (const metrics::ViewStats& v : report.by_view) {
+    ViewRow row;
+    row.view = v.view;
+    row.objects = v.objects;
+    row.trials = v.stats.trials;
+    row.successes = v.stats.success.k;
+    row.consistent = v.stats.consistent_success.k;
+    row.success_lo = v.stats.success.lo;
+    row.success_hi = v.stats.success.hi;
+    row.consistent_lo = v.stats.consistent_success.lo;
+    row.consistent_hi = v.stats.consistent_success.hi;
+    if (v.affordance.miou_texts) row.map_iou = *v.affordance.miou_texts;
+    row.has_drop = v.success_drop.has_value();
+    row.success_drop = v.success_drop.value_or(0);
+    row.seen_points_median = v.seen_points_median.value_or(-1);
+    row.render_ms_median = v.render_ms_median.value_or(-1);
+    rows.push_back(row);
+  }
+  return rows;
+}
+
 }  // namespace affordbench::runner

@@ -53,7 +53,7 @@ std::map<TaskKey, FunctionTask> FunctionTasks(const std::vector<RunObject>& obje
     if (tasks.count(key)) continue;
     FunctionTask& task = tasks[key];
     task.kind = kind;
-    const LabelledCloud& cloud = objects[job.object].cloud;
+    const LabelledCloud& cloud = objects[job.object].TruthCloud();  // full, whatever the view
     if (job.gt_affordance < 0 || job.gt_affordance >= static_cast<int>(cloud.affordances.size())) {
       continue;  // no ground truth: no region, not tested
     }

@@ -127,6 +127,29 @@ struct AffordanceMapRecord {
   std::vector<Pose7> predicted_poses;    // every sampled X_OG (trialled or not)
 };
 
+/// What a run object is a partial view of (store schema v6, table object_views; metrics/README.md
+/// §4): the engine saw `object_id`'s cloud, which a virtual depth camera took of
+/// `base_object_id`. A run object without a record was shown its full cloud (every object of a
+/// store older than v6). The ground truth of its trials' contacts is the full labelled cloud
+/// (`gt_points` and, per text, `gt_labels`): a pad on the side the camera did not see is still
+/// on the handle.
+struct ViewLabelsRecord {
+  std::string text;
+  std::vector<uint8_t> region;        // (gt_points) 0/1
+  std::vector<uint8_t> grasp_region;  // (gt_points) 0/1
+};
+struct ObjectViewRecord {
+  std::string object_id;        // the run object (e.g. "mug_s0_00@d435_az30_el20_d0.5")
+  std::string base_object_id;   // the object it is a view of
+  std::string view;             // the view's name
+  std::string view_json;        // camera model, intrinsics, X_OC, noise (JSON text)
+  int64_t seen_points = 0;      // depth pixels on the object (after noise)
+  int64_t distinct_points = 0;  // distinct points of the engine's cloud (fewer: refilled)
+  double render_ms = 0.0;       // render + noise + back-projection + thinning, wall
+  std::vector<Eigen::Vector3f> gt_points;   // the full labelled cloud, O frame (may be empty)
+  std::vector<ViewLabelsRecord> gt_labels;  // per ground-truth text, over gt_points
+};
+
 // How an object was loaded and how well its collision hulls fit it (sim's ObjectCheck, which
 // defines the shares; the runner converts). One per object of a run.
 struct ObjectNoteRecord {

@@ -16,8 +16,8 @@
 namespace affordbench::metrics {
 
 /// report.json's "version": 2 replaced affordance_metrics.miou (pair-weighted) by miou_texts (the
-/// paper's mean over texts) and miou_pairs.
-inline constexpr int kReportFormatVersion = 2;
+/// paper's mean over texts) and miou_pairs; 3 adds "views" (runs with a partial view only).
+inline constexpr int kReportFormatVersion = 3;
 
 /// Everything a report is computed from (one run of a store).
 struct ReportInputs {
@@ -27,6 +27,22 @@ struct ReportInputs {
   std::vector<ObjectCloudRecord> clouds;
   std::vector<AffordanceMapRecord> maps;
   std::vector<ObjectCheckRecord> object_checks;  // empty for runs stored before schema 2
+  std::vector<ObjectViewRecord> views;           // partial views (schema v6); none: all full
+};
+
+/// One view's figures (the report's "Per view" table): its trials, their categories, its maps'
+/// IoU, what the camera saw. `success_drop` is the run's full-view success minus this view's, in
+/// rate (positive: worse behind the camera), when the run has a full view.
+struct ViewStats {
+  std::string view;  // "full", a view's name, or "partial (pooled)"
+  int64_t objects = 0;
+  GroupStats stats;
+  std::vector<GroupStats> by_category;
+  AffordanceMetrics affordance;
+  std::optional<double> seen_points_median;  // partial views only
+  std::optional<double> render_ms_median;
+  std::optional<double> success_drop;
+  std::optional<double> consistent_drop;
 };
 /// Reads run `run_name` (empty: the latest run) from the store, read-only.
 ReportInputs LoadReportInputs(const std::string& store_path, const std::string& run_name = "");
@@ -55,6 +71,10 @@ struct Report {
   /// third rate, functional success, and why functional tests failed. Off: the reports are
   /// exactly what they were before function-v1 existed.
   bool function_enabled = false;
+  /// Per view (full first, then the partial views by name, then the pooled partial views when
+  /// there are several): empty unless the run has a partial view, so a full-cloud run's reports
+  /// are exactly what they were.
+  std::vector<ViewStats> by_view;
 };
 Report ComputeReport(ReportInputs inputs);
 

@@ -31,7 +31,8 @@ namespace affordbench::metrics {
 // stored columns, LoadRunReplay is empty; every trial's function test off) and
 // upgraded in place (the new, empty tables) when opened for writing. A store written by a newer
 // binary (higher PRAGMA user_version) is refused with InputError rather than misread.
-inline constexpr int kStoreSchemaVersion = 6;
+// Version 7 adds the partial views (object_views, object_view_labels; none for full clouds).
+inline constexpr int kStoreSchemaVersion = 7;
 
 // Schema v6: the store is one shard of a run (`run --shard K/N`, or one MPI rank's part of
 // `mpirun -np N affordbench run`), to be merged with the others (metrics/merge.h).
@@ -137,6 +138,10 @@ class ResultsStore {
   std::vector<AffordanceMapRecord> LoadAffordanceMaps(int64_t run_id) const;
   // Empty for runs stored before schema version 3.
   std::vector<ObjectCheckRecord> LoadObjectChecks(int64_t run_id) const;
+  // Partial views (schema v6): insert or replace; every view of the run, by object id (none
+  // in an older store or a run of full clouds).
+  void PutObjectView(int64_t run_id, const ObjectViewRecord& view);
+  std::vector<ObjectViewRecord> LoadObjectViews(int64_t run_id) const;
 
  private:
   bool InsertTrialLocked(const TrialRecord& trial);
@@ -149,6 +154,7 @@ class ResultsStore {
   bool has_replay_ = false;         // the schema-v4 tables exist (not in an older store read-only)
   bool has_functions_ = false;      // the schema-v5 table trial_functions exists
   bool has_shards_ = false;         // the schema-v6 tables run_shard, shard_objects exist
+  bool has_views_ = false;          // the schema-v7 tables object_views, object_view_labels exist
   mutable std::mutex mutex_;
 };
 

@@ -56,6 +56,7 @@ struct RunSummary {
   double detect_ms_median = 0;     // engine latency per (object, all queries) call
   double wall_s = 0;
   std::vector<AffordanceRow> affordances;
+  std::vector<ViewRow> views;  // empty unless the scenario has a partial view
   // Replay (store schema v3): the run's digest over every trial, map and cloud in the store
   // (so a resumed run has the digest of the whole run), and the machine fingerprint.
   std::string run_digest;

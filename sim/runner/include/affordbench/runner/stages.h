@@ -67,9 +67,22 @@ struct RunObject {
   std::string labels_file;                     // mesh objects: labelled PLY cloud in O, or empty
   uint64_t cloud_seed = 0;                     // seeds the cloud's surface samples
   std::string asset_hash;                      ///< ObjectAssetHash(asset): enters input digests
+  std::vector<ViewSpec> views;                 // the views to run it under (scenario or entry)
+  std::string where;                           // the scenario entry, for errors
   /// MakeClouds.
   LabelledCloud cloud;    // what the engine sees and the contact check matches against (O)
   bool labelled = false;  // the cloud carries ground-truth affordances
+  /// ExpandViews: a partial view's object (id "<base_id>@<view name>"); a full view keeps the
+  /// object as it was (view.full, base_id empty).
+  ViewSpec view;
+  std::string base_id;
+  LabelledCloud full_cloud;  // the object's full labelled cloud (partial views only)
+  int64_t seen_points = 0;   // depth pixels on the object (partial views)
+  int64_t distinct_points = 0;
+  double render_ms = 0;
+  Eigen::Isometry3d X_OC = Eigen::Isometry3d::Identity();
+  /// The cloud ground truth lives on: the full labelled cloud, whatever the engine saw.
+  const LabelledCloud& TruthCloud() const { return view.full ? cloud : full_cloud; }
 };
 
 /// Builds and checks (CheckObject) every scenario object (procedural instances, meshes) on
@@ -104,6 +117,20 @@ std::string GripperHash(const GripperModel& gripper);
 /// parts, meshes with `labels` read it (>= 16 points), other meshes an unlabelled cloud sampled
 /// from their surface. Deterministic (seeded by `cloud_seed`).
 void MakeClouds(std::vector<RunObject>& objects);
+
+/// Replaces every object by one object per view (RunObject::views, in order): a full view keeps
+/// the object unchanged; a partial view renders the virtual depth camera's cloud of the object's
+/// mesh (sim/depth_camera.h; the noise and refill seeded by the object's cloud seed and the
+/// view's name), labelled from the nearest point of the full cloud, with id
+/// "<id>@<view name>". Throws InputError naming the scenario entry and the view when the camera
+/// sees no point of the object. Deterministic.
+std::vector<RunObject> ExpandViews(std::vector<RunObject> objects);
+
+/// The store's record of a partial view's object (metrics::ObjectViewRecord): the view, what the
+/// camera saw, and the full cloud with the ground-truth labels of each of the object's planned
+/// query texts (the query text -> its ground-truth affordance of the plan).
+metrics::ObjectViewRecord ObjectViewRecordOf(const RunObject& object,
+                                             const std::map<std::string, int>& gt_of_text);
 
 /// One (object, query) pair that gets trials.
 struct QueryPair {
@@ -271,5 +298,22 @@ struct AffordanceRow {
 
 /// The rows of a computed report (one per affordance), from the same numbers as the report.
 std::vector<AffordanceRow> SummariseRun(const metrics::Report& report);
+
+/// A row of the per-view table (runs with a partial view): the report's ViewStats.
+struct ViewRow {
+  std::string view;
+  long objects = 0;
+  long trials = 0;
+  long successes = 0;
+  long consistent = 0;
+  double success_lo = 0, success_hi = 1;
+  double consistent_lo = 0, consistent_hi = 1;
+  double map_iou = -1;  // mIoU over texts; < 0 when undefined
+  bool has_drop = false;
+  double success_drop = 0;  // full minus this view, rate
+  double seen_points_median = -1;
+  double render_ms_median = -1;
+};
+std::vector<ViewRow> SummariseViews(const metrics::Report& report);
 
 }  // namespace affordbench::runner
