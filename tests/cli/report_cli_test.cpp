@@ -57,7 +57,7 @@ TEST_F(ReportCli, WritesFourFilesWithARowPerAffordance) {
 
   const json j = json::parse(Slurp(Path("report/report.json")));
   EXPECT_EQ(j["format"], "affordbench-report");
-  EXPECT_EQ(j["version"], 2);
+  EXPECT_EQ(j["version"], 3);
   for (const char* key : {"miou_texts", "miou_pairs"}) {
     EXPECT_TRUE(IsRateOrNull(j["affordance_metrics"][key])) << key;
   }
