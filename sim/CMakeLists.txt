@@ -29,7 +29,7 @@ affordbench_sim_component(affordbench_sim_physics physics
   nlohmann_json::nlohmann_json)
 affordbench_sim_component(affordbench_sim_dataset dataset
   PUBLIC affordbench_sim_physics affordbench_sim_objects affordbench_metrics
-  PRIVATE deps_bullet nlohmann_json::nlohmann_json)
+  PRIVATE deps_bullet nlohmann_json::nlohmann_json affordbench_sim_render)
 affordbench_sim_component(affordbench_sim_scenario scenario
   PUBLIC affordbench_sim_physics PRIVATE yaml-cpp)
 # The depth camera thins its points with PCL's voxel grid (pcl_filters, not in deps_pcl).

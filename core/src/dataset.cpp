@@ -223,6 +223,11 @@ void WriteDatasetManifest(const DatasetManifest& manifest) {
       origin["rotated_from"] = o.origin.rotated_from;
       origin["rotation_xyzw"] = o.origin.rotation_xyzw;
     }
+    if (!o.origin.view_of.empty()) {
+      origin["view_of"] = o.origin.view_of;
+      origin["view_X_OC"] = o.origin.view_X_OC;
+      origin["view_seen_points"] = o.origin.view_seen_points;
+    }
     objects.push_back({{"id", o.id},
                        {"category", o.category},
                        {"split", o.split},
@@ -331,6 +336,21 @@ DatasetManifest LoadDatasetManifest(const std::string& dir) {
             !std::all_of(q.begin(), q.end(), [](const json& v) { return v.is_number(); }) ||
             std::abs(std::sqrt(norm) - 1.0) > 1e-6) {
           throw InputError(path, w + ".rotation_xyzw", "expected a unit quaternion [qx,qy,qz,qw]");
+        }
+      }
+      if (origin.contains("view_of")) {
+        e.origin.view_of = StringField(path, origin, "view_of", w);
+        const json& x = Field(path, origin, "view_X_OC", json::value_t::array, w);
+        if (x.size() != 7 ||
+            !std::all_of(x.begin(), x.end(), [](const json& v) { return v.is_number(); })) {
+          throw InputError(path, w + ".view_X_OC", "expected [qx,qy,qz,qw,tx,ty,tz] (7 numbers)");
+        }
+        for (size_t k = 0; k < 7; ++k) e.origin.view_X_OC[k] = x[k].get<double>();
+        const json& seen =
+            Field(path, origin, "view_seen_points", json::value_t::number_integer, w);
+        e.origin.view_seen_points = seen.get<int64_t>();
+        if (e.origin.view_seen_points < 1) {
+          throw InputError(path, w + ".view_seen_points", "expected a count >= 1");
         }
       }
     }

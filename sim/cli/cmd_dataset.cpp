@@ -40,8 +40,10 @@ void PrintStatsText(const DatasetStats& s, const std::string& dir) {
               s.gripper.c_str());
   std::printf("  splits:");
   for (const auto& [split, n] : s.split_objects) std::printf(" %s %d", split.c_str(), n);
-  std::printf("\n  rotated copies %d (their candidates are their sources')\n  origins:",
-              s.rotated_copies);
+  std::printf(
+      "\n  rotated copies %d, partial-view copies %d (their candidates are their sources')\n  "
+      "origins:",
+      s.rotated_copies, s.partial_views);
   for (const auto& [kind, n] : s.origin_objects) {
     std::printf(" %s %d", kind.empty() ? "unrecorded" : kind.c_str(), n);
   }
@@ -75,6 +77,7 @@ nlohmann::json StatsJson(const DatasetStats& s) {
   for (const auto& [kind, n] : s.origin_objects) origins[kind.empty() ? "unrecorded" : kind] = n;
   j["origins"] = std::move(origins);
   j["rotated_copies"] = s.rotated_copies;
+  j["partial_views"] = s.partial_views;
   nlohmann::json categories = nlohmann::json::object();
   for (const auto& [name, c] : s.by_category) {
     categories[name] = {
@@ -152,6 +155,14 @@ void AddDatasetCommands(CLI::App& app, int& exit_code) {
       ->check(CLI::Range(0, 64))
       ->capture_default_str();
   build
+      ->add_option("--partial-views", build_args->options.partial_views,
+                   "Partial-view augmentation: K clouds per object as a RealSense D435 would see "
+                   "it (virtual depth camera, noise on, random orbit: azimuth 0-360 deg, "
+                   "elevation 10-60 deg, distance 0.35-0.7 m), labelled from the nearest point "
+                   "of its full cloud, with its poses (extra objects <id>_v<k>, same split)")
+      ->check(CLI::Range(0, 100))
+      ->capture_default_str();
+  build
       ->add_option("--defects", build_args->options.defects,
                    "Share of procedural objects whose cloud gets scan-like defects (noise, holes, "
                    "bumps, facets); the physics stays on the clean object")
@@ -194,12 +205,13 @@ void AddDatasetCommands(CLI::App& app, int& exit_code) {
     const auto gripper = GripperModel::Load(GripperModel::DefaultUrdfPath());
     const DatasetBuildSummary s = BuildDataset(options, *gripper);
     std::fprintf(stderr,
-                 "dataset build: %d objects (%d from meshes, %d rotated copies), %ld "
+                 "dataset build: %d objects (%d from meshes, %d rotated copies, %d partial "
+                 "views), %ld "
                  "candidates, %ld trials, %ld successes (%.1f%%), %ld verified "
                  "affordance-specific poses in %.1f s -> %s\n",
-                 s.objects, s.mesh_objects, s.rotated_copies, s.candidates, s.trials, s.successes,
-                 s.trials ? 100.0 * s.successes / s.trials : 0.0, s.poses, s.seconds,
-                 options.out_dir.c_str());
+                 s.objects, s.mesh_objects, s.rotated_copies, s.partial_views, s.candidates,
+                 s.trials, s.successes, s.trials ? 100.0 * s.successes / s.trials : 0.0, s.poses,
+                 s.seconds, options.out_dir.c_str());
     exit_code = kExitOk;
   });
 

@@ -103,9 +103,9 @@ TEST_F(DatasetCli, MeshesAreBuiltBesideProceduralObjectsAndLabelledApart) {
   Result r = Run("dataset build --out " + out + " --objects 1 --meshes " + Path("scans") +
                  " --candidates 4 --threads 1 --quiet");
   ASSERT_EQ(r.exit_code, 0) << r.err;
-  EXPECT_THAT(r.err, HasSubstr("2 objects (1 from meshes, 0 rotated copies)"));
+  EXPECT_THAT(r.err, HasSubstr("2 objects (1 from meshes, 0 rotated copies, 0 partial views)"));
   const nlohmann::json manifest = nlohmann::json::parse(Slurp(out + "/manifest.json"));
-  EXPECT_EQ(manifest["version"], 3);
+  EXPECT_EQ(manifest["version"], 4);
   EXPECT_EQ(manifest["source"], "procedural+mesh");
   const nlohmann::json& mesh = manifest["objects"][1];
   EXPECT_EQ(mesh["id"], "mesh_box_1");

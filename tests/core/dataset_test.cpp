@@ -91,7 +91,7 @@ TEST_F(DatasetFormatTest, ManifestRoundTrips) {
 
 TEST_F(DatasetFormatTest, TheGripperIsRecordedAndVersionOneManifestsReadAsTheyWereMeant) {
   DatasetManifest written = WriteTiny();
-  EXPECT_EQ(LoadDatasetManifest(dir_).version, 3);
+  EXPECT_EQ(LoadDatasetManifest(dir_).version, 4);
   EXPECT_EQ(LoadDatasetManifest(dir_).gripper, kGripperRobotiq2f85);
   written.gripper = kGripperFrankaHand;
   WriteDatasetManifest(written);
@@ -111,7 +111,7 @@ TEST_F(DatasetFormatTest, TheGripperIsRecordedAndVersionOneManifestsReadAsTheyWe
   // still loads.
   WriteTiny();
   std::string manifest = ReadFileOrThrow(dir_ + "/manifest.json");
-  const size_t at = manifest.find("\"version\": 3");
+  const size_t at = manifest.find("\"version\": 4");
   ASSERT_NE(at, std::string::npos);
   manifest.replace(at, 12, "\"version\": 1");
   WriteText("manifest.json", manifest);
@@ -144,9 +144,23 @@ TEST_F(DatasetFormatTest, OriginsRoundTripAndVersionTwoManifestsReadWithoutThem)
   copy.origin.rotated_from = "mug_0000";
   copy.origin.rotation_xyzw = {0, 0, 0.6, 0.8};
   m.objects.push_back(copy);
+  DatasetObjectEntry view = copy;
+  view.id = "mug_0000_v1";
+  SetObjectFiles(view);
+  view.origin.rotated_from.clear();
+  view.origin.view_of = "mug_0000";
+  view.origin.view_X_OC = {0, 0, 0, 1, 0.4, 0.1, 0.2};
+  view.origin.view_seen_points = 3100;
+  m.objects.push_back(view);
   WriteDatasetManifest(m);
   DatasetManifest read = LoadDatasetManifest(dir_);
-  EXPECT_EQ(read.version, 3);
+  EXPECT_EQ(read.version, 4);
+  ASSERT_EQ(read.objects.size(), m.objects.size());
+  const ObjectOrigin& v = read.objects.back().origin;
+  EXPECT_EQ(v.view_of, "mug_0000");
+  EXPECT_EQ(v.view_X_OC, (std::array<double, 7>{0, 0, 0, 1, 0.4, 0.1, 0.2}));
+  EXPECT_EQ(v.view_seen_points, 3100);
+  EXPECT_TRUE(read.objects[0].origin.view_of.empty());
   EXPECT_EQ(read.objects[0].origin.kind, "procedural");
   EXPECT_EQ(read.objects[0].origin.generator, "procedural/mug");
   EXPECT_EQ(read.objects[0].origin.seed, 18446744073709551557ull);
@@ -156,7 +170,7 @@ TEST_F(DatasetFormatTest, OriginsRoundTripAndVersionTwoManifestsReadWithoutThem)
   EXPECT_EQ(o.content_hash, "0123456789abcdef");
   EXPECT_EQ(o.hash_algorithm, "affordbench-digest64");
   EXPECT_EQ(o.parts_rule, "open_container");
-  ASSERT_EQ(read.objects.size(), 3u);
+  ASSERT_EQ(read.objects.size(), 4u);
   EXPECT_EQ(read.objects[0].origin.rotated_from, "");
   EXPECT_EQ(read.objects[2].origin.defects, "noise,holes");
   EXPECT_EQ(read.objects[2].origin.rotated_from, "mug_0000");

@@ -19,6 +19,7 @@
 #include "affordbench/core/progress.h"
 #include "affordbench/core/random.h"
 #include "affordbench/metrics/digest.h"
+#include "affordbench/sim/depth_camera.h"
 #include "affordbench/sim/gripper.h"
 #include "affordbench/sim/object.h"
 #include "affordbench/sim/object_check.h"
@@ -42,6 +43,9 @@ void CheckOptions(const DatasetBuildOptions& o) {
   if (o.candidates < 0) throw InputError("--candidates", "", "expected a count >= 0");
   if (o.rotations < 0) throw InputError("--rotations", "", "expected a count >= 0");
   if (o.perturbed < 0) throw InputError("--perturbed", "", "expected a count >= 0");
+  if (o.partial_views < 0 || o.partial_views > 100) {
+    throw InputError("--partial-views", "", "expected a count in 0..100");
+  }
   if (!(o.defects >= 0.0 && o.defects <= 1.0)) {
     throw InputError("--defects", "", "expected a share in [0, 1]");
   }
@@ -393,6 +397,40 @@ ObjectBuildResult RotatedCopy(const ObjectBuildResult& built, uint64_t object_se
   return out;
 }
 
+ObjectBuildResult PartialViewCopy(const ObjectBuildResult& built, const TriangleMesh& mesh_O,
+                                  uint64_t object_seed, int k) {
+  ObjectBuildResult out = built;
+  out.entry.id += "_v" + std::to_string(k);
+  SetObjectFiles(out.entry);
+  out.grasps.object_id = out.entry.id;
+  Rng rng(DeriveSeed(object_seed, {5, static_cast<uint64_t>(k)}));
+  for (int attempt = 0; attempt < 8; ++attempt) {
+    render::PartialViewOptions options;
+    options.pose.azimuth_deg = rng.Uniform(0.0, 360.0);
+    options.pose.elevation_deg = rng.Uniform(10.0, 60.0);
+    options.pose.distance_m = rng.Uniform(0.35, 0.7);
+    options.noise.enabled = true;
+    options.noise.seed = DeriveSeed(object_seed, {6, static_cast<uint64_t>(k), uint64_t(attempt)});
+    options.seed = DeriveSeed(object_seed, {7, static_cast<uint64_t>(k), uint64_t(attempt)});
+    options.n_points = built.cloud.size();
+    options.where = built.entry.id + " partial view " + std::to_string(k);
+    render::PartialView view;
+    try {
+      view = render::RenderPartialView(mesh_O, options);
+    } catch (const InputError&) {
+      continue;  // this draw sees nothing: draw again
+    }
+    out.cloud = render::TransferLabels(built.cloud, view.points);
+    out.entry.origin.view_of = built.entry.id;
+    out.entry.origin.view_X_OC = XyzwXyzFromPose(view.X_OC);
+    out.entry.origin.view_seen_points = view.seen_points;
+    return out;
+  }
+  throw InputError(built.entry.id, "--partial-views",
+                   "no random camera pose of 8 sees the object; expected an object 1 cm - 1 m "
+                   "across at the origin of its frame");
+}
+
 ObjectBuildResult BuildDatasetObject(const PlannedObject& planned, const GripperModel& gripper,
                                      const DatasetBuildOptions& options) {
   ObjectBuildResult result;
@@ -567,7 +605,8 @@ DatasetBuildSummary BuildDataset(const DatasetBuildOptions& options, const Gripp
 
   struct Done {
     DatasetObjectEntry entry;                // with what the build found (parts rule, defects)
-    std::vector<DatasetObjectEntry> copies;  // rotated copies
+    std::vector<DatasetObjectEntry> copies;  // rotated and partial-view copies
+    int views = 0;
     long copy_poses = 0;
     std::vector<std::string> affordances;
     int trials = 0, successes = 0;
@@ -599,6 +638,33 @@ DatasetBuildSummary BuildDataset(const DatasetBuildOptions& options, const Gripp
           d.copies.push_back(copy.entry);
           for (const auto& [text, indices] : copy.grasps.affordance_poses) {
             d.copy_poses += indices.size();
+          }
+        }
+        if (options.partial_views > 0) {
+          TriangleMesh mesh_O;
+          if (plan[i].mesh >= 0) {
+            mesh_O = meshes[plan[i].mesh].asset.mesh;
+          } else {  // the surface BuildDatasetObject generated (same category, seed, id)
+            const ProceduralObject object = GenerateProceduralObject(
+                plan[i].entry.category, DeriveSeed(plan[i].seed, {1}), plan[i].entry.id);
+            for (const TriangleMesh& piece : object.AllPieces()) {
+              const int base = static_cast<int>(mesh_O.vertices.size());
+              mesh_O.vertices.insert(mesh_O.vertices.end(), piece.vertices.begin(),
+                                     piece.vertices.end());
+              for (const Eigen::Vector3i& t : piece.triangles) {
+                mesh_O.triangles.push_back(t + Eigen::Vector3i::Constant(base));
+              }
+            }
+          }
+          for (int k = 1; k <= options.partial_views; ++k) {
+            const ObjectBuildResult copy = PartialViewCopy(r, mesh_O, plan[i].seed, k);
+            WriteCloudPly(options.out_dir + "/" + copy.entry.cloud_file, copy.cloud);
+            WriteObjectGrasps(options.out_dir + "/" + copy.entry.grasps_file, copy.grasps);
+            d.copies.push_back(copy.entry);
+            ++d.views;
+            for (const auto& [text, indices] : copy.grasps.affordance_poses) {
+              d.copy_poses += indices.size();
+            }
           }
         }
         for (const auto& a : r.cloud.affordances) d.affordances.push_back(a.text);
@@ -643,7 +709,8 @@ DatasetBuildSummary BuildDataset(const DatasetBuildOptions& options, const Gripp
   for (size_t i = 0; i < plan.size(); ++i) {
     manifest.objects.push_back(done[i].entry);
     manifest.objects.insert(manifest.objects.end(), done[i].copies.begin(), done[i].copies.end());
-    summary.rotated_copies += static_cast<int>(done[i].copies.size());
+    summary.rotated_copies += static_cast<int>(done[i].copies.size()) - done[i].views;
+    summary.partial_views += done[i].views;
     summary.poses += done[i].copy_poses;
     if (plan[i].mesh >= 0) ++summary.mesh_objects;
     categories.insert(plan[i].entry.category);
@@ -686,8 +753,9 @@ DatasetStats ComputeDatasetStats(const DatasetManifest& manifest) {
     const ObjectGrasps grasps = ReadObjectGrasps(manifest.dir + "/" + entry.grasps_file);
     // A rotated copy repeats its source's trials: its candidates are not counted again.
     if (!entry.origin.rotated_from.empty()) ++stats.rotated_copies;
+    if (!entry.origin.view_of.empty()) ++stats.partial_views;  // likewise
     for (const auto& candidate : grasps.candidates) {
-      if (!entry.origin.rotated_from.empty()) break;
+      if (!entry.origin.rotated_from.empty() || !entry.origin.view_of.empty()) break;
       ++c.candidates;
       ++c.outcomes[candidate.outcome];
       if (candidate.outcome != "precheck_collision") ++c.trials;

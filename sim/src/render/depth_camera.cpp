@@ -284,7 +284,9 @@ LabelledCloud TransferLabels(const LabelledCloud& labelled,
                              const std::vector<Eigen::Vector3f>& points) {
   LabelledCloud out;
   out.points = points;
-  if (labelled.affordances.empty() || labelled.points.empty()) return out;
+  if ((labelled.affordances.empty() && labelled.normals.empty()) || labelled.points.empty()) {
+    return out;
+  }
   pcl::PointCloud<pcl::PointXYZ>::Ptr source(new pcl::PointCloud<pcl::PointXYZ>);
   source->reserve(labelled.points.size());
   for (const auto& p : labelled.points) source->push_back(pcl::PointXYZ(p.x(), p.y(), p.z()));
@@ -296,6 +298,10 @@ LabelledCloud TransferLabels(const LabelledCloud& labelled,
   for (size_t i = 0; i < points.size(); ++i) {
     const pcl::PointXYZ q(points[i].x(), points[i].y(), points[i].z());
     if (tree.nearestKSearch(q, 1, index, distance) > 0) nearest[i] = index[0];
+  }
+  if (labelled.normals.size() == labelled.points.size()) {
+    out.normals.resize(points.size());
+    for (size_t i = 0; i < points.size(); ++i) out.normals[i] = labelled.normals[nearest[i]];
   }
   for (const AffordanceLabels& a : labelled.affordances) {
     AffordanceLabels t;

@@ -25,7 +25,9 @@ inline constexpr const char* kDatasetFormat = "affordbench-dataset";
 /// except those of a 3DAP import (source "3dap-import"), which version 1 kept for the Franka hand.
 /// Version 3 added each object's `origin` (ObjectOrigin); versions 1 and 2 still read, their
 /// objects with an empty origin (kind "").
-inline constexpr int kDatasetFormatVersion = 3;
+/// Version 4 added the partial-view copies' origin fields (`view_of`, `view_X_OC`,
+/// `view_seen_points`); versions 1-3 still read (no object is a view).
+inline constexpr int kDatasetFormatVersion = 4;
 
 /// The gripper a dataset's poses X_OG place (docs/design.md §3). AffordBench executes every pose
 /// with the 2F-85; Franka-hand poses (the official 3DAP release's) put the 2F-85 base 26.9 mm
@@ -49,6 +51,13 @@ struct ObjectOrigin {
   /// points p' = R p, poses X'_OG = R X_OG. Its trials are the source's (verified upright).
   std::string rotated_from;
   std::array<double, 4> rotation_xyzw{0, 0, 0, 1};
+  /// Partial-view augmentation (version 4): the object this one is a virtual D435 depth view of
+  /// ("" = not a view), the camera pose X_OC in the source's O ([qx,qy,qz,qw,tx,ty,tz], scalar
+  /// last, metres) and the depth pixels it saw. Points are in the source's O; poses and trials
+  /// are the source's.
+  std::string view_of;
+  std::array<double, 7> view_X_OC{0, 0, 0, 1, 0, 0, 0};
+  int64_t view_seen_points = 0;
 };
 
 /// One object of a dataset manifest.

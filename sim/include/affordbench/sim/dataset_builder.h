@@ -76,6 +76,10 @@ struct DatasetBuildOptions {
   // whose cloud gets scan-like defects (noise, holes, bumps, facets; physics stays clean).
   int rotations = 0;
   double defects = 0.0;
+  // `partial_views` extra objects <id>_v<k> per object: the cloud a virtual D435 depth camera
+  // sees of it from a random orbit (sim/depth_camera.h, noise on), labelled from the nearest
+  // point of its full cloud, with the object's poses and trials (README, "Augmentation").
+  int partial_views = 0;
   int candidates = 500;  // antipodal candidates per object (pre-check survivors are tried)
   // Hard negatives for the grasp evaluator (README, "Perturbed candidates"): per object this
   // many copies of random pre-check-passed antipodal candidates, shifted by N(0, sigma_t) per
@@ -128,6 +132,15 @@ void ApplyScanDefects(SurfaceSamples* samples, const std::vector<std::string>& k
 /// contacts rotated by a uniformly random rotation drawn from (object seed, k); id <id>_r<k>.
 ObjectBuildResult RotatedCopy(const ObjectBuildResult& built, uint64_t object_seed, int k);
 
+/// The k-th (1-based) partial-view copy of a built object whose surface is `mesh_O`: the cloud
+/// a virtual D435 (noise on) sees from azimuth U[0, 360) deg, elevation U[10, 60] deg, distance
+/// U[0.35, 0.7] m around the centre of the mesh's bounds, drawn from (object seed, k) (redrawn,
+/// at most 8 times, while a draw sees nothing), thinned or filled to the cloud's size and
+/// labelled from the nearest point of the full cloud; poses and trials are the object's. Id
+/// <id>_v<k>. Throws InputError naming the object if no draw sees it.
+ObjectBuildResult PartialViewCopy(const ObjectBuildResult& built, const TriangleMesh& mesh_O,
+                                  uint64_t object_seed, int k);
+
 /// Builds one procedural object end to end in memory (no files). Thread-safe; deterministic.
 ObjectBuildResult BuildDatasetObject(const PlannedObject& planned, const GripperModel& gripper,
                                      const DatasetBuildOptions& options);
@@ -170,6 +183,7 @@ struct DatasetBuildSummary {
   int objects = 0;
   int mesh_objects = 0;    // of `objects`, built from meshes (not counting rotated copies)
   int rotated_copies = 0;  // of `objects`, rotation augmentation
+  int partial_views = 0;   // of `objects`, partial-view augmentation
   long candidates = 0;
   long trials = 0;
   long successes = 0;
@@ -196,6 +210,7 @@ struct DatasetStats {
   int objects = 0;
   std::map<std::string, int> origin_objects;  // origin kind ("" for version 1/2) -> objects
   int rotated_copies = 0;  // objects that are rotated copies (their candidates not counted)
+  int partial_views = 0;   // objects that are partial-view copies (neither counted)
   int categories = 0;
   int affordances = 0;
   long poses = 0;

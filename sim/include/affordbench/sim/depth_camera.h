@@ -118,8 +118,8 @@ struct PartialViewOptions {
 PartialView RenderPartialView(const TriangleMesh& mesh, const PartialViewOptions& options);
 
 /// The labels of `points` taken from the nearest point of `labelled` (same frame): for each
-/// affordance, region and grasp region of the nearest labelled point. Normals are not copied.
-/// Empty `labelled` affordances give an unlabelled cloud of `points`.
+/// affordance, region and grasp region of the nearest labelled point, and its normal when
+/// `labelled` has normals. A `labelled` without labels or normals gives a bare cloud.
 LabelledCloud TransferLabels(const LabelledCloud& labelled,
                              const std::vector<Eigen::Vector3f>& points);
 
