@@ -24,13 +24,13 @@
 #include "affordbench/core/random.h"
 #include "affordbench/metrics/crosscheck.h"
 #include "affordbench/metrics/store.h"
+#include "affordbench/runner/runner.h"
 #include "affordbench/sim/grasp_sampler.h"
 #include "affordbench/sim/gripper.h"
 #include "affordbench/sim/mujoco_trial.h"
 #include "affordbench/sim/object.h"
 #include "affordbench/sim/trial.h"
 #include "commands.h"
-#include "affordbench/runner/runner.h"
 
 #ifndef AFFORDBENCH_VERSION
 #define AFFORDBENCH_VERSION "dev"
@@ -151,6 +151,10 @@ std::vector<NamedObject> StoreObjects(const metrics::StoredRun& run, const std::
   }
   std::vector<NamedObject> objects;
   for (runner::RunObject& o : runner::MaterializeObjects(LoadScenario(path))) {
+    // A partial view's trials (object "<id>@<view>") ran on the object's own physics body.
+    for (const ViewSpec& v : o.views) {
+      if (!v.full) objects.push_back({o.id + "@" + v.name, o.category, o.asset});
+    }
     objects.push_back({o.id, o.category, std::move(o.asset)});
   }
   return objects;
@@ -505,7 +509,8 @@ void AddCrosscheckCommand(CLI::App& app, int& exit_code) {
   cmd->add_option("--candidates", opt->candidates,
                   "N antipodal candidates per object from the dataset sampler (pre-check "
                   "collisions dropped)");
-  cmd->add_option("--protocol", opt->protocol, "protocol YAML file (default: the shake-v2 defaults)");
+  cmd->add_option("--protocol", opt->protocol,
+                  "protocol YAML file (default: the shake-v2 defaults)");
   cmd->add_option("--friction", opt->friction, "pad-object friction (default: the protocol's)");
   cmd->add_option("--mujoco", opt->mujoco,
                   "a MuJoCo setting KEY=VALUE (repeatable; keys in sim/src/crosscheck/README.md)");
