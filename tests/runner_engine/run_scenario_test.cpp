@@ -5,6 +5,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <map>
 
 #include "affordbench/engine/engine.h"
 #include "affordbench/metrics/store.h"
@@ -125,6 +126,45 @@ TEST(RunScenario, WithFunctionV1TheRunStoresAndReportsEveryTrialsFunctionalTest)
   std::ifstream json(dir / "out/report/report.json");
   const std::string text((std::istreambuf_iterator<char>(json)), {});
   EXPECT_NE(text.find("\"functional_success_rate\""), std::string::npos);
+}
+
+TEST(RunScenario, AViewSweepStoresEachViewPerObjectAndQueryAndReportsPerView) {
+  TempDir dir;
+  TinyModel()->Save(dir / "tiny.abck");
+  const Scenario s = WriteScenario(
+      dir, dir / "tiny.abck",
+      "ground_truth_candidates: 4\n"
+      "view: [full, {azimuth_deg: 45, elevation_deg: 30, distance_m: 0.5, noise: true}]\n");
+  RunOptions options;
+  options.out_dir = dir / "out";
+  options.threads = 2;
+  options.progress = false;
+  const RunSummary summary = RunScenario(s, options);
+  EXPECT_EQ(summary.objects, 2);     // scenario objects, before the views
+  EXPECT_EQ(summary.trials_total, 24);  // 2 mugs x 2 views x {grasp, pour} x 3 poses
+  ASSERT_EQ(summary.views.size(), 2u);
+  EXPECT_EQ(summary.views[0].view, "full");
+  EXPECT_EQ(summary.views[1].view, "d435_az45_el30_d0.5_noise");
+  EXPECT_EQ(summary.views[0].trials, 12);
+  EXPECT_EQ(summary.views[1].trials, 12);
+  EXPECT_EQ(summary.views[1].objects, 2);
+  EXPECT_TRUE(summary.views[1].has_drop);
+  EXPECT_GT(summary.views[1].seen_points_median, 500);
+  const metrics::ResultsStore store(summary.store_path, metrics::ResultsStore::Mode::kReadOnly);
+  const int64_t run = store.FindRun("tiny").id;
+  const std::vector<metrics::ObjectViewRecord> views = store.LoadObjectViews(run);
+  ASSERT_EQ(views.size(), 2u);  // one per mug's partial view
+  std::map<std::string, std::vector<Pose7>> gt_poses;
+  for (const auto& m : store.LoadAffordanceMaps(run)) gt_poses[m.object_id + "/" + m.text] = m.gt_poses;
+  for (const metrics::ObjectViewRecord& v : views) {
+    EXPECT_EQ(v.object_id, v.base_object_id + "@d435_az45_el30_d0.5_noise");
+    EXPECT_EQ(v.gt_points.size(), static_cast<size_t>(kCloudPoints));
+    ASSERT_EQ(v.gt_labels.size(), 2u);  // the planned texts: grasp, pour
+    EXPECT_EQ(v.gt_labels[0].text, "grasp");
+    EXPECT_EQ(v.gt_labels[1].text, "pour");
+    // The ground-truth poses are the object's, whatever the view.
+    EXPECT_EQ(gt_poses[v.object_id + "/grasp"], gt_poses[v.base_object_id + "/grasp"]);
+  }
 }
 
 }  // namespace
