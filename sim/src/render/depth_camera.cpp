@@ -40,6 +40,33 @@ void CheckIntrinsics(const DepthIntrinsics& k) {
   }
 }
 
+// The depth camera's OSMesa context, created once and kept (creating one and compiling
+// llvmpipe's shaders is most of a render's cost); bound to the calling thread by each render,
+// under RenderMutex(). Its colour buffer is resized when the image size changes.
+struct CachedContext {
+  OSMesaContext context = nullptr;
+  std::vector<uint8_t> buffer;
+};
+
+void MakeCachedContextCurrent(int width, int height) {
+  static CachedContext cached;  // guarded by RenderMutex()
+  if (!cached.context) {
+    const int attribs[] = {OSMESA_FORMAT,
+                           OSMESA_RGBA,
+                           OSMESA_DEPTH_BITS,
+                           24,
+                           OSMESA_PROFILE,
+                           OSMESA_COMPAT_PROFILE,
+                           0};
+    cached.context = OSMesaCreateContextAttribs(attribs, nullptr);
+    if (!cached.context) throw std::runtime_error("render: OSMesaCreateContextAttribs failed");
+  }
+  cached.buffer.resize(static_cast<size_t>(width) * height * 4);
+  if (!OSMesaMakeCurrent(cached.context, cached.buffer.data(), GL_UNSIGNED_BYTE, width, height)) {
+    throw std::runtime_error("render: OSMesaMakeCurrent failed");
+  }
+}
+
 }  // namespace
 
 DepthIntrinsics D435Depth640x480() { return DepthIntrinsics{}; }
@@ -115,7 +142,7 @@ DepthImage RenderDepth(const TriangleMesh& mesh, const Eigen::Isometry3d& X_OC,
   std::vector<float> depth(static_cast<size_t>(k.width) * k.height, 1.0f);
   {
     std::lock_guard<std::mutex> lock(RenderMutex());
-    OffscreenContext context(k.width, k.height);
+    MakeCachedContextCurrent(k.width, k.height);
     glViewport(0, 0, k.width, k.height);
     glClearDepth(1.0);
     glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
