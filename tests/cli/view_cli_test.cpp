@@ -68,5 +68,18 @@ TEST_F(ViewCli, AViewThatSeesNothingIsExit2NamingItAndWritesNothing) {
   EXPECT_THAT(bad.err, HasSubstr("--elevation"));
 }
 
+TEST_F(ViewCli, AScenarioViewThatSeesNothingStopsTheRunBeforeTheStoreNamingEntryAndView) {
+  const std::string scenario = dir_ + "/blind.yaml";
+  WriteBytes(scenario, "name: blind\nobjects:\n  - mesh: {file: " + mesh_ +
+                           "}\nqueries: [grasp]\nposes_per_query: 1\nview: [full, {X_OC: [0, 0, 0, "
+                           "1, 0, 0, 0.5], name: facing-away}]\nout: " +
+                           dir_ + "/out\n");
+  const Result r = Run({"run", scenario});
+  EXPECT_EQ(r.exit_code, 2) << r.Describe();
+  EXPECT_THAT(r.err, HasSubstr("objects[0] (cube) view facing-away"));
+  EXPECT_THAT(r.err, HasSubstr("sees no point of the object"));
+  EXPECT_FALSE(std::filesystem::exists(dir_ + "/out/results.sqlite"));
+}
+
 }  // namespace
 }  // namespace affordbench
