@@ -140,7 +140,7 @@ TEST(RunScenario, AViewSweepStoresEachViewPerObjectAndQueryAndReportsPerView) {
   options.threads = 2;
   options.progress = false;
   const RunSummary summary = RunScenario(s, options);
-  EXPECT_EQ(summary.objects, 2);     // scenario objects, before the views
+  EXPECT_EQ(summary.objects, 2);        // scenario objects, before the views
   EXPECT_EQ(summary.trials_total, 24);  // 2 mugs x 2 views x {grasp, pour} x 3 poses
   ASSERT_EQ(summary.views.size(), 2u);
   EXPECT_EQ(summary.views[0].view, "full");
@@ -153,9 +153,11 @@ TEST(RunScenario, AViewSweepStoresEachViewPerObjectAndQueryAndReportsPerView) {
   const metrics::ResultsStore store(summary.store_path, metrics::ResultsStore::Mode::kReadOnly);
   const int64_t run = store.FindRun("tiny").id;
   const std::vector<metrics::ObjectViewRecord> views = store.LoadObjectViews(run);
-  ASSERT_EQ(views.size(), 2u);  // one per mug's partial view
+  ASSERT_EQ(views.size(), 2u);                        // one per mug's partial view
+  EXPECT_EQ(store.LoadObjectChecks(run).size(), 4u);  // one per run object (shards count them)
   std::map<std::string, std::vector<Pose7>> gt_poses;
-  for (const auto& m : store.LoadAffordanceMaps(run)) gt_poses[m.object_id + "/" + m.text] = m.gt_poses;
+  for (const auto& m : store.LoadAffordanceMaps(run))
+    gt_poses[m.object_id + "/" + m.text] = m.gt_poses;
   for (const metrics::ObjectViewRecord& v : views) {
     EXPECT_EQ(v.object_id, v.base_object_id + "@d435_az45_el30_d0.5_noise");
     EXPECT_EQ(v.gt_points.size(), static_cast<size_t>(kCloudPoints));
