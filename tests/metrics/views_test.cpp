@@ -29,7 +29,7 @@ ObjectViewRecord TestView() {
   return v;
 }
 
-TEST(StoreViews, AViewRoundTripsAndAVersion5StoreReadsWithoutViews) {
+TEST(StoreViews, AViewRoundTripsAndAVersion6StoreReadsWithoutViews) {
   TempDir dir;
   const std::string path = dir / "r.sqlite";
   {
@@ -54,13 +54,13 @@ TEST(StoreViews, AViewRoundTripsAndAVersion5StoreReadsWithoutViews) {
     bad.gt_labels[0].region.pop_back();
     EXPECT_THROW(store.PutObjectView(run, bad), InputError);
   }
-  EXPECT_EQ(testing::UserVersion(path), 6);
-  // What a version-5 binary wrote: no view tables.
+  EXPECT_EQ(testing::UserVersion(path), kStoreSchemaVersion);
+  // What a version-6 binary wrote: no view tables.
   sqlite3* db = nullptr;
   ASSERT_EQ(sqlite3_open(path.c_str(), &db), SQLITE_OK);
   ASSERT_EQ(sqlite3_exec(db,
                          "DROP TABLE object_views; DROP TABLE object_view_labels; PRAGMA "
-                         "user_version = 5",
+                         "user_version = 6",
                          nullptr, nullptr, nullptr),
             SQLITE_OK);
   sqlite3_close(db);
@@ -75,7 +75,7 @@ TEST(StoreViews, AViewRoundTripsAndAVersion5StoreReadsWithoutViews) {
     store.PutObjectView(run, TestView());
     EXPECT_EQ(store.LoadObjectViews(run).size(), 1u);
   }
-  EXPECT_EQ(testing::UserVersion(path), 6);
+  EXPECT_EQ(testing::UserVersion(path), kStoreSchemaVersion);
 }
 
 // One full object and its partial view: the view's cloud holds only the two points the camera
