@@ -127,7 +127,7 @@ struct AffordanceMapRecord {
   std::vector<Pose7> predicted_poses;    // every sampled X_OG (trialled or not)
 };
 
-/// What a run object is a partial view of (store schema v6, table object_views; metrics/README.md
+/// What a run object is a partial view of (store schema v7, table object_views; metrics/README.md
 /// §4): the engine saw `object_id`'s cloud, which a virtual depth camera took of
 /// `base_object_id`. A run object without a record was shown its full cloud (every object of a
 /// store older than v6). The ground truth of its trials' contacts is the full labelled cloud

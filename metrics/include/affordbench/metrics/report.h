@@ -27,7 +27,7 @@ struct ReportInputs {
   std::vector<ObjectCloudRecord> clouds;
   std::vector<AffordanceMapRecord> maps;
   std::vector<ObjectCheckRecord> object_checks;  // empty for runs stored before schema 2
-  std::vector<ObjectViewRecord> views;           // partial views (schema v6); none: all full
+  std::vector<ObjectViewRecord> views;           // partial views (schema v7); none: all full
 };
 
 /// One view's figures (the report's "Per view" table): its trials, their categories, its maps'

@@ -138,7 +138,7 @@ class ResultsStore {
   std::vector<AffordanceMapRecord> LoadAffordanceMaps(int64_t run_id) const;
   // Empty for runs stored before schema version 3.
   std::vector<ObjectCheckRecord> LoadObjectChecks(int64_t run_id) const;
-  // Partial views (schema v6): insert or replace; every view of the run, by object id (none
+  // Partial views (schema v7): insert or replace; every view of the run, by object id (none
   // in an older store or a run of full clouds).
   void PutObjectView(int64_t run_id, const ObjectViewRecord& view);
   std::vector<ObjectViewRecord> LoadObjectViews(int64_t run_id) const;
