@@ -102,6 +102,52 @@ TEST(Builder, VerifiedPosesReproduceTheirOutcomeWhenReRun) {
   }
 }
 
+// --perturbed: K copies of the object's own pre-check-passed candidates, moved by noise, come
+// after them, flagged; the antipodal candidates are those of a build without copies; each copy
+// is a bounded move of some antipodal candidate, re-pre-checked and trialled.
+TEST(Builder, PerturbedCandidatesAreFlaggedCopiesMovedByNoise) {
+  const auto gripper = Gripper();
+  DatasetBuildOptions options;
+  options.candidates = 12;
+  PlannedObject planned;
+  planned.entry = {
+      "mug_0000", "mug", "train", "objects/mug_0000.ply", "objects/mug_0000.grasps.json", {}};
+  planned.seed = 5;
+  const ObjectBuildResult plain = BuildDatasetObject(planned, *gripper, options);
+  options.perturbed = 6;
+  const ObjectBuildResult r = BuildDatasetObject(planned, *gripper, options);
+  ASSERT_EQ(r.grasps.candidates.size(), 18u);
+  for (int i = 0; i < 12; ++i) {
+    EXPECT_FALSE(r.grasps.candidates[i].perturbed) << i;
+    EXPECT_EQ(r.grasps.candidates[i].pose, plain.grasps.candidates[i].pose) << i;
+    EXPECT_EQ(r.grasps.candidates[i].outcome, plain.grasps.candidates[i].outcome) << i;
+  }
+  int trialled = 0;
+  for (int i = 12; i < 18; ++i) {
+    const GraspCandidateRecord& copy = r.grasps.candidates[i];
+    EXPECT_TRUE(copy.perturbed) << i;
+    trialled += copy.outcome != "precheck_collision";
+    // The nearest antipodal candidate that passed the pre-check is a few centimetres away.
+    double nearest = 1e9;
+    for (int j = 0; j < 12; ++j) {
+      if (plain.grasps.candidates[j].outcome == "precheck_collision") continue;
+      const Eigen::Vector3d a(copy.pose[4], copy.pose[5], copy.pose[6]);
+      const Eigen::Vector3d b(plain.grasps.candidates[j].pose[4],
+                              plain.grasps.candidates[j].pose[5],
+                              plain.grasps.candidates[j].pose[6]);
+      nearest = std::min(nearest, (a - b).norm());
+    }
+    EXPECT_GT(nearest, 1e-6) << i;
+    EXPECT_LT(nearest, 0.15) << i;
+  }
+  EXPECT_GT(trialled, 0);
+  EXPECT_EQ(r.trials, plain.trials + trialled);
+  // Deterministic.
+  const ObjectBuildResult again = BuildDatasetObject(planned, *gripper, options);
+  for (int i = 0; i < 18; ++i)
+    EXPECT_EQ(again.grasps.candidates[i].pose, r.grasps.candidates[i].pose);
+}
+
 TEST(Builder, SameSeedGivesByteIdenticalDatasetsAtOneAndTwoThreads) {
   const auto gripper = Gripper();
   DatasetBuildOptions options;
