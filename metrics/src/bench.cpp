@@ -61,13 +61,22 @@ BenchPerformance PerformanceFromJson(const json& p) {
   return out;
 }
 
-using PairKey = std::pair<std::string, std::string>;  // (object, query)
-using TrialKeyTuple = std::tuple<std::string, std::string, int>;
+using PairKey = std::tuple<std::string, std::string, std::string>;  // (object, query, selection)
+using TrialKeyTuple = std::tuple<std::string, std::string, std::string, int>;
 
 std::map<PairKey, int64_t> PairCounts(const BenchFacts& facts) {
   std::map<PairKey, int64_t> counts;
-  for (const BenchTrial& t : facts.trials) ++counts[{t.object, t.query}];
+  for (const BenchTrial& t : facts.trials) ++counts[{t.object, t.query, t.selection}];
   return counts;
+}
+
+// A text as the comparison names it: raw's bare, another selection's with it ("grasp
+// [evaluator]"), so a raw-only run's output is what it was before selections existed.
+std::string Label(const std::string& text, const std::string& selection) {
+  return selection == kSelectionRaw ? text : text + " [" + selection + "]";
+}
+std::string PairName(const PairKey& pair) {
+  return "(" + std::get<0>(pair) + ", " + Label(std::get<1>(pair), std::get<2>(pair)) + ")";
 }
 
 std::string Percent(int64_t k, int64_t n) {
@@ -99,6 +108,7 @@ BenchFacts LoadBenchFacts(const std::string& store_path, const std::string& run_
   facts.protocol_name = replay->protocol_name;
   facts.physics_version = replay->physics_version;
   facts.function_v1 = report.function_enabled;
+  facts.selections = report.selections;
   facts.protocol_digest = Digest().Add(in.run.info.protocol).Hex();
   facts.model_hash = in.run.info.checkpoint_hash;
   facts.gripper_hash = replay->gripper_hash;
@@ -125,28 +135,31 @@ BenchFacts LoadBenchFacts(const std::string& store_path, const std::string& run_
                            "after the run or is damaged");
     }
     facts.trials.push_back({t.key.object_id, t.key.affordance, t.key.pose_index, PoseDigest(t.X_OG),
-                            input, output, t.outcome});
+                            input, output, t.outcome, t.key.selection});
   }
   for (const AffordanceMapRecord& m : in.maps)
-    facts.maps.push_back({m.object_id, m.text, MapDigest(m)});
+    facts.maps.push_back({m.object_id, m.text, MapDigest(m), m.selection});
   facts.run_digest = RunDigest(in.trials, in.maps, in.clouds);
   if (facts.run_digest != replay->run_digest) {
     throw InputError(store_path, "run_replay.run_digest",
                      "does not match the stored trials, maps and clouds: the store was changed "
                      "after the run or is damaged");
   }
-  for (const GroupStats& g : report.by_affordance) {
-    BenchAffordance a;
-    a.text = g.name;
-    a.kind = g.kind;
-    a.trials = g.trials;
-    a.successes = g.success.k;
-    a.consistent = g.consistent_success.k;
-    a.function_tested = g.functional_success.n;
-    a.functional = g.functional_success.k;
-    const auto per_text = report.affordance.per_text.find(g.name);
-    if (per_text != report.affordance.per_text.end()) a.map_iou = per_text->second.iou;
-    facts.affordances.push_back(a);
+  for (const SelectionReport& sr : report.by_selection) {
+    for (const GroupStats& g : sr.by_affordance) {
+      BenchAffordance a;
+      a.selection = sr.selection;
+      a.text = g.name;
+      a.kind = g.kind;
+      a.trials = g.trials;
+      a.successes = g.success.k;
+      a.consistent = g.consistent_success.k;
+      a.function_tested = g.functional_success.n;
+      a.functional = g.functional_success.k;
+      const auto per_text = report.affordance.per_text.find(g.name);
+      if (per_text != report.affordance.per_text.end()) a.map_iou = per_text->second.iou;
+      facts.affordances.push_back(a);
+    }
   }
   return facts;
 }
@@ -156,6 +169,7 @@ std::string BenchFactsToJson(const BenchFacts& f) {
   for (const BenchAffordance& a : f.affordances) {
     const double n = a.trials > 0 ? static_cast<double>(a.trials) : 1.0;
     json row = {{"text", a.text},
+                {"selection", a.selection},
                 {"kind", a.kind},
                 {"trials", a.trials},
                 {"successes", a.successes},
@@ -170,11 +184,12 @@ std::string BenchFactsToJson(const BenchFacts& f) {
     affordances.push_back(row);
   }
   json maps = json::array();
-  for (const BenchMap& m : f.maps) maps.push_back({m.object, m.text, m.digest});
+  for (const BenchMap& m : f.maps) maps.push_back({m.object, m.text, m.digest, m.selection});
   const BenchPerformance& p = f.performance;
   json doc = {{"format", kBaselineFormat},
               {"version", kBaselineVersion},
               {"scenario", f.scenario},
+              {"selections", f.selections},
               {"protocol",
                {{"name", f.protocol_name},
                 {"physics_version", f.physics_version},
@@ -203,13 +218,13 @@ std::string BenchFactsToJson(const BenchFacts& f) {
   while (!text.empty() && (text.back() == '\n' || text.back() == ' ')) text.pop_back();
   text +=
       ",\n  \"trials_columns\": [\"object\", \"query\", \"pose_index\", \"pose_digest\", "
-      "\"input_digest\", \"output_digest\", \"outcome\"],\n  \"trials\": [";
+      "\"input_digest\", \"output_digest\", \"outcome\", \"selection\"],\n  \"trials\": [";
   for (size_t i = 0; i < f.trials.size(); ++i) {
     const BenchTrial& t = f.trials[i];
-    text +=
-        (i ? ",\n    " : "\n    ") + json::array({t.object, t.query, t.pose_index, t.pose_digest,
-                                                  t.input_digest, t.output_digest, t.outcome})
-                                         .dump();
+    text += (i ? ",\n    " : "\n    ") +
+            json::array({t.object, t.query, t.pose_index, t.pose_digest, t.input_digest,
+                         t.output_digest, t.outcome, t.selection})
+                .dump();
   }
   text += "\n  ]\n}\n";
   return text;
@@ -221,7 +236,7 @@ BenchFacts BenchFactsFromJson(const std::string& text, const std::string& file) 
     throw InputError(file, "format", std::string("expected \"") + kBaselineFormat + "\"");
   }
   const int version = doc.value("version", 0);
-  if (version != kBaselineVersion && version != 2) {
+  if (version != kBaselineVersion && version != 2 && version != 3) {
     throw InputError(file, "version",
                      "is " + std::to_string(version) + ", this affordbench reads version " +
                          std::to_string(kBaselineVersion) +
@@ -238,6 +253,12 @@ BenchFacts BenchFactsFromJson(const std::string& text, const std::string& file) 
     // Version 2 predates function-v1: its runs had it off.
     f.function_v1 = version >= 3 && doc.at("protocol").at("function_v1").get<bool>();
     f.protocol_digest = doc.at("protocol").at("digest").get<std::string>();
+    // Versions 2 and 3 predate pose selections: their runs were raw only.
+    field = "selections";
+    if (version >= 4) {
+      f.selections = doc.at("selections").get<std::vector<std::string>>();
+      if (f.selections.empty()) throw InputError(file, field, "expected at least one selection");
+    }
     field = "model_hash";
     f.model_hash = doc.at("model_hash").get<std::string>();
     field = "gripper_hash";
@@ -256,6 +277,7 @@ BenchFacts BenchFactsFromJson(const std::string& text, const std::string& file) 
       row.trials = a.at("trials").get<int64_t>();
       row.successes = a.at("successes").get<int64_t>();
       row.consistent = a.at("consistent").get<int64_t>();
+      if (version >= 4) row.selection = a.at("selection").get<std::string>();
       if (row.trials < 0 || row.successes < 0 || row.successes > row.trials || row.consistent < 0 ||
           row.consistent > row.successes) {
         throw InputError(file, "affordances." + row.text,
@@ -278,15 +300,17 @@ BenchFacts BenchFactsFromJson(const std::string& text, const std::string& file) 
     f.performance = PerformanceFromJson(doc.at("performance"));
     field = "maps";
     for (const json& m : doc.at("maps")) {
-      f.maps.push_back(
-          {m.at(0).get<std::string>(), m.at(1).get<std::string>(), m.at(2).get<std::string>()});
+      f.maps.push_back({m.at(0).get<std::string>(), m.at(1).get<std::string>(),
+                        m.at(2).get<std::string>(),
+                        version >= 4 ? m.at(3).get<std::string>() : std::string(kSelectionRaw)});
     }
     field = "trials";
     for (const json& t : doc.at("trials")) {
       f.trials.push_back({t.at(0).get<std::string>(), t.at(1).get<std::string>(),
                           t.at(2).get<int>(), t.at(3).get<std::string>(),
                           t.at(4).get<std::string>(), t.at(5).get<std::string>(),
-                          t.at(6).get<std::string>()});
+                          t.at(6).get<std::string>(),
+                          version >= 4 ? t.at(7).get<std::string>() : std::string(kSelectionRaw)});
     }
   } catch (const json::exception& e) {
     throw InputError(file, field, std::string("missing or of the wrong type: ") + e.what());
@@ -295,9 +319,18 @@ BenchFacts BenchFactsFromJson(const std::string& text, const std::string& file) 
 }
 
 void CheckComparable(const BenchFacts& baseline, const std::string& file,
-                     const std::string& protocol_name, int physics_version, bool function_v1) {
+                     const std::string& protocol_name, int physics_version, bool function_v1,
+                     const std::vector<std::string>& selections) {
   if (baseline.protocol_name == protocol_name && baseline.physics_version == physics_version) {
-    if (baseline.function_v1 == function_v1) return;
+    if (baseline.function_v1 == function_v1 && baseline.selections == selections) return;
+    if (baseline.function_v1 == function_v1) {
+      throw InputError(file, "selections",
+                       "recorded with pose selections " + JoinSelections(baseline.selections) +
+                           "; this run has " + JoinSelections(selections) +
+                           ": rates of one selection are no baseline for another's (use a "
+                           "baseline of the same sampler.select, or record a new one with "
+                           "--update-baseline)");
+    }
     throw InputError(
         file, "protocol.function_v1",
         std::string("recorded with the functional test (function-v1) ") +
@@ -365,12 +398,14 @@ BenchVerdict CompareBench(const BenchFacts& base, const BenchFacts& now,
             now.run_digest.c_str(), now.trials.size(), now.maps.size());
   } else {
     std::map<TrialKeyTuple, const BenchTrial*> now_trials;
-    for (const BenchTrial& t : now.trials) now_trials[{t.object, t.query, t.pose_index}] = &t;
+    for (const BenchTrial& t : now.trials) {
+      now_trials[{t.object, t.query, t.selection, t.pose_index}] = &t;
+    }
     // Trials whose outcome changed are listed first: they are what moves the rates.
     std::vector<std::string> listed, listed_same_outcome;
     int differing = 0, outcome_changed = 0;
     for (const BenchTrial& a : base.trials) {
-      const auto it = now_trials.find({a.object, a.query, a.pose_index});
+      const auto it = now_trials.find({a.object, a.query, a.selection, a.pose_index});
       if (it == now_trials.end()) continue;  // the structure check reports it
       const BenchTrial& b = *it->second;
       if (a.input_digest == b.input_digest && a.output_digest == b.output_digest) continue;
@@ -400,16 +435,16 @@ BenchVerdict CompareBench(const BenchFacts& base, const BenchFacts& now,
                                      : "; same outcome (" + a.outcome + "), values differ";
       char line[512];
       std::snprintf(line, sizeof(line), "  %s · %s · pose %d: %s", a.object.c_str(),
-                    a.query.c_str(), a.pose_index, what.c_str());
+                    Label(a.query, a.selection).c_str(), a.pose_index, what.c_str());
       list.push_back(line);
     }
     listed.insert(listed.end(), listed_same_outcome.begin(), listed_same_outcome.end());
     listed.resize(std::min<size_t>(listed.size(), options.max_listed));
     std::map<PairKey, std::string> now_maps;
-    for (const BenchMap& m : now.maps) now_maps[{m.object, m.text}] = m.digest;
+    for (const BenchMap& m : now.maps) now_maps[{m.object, m.text, m.selection}] = m.digest;
     int maps_differing = 0;
     for (const BenchMap& m : base.maps) {
-      const auto it = now_maps.find({m.object, m.text});
+      const auto it = now_maps.find({m.object, m.text, m.selection});
       if (it != now_maps.end() && it->second != m.digest) ++maps_differing;
     }
     Appendf(out,
@@ -435,16 +470,16 @@ BenchVerdict CompareBench(const BenchFacts& base, const BenchFacts& now,
   for (const auto& [pair, n] : base_pairs) {
     const auto it = now_pairs.find(pair);
     if (it == now_pairs.end()) {
-      fail("pair missing: (" + pair.first + ", " + pair.second + ") had " + std::to_string(n) +
+      fail("pair missing: " + PairName(pair) + " had " + std::to_string(n) +
            " trials in the baseline, none now");
     } else if (it->second != n) {
-      fail("trial count differs: (" + pair.first + ", " + pair.second + ") " + std::to_string(n) +
+      fail("trial count differs: " + PairName(pair) + " " + std::to_string(n) +
            " in the baseline, " + std::to_string(it->second) + " now");
     }
   }
   for (const auto& [pair, n] : now_pairs) {
     if (!base_pairs.count(pair)) {
-      fail("pair added: (" + pair.first + ", " + pair.second + ") has " + std::to_string(n) +
+      fail("pair added: " + PairName(pair) + " has " + std::to_string(n) +
            " trials, none in the baseline");
     }
   }
@@ -460,26 +495,32 @@ BenchVerdict CompareBench(const BenchFacts& base, const BenchFacts& now,
     double p = 1;
   };
   std::vector<Test> tests;
+  // Per (affordance, selection): each selection's rates against the baseline's same selection.
   std::map<std::string, const BenchAffordance*> now_rows;
-  for (const BenchAffordance& a : now.affordances) now_rows[a.text] = &a;
+  for (const BenchAffordance& a : now.affordances) now_rows[Label(a.text, a.selection)] = &a;
   for (const BenchAffordance& a : base.affordances) {
-    const auto it = now_rows.find(a.text);
+    const std::string label = Label(a.text, a.selection);
+    const auto it = now_rows.find(label);
     if (it == now_rows.end()) {
-      fail("affordance missing: '" + a.text + "' has no trials now");
+      fail("affordance missing: '" + label + "' has no trials now");
       continue;
     }
     const BenchAffordance& b = *it->second;
-    tests.push_back({a.text, "success", a.successes, a.trials, b.successes, b.trials});
-    tests.push_back({a.text, "consistent", a.consistent, a.trials, b.consistent, b.trials});
+    tests.push_back({label, "success", a.successes, a.trials, b.successes, b.trials});
+    tests.push_back({label, "consistent", a.consistent, a.trials, b.consistent, b.trials});
     if (base.function_v1 && now.function_v1 && (a.function_tested > 0 || b.function_tested > 0)) {
       tests.push_back(
-          {a.text, "functional", a.functional, a.function_tested, b.functional, b.function_tested});
+          {label, "functional", a.functional, a.function_tested, b.functional, b.function_tested});
     }
   }
   for (const BenchAffordance& b : now.affordances) {
     bool known = false;
-    for (const BenchAffordance& a : base.affordances) known |= a.text == b.text;
-    if (!known) fail("affordance added: '" + b.text + "' is not in the baseline");
+    for (const BenchAffordance& a : base.affordances) {
+      known |= Label(a.text, a.selection) == Label(b.text, b.selection);
+    }
+    if (!known) {
+      fail("affordance added: '" + Label(b.text, b.selection) + "' is not in the baseline");
+    }
   }
   std::vector<double> p_values;
   for (Test& t : tests) p_values.push_back(t.p = FisherExactTwoSided(t.k0, t.n0, t.k1, t.n1));
@@ -524,7 +565,9 @@ BenchVerdict CompareBench(const BenchFacts& base, const BenchFacts& now,
           "detectable change is the smallest a test at %.4f finds with this many trials)\n",
           tests.size(), options.alpha, strictest);
   for (const BenchAffordance& a : base.affordances) {
-    const auto it = now_rows.find(a.text);
+    // The map is the same for every selection: one IoU check per text.
+    if (a.selection != base.affordances.front().selection) continue;
+    const auto it = now_rows.find(Label(a.text, a.selection));
     if (it == now_rows.end() || (!a.map_iou && !it->second->map_iou)) continue;
     const std::optional<double> b = it->second->map_iou;
     std::string verdict = "ok";

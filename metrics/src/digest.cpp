@@ -116,6 +116,14 @@ std::string MapDigest(const AffordanceMapRecord& m) {
   AddVector(d, m.gt_grasp_region);
   AddPoses(d, m.gt_poses);
   AddPoses(d, m.predicted_poses);
+  // A non-raw selection's deterministic outputs; a raw map keeps the digest it had before
+  // selections existed.
+  if (m.selection != kSelectionRaw) {
+    d.Add(std::string_view("select")).Add(m.selection);
+    AddVector(d, m.pose_scores);
+    AddVector(d, m.pose_collides);
+    d.Add(m.candidates).Add(m.collision_dropped);
+  }
   return d.Hex();
 }
 
@@ -133,18 +141,28 @@ std::string RunDigest(std::vector<TrialRecord> trials, std::vector<AffordanceMap
   std::sort(trials.begin(), trials.end(),
             [](const TrialRecord& a, const TrialRecord& b) { return a.key < b.key; });
   std::sort(maps.begin(), maps.end(), [](const auto& a, const auto& b) {
-    return std::tie(a.object_id, a.text) < std::tie(b.object_id, b.text);
+    return std::tie(a.object_id, a.text, a.selection) < std::tie(b.object_id, b.text, b.selection);
   });
+  // The selection enters only for a run that is not raw-only, so a raw-only run keeps the
+  // digest it had before selections existed (the committed ci-smoke baseline).
+  bool raw_only = true;
+  for (const TrialRecord& t : trials) raw_only = raw_only && t.key.selection == kSelectionRaw;
+  for (const auto& m : maps) raw_only = raw_only && m.selection == kSelectionRaw;
   std::sort(clouds.begin(), clouds.end(),
             [](const auto& a, const auto& b) { return a.object_id < b.object_id; });
   Digest d;
   d.Add(static_cast<int64_t>(trials.size()));
   for (const TrialRecord& t : trials) {
     d.Add(t.key.object_id).Add(t.key.affordance).Add(static_cast<int64_t>(t.key.pose_index));
+    if (!raw_only) d.Add(t.key.selection);
     d.Add(t.input_digest).Add(t.output_digest.empty() ? TrialOutputDigest(t) : t.output_digest);
   }
   d.Add(static_cast<int64_t>(maps.size()));
-  for (const auto& m : maps) d.Add(m.object_id).Add(m.text).Add(MapDigest(m));
+  for (const auto& m : maps) {
+    d.Add(m.object_id).Add(m.text);
+    if (!raw_only) d.Add(m.selection);
+    d.Add(MapDigest(m));
+  }
   d.Add(static_cast<int64_t>(clouds.size()));
   for (const auto& c : clouds) d.Add(c.object_id).Add(CloudDigest(c));
   return d.Hex();

@@ -222,6 +222,9 @@ MergeResult MergeShardStores(const std::vector<std::string>& shard_paths,
           out.PutAffordanceMap(run_id, m);
           all_maps.push_back(std::move(m));
         }
+        for (const DetectionTimeRecord& d : s.store->LoadDetectionTimes(s.run.id)) {
+          out.PutDetectionTime(run_id, d);
+        }
         // By SQL, shard to store (the merge's cost is the trials').
         out.CopyTrialsFrom(s.path, s.run.id, run_id);
       }

@@ -36,6 +36,13 @@ AffordanceKind ParseAffordanceKind(const std::string& text, const std::string& s
                    "'" + text + "' is not an affordance kind; expected grasp or function");
 }
 
+bool IsRawOnly(const std::vector<std::string>& selections) {
+  for (const std::string& s : selections) {
+    if (s != kSelectionRaw) return false;
+  }
+  return true;
+}
+
 int ObjectCheckRecord::warnings() const {
   int n = 0;
   for (const ObjectNoteRecord& note : notes) n += note.level == "warning";

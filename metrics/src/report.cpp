@@ -10,6 +10,7 @@
 
 #include "affordbench/core/error.h"
 #include "affordbench/core/files.h"
+#include "affordbench/core/stats.h"
 
 namespace affordbench::metrics {
 namespace {
@@ -424,6 +425,7 @@ ReportInputs LoadReportInputs(const std::string& store_path, const std::string& 
   in.clouds = store.LoadObjectClouds(in.run.id);
   in.maps = store.LoadAffordanceMaps(in.run.id);
   in.object_checks = store.LoadObjectChecks(in.run.id);
+  in.detection_times = store.LoadDetectionTimes(in.run.id);
   return in;
 }
 
@@ -456,22 +458,63 @@ Report ComputeReport(ReportInputs inputs) {
     }
     r.checked.push_back(ct);
   }
-  r.overall = Aggregate("all", r.checked);
-  r.by_affordance = AggregateBy(GroupBy::kAffordance, r.checked);
-  r.by_category = AggregateBy(GroupBy::kCategory, r.checked);
-  r.by_object = AggregateBy(GroupBy::kObject, r.checked);
-  r.function_enabled = r.overall.function_trials > 0;
+  r.selections = in.run.info.selections.empty() ? std::vector<std::string>{kSelectionRaw}
+                                                : in.run.info.selections;
+  const std::string& primary = r.selections.front();
+  auto trials_of = [&r](const std::string& selection) {
+    std::vector<CheckedTrial> out;
+    for (const CheckedTrial& ct : r.checked) {
+      if (ct.trial->key.selection == selection) out.push_back(ct);
+    }
+    return out;
+  };
+  // The main tables: every trial of a single-selection run (exactly as before selections
+  // existed), the first selection's of a run with several.
+  const std::vector<CheckedTrial> main = r.multi_selection() ? trials_of(primary) : r.checked;
+  r.overall = Aggregate("all", main);
+  r.by_affordance = AggregateBy(GroupBy::kAffordance, main);
+  r.by_category = AggregateBy(GroupBy::kCategory, main);
+  r.by_object = AggregateBy(GroupBy::kObject, main);
+  r.function_enabled = Aggregate("all", r.checked).function_trials > 0;
 
   std::vector<MaskPair> masks;
-  std::vector<PosePair> poses;
   for (const AffordanceMapRecord& m : in.maps) {
+    if (m.selection != primary && r.multi_selection()) continue;  // the same map per selection
     if (!m.gt_region.empty() && m.gt_region.size() == m.predicted.size()) {
       masks.push_back({m.text, m.predicted, m.gt_region});
     }
-    poses.push_back({m.object_id, m.text, m.gt_poses, m.predicted_poses});
   }
   r.affordance = ComputeAffordanceMetrics(masks);
-  r.poses = ComputePoseMetrics(poses);
+  for (const std::string& selection : r.selections) {
+    SelectionReport sr;
+    sr.selection = selection;
+    const std::vector<CheckedTrial> trials = trials_of(selection);
+    sr.overall = Aggregate(selection, trials);
+    sr.by_affordance = AggregateBy(GroupBy::kAffordance, trials);
+    sr.by_category = AggregateBy(GroupBy::kCategory, trials);
+    std::vector<PosePair> poses;
+    double score_sum = 0;
+    int64_t scored = 0;
+    for (const AffordanceMapRecord& m : in.maps) {
+      if (m.selection != selection && r.multi_selection()) continue;
+      poses.push_back({m.object_id, m.text, m.gt_poses, m.predicted_poses});
+      sr.candidates += m.candidates;
+      sr.collision_dropped += m.collision_dropped;
+      for (uint8_t c : m.pose_collides) sr.returned_colliding += c != 0;
+      for (float v : m.pose_scores) score_sum += v;
+      scored += static_cast<int64_t>(m.pose_scores.size());
+    }
+    sr.poses = ComputePoseMetrics(poses);
+    if (scored > 0) sr.mean_pose_score = score_sum / scored;
+    std::vector<double> ms;
+    for (const DetectionTimeRecord& d : in.detection_times) {
+      if (d.selection == selection) ms.push_back(d.detect_ms);
+    }
+    sr.objects_detected = static_cast<int64_t>(ms.size());
+    if (!ms.empty()) sr.detect_ms_median = Median(ms);
+    r.by_selection.push_back(std::move(sr));
+  }
+  r.poses = r.by_selection.front().poses;
   std::map<std::string, bool> same_regions;  // function text -> every map has region == grasp
   for (const AffordanceMapRecord& m : in.maps) {
     if (m.kind != AffordanceKind::kFunction || m.gt_region.empty()) continue;
@@ -506,6 +549,177 @@ std::string FunctionNote() {
          "test shook the object loose), fail_obstructed (the gripper covers the word's region), "
          "fail_off_region (grasp-type: held off the grasp region), not_tested (the grasp failed "
          "first, or no ground-truth region).";
+}
+
+// --- pose selections side by side (runs with more than one selection) ---
+
+// The rows of the side-by-side tables: "all", then each affordance (or category), and per
+// selection its stats of that group (nullptr: the selection has no trials of it).
+struct SelectionRow {
+  std::string name;
+  std::vector<const GroupStats*> per_selection;
+};
+std::vector<SelectionRow> SelectionRows(const Report& r, bool categories) {
+  std::vector<SelectionRow> rows;
+  std::map<std::string, size_t> index;
+  rows.push_back({"all", {}});
+  for (const SelectionReport& sr : r.by_selection) rows[0].per_selection.push_back(&sr.overall);
+  for (size_t s = 0; s < r.by_selection.size(); ++s) {
+    const auto& groups =
+        categories ? r.by_selection[s].by_category : r.by_selection[s].by_affordance;
+    for (const GroupStats& g : groups) {
+      auto [it, fresh] = index.emplace(g.name, rows.size());
+      if (fresh) rows.push_back({g.name, std::vector<const GroupStats*>(r.by_selection.size())});
+      rows[it->second].per_selection[s] = &g;
+    }
+  }
+  return rows;
+}
+
+std::string SelectionNote(const Report& r) {
+  return "This run trialled " + std::to_string(r.selections.size()) +
+         " pose selections on the same objects, queries and detection seed (" +
+         JoinSelections(r.selections) +
+         "): raw = the sampler's first draws (the paper's method); evaluator = oversampled "
+         "draws without cloud collisions, best-scored by the grasp evaluator. The other tables "
+         "of this report are the first selection's (" +
+         r.selections.front() + ").";
+}
+
+json SelectionsJson(const Report& r) {
+  json out = json::array();
+  for (const SelectionReport& sr : r.by_selection) {
+    json s = {{"selection", sr.selection},
+              {"overall", GroupJson(sr.overall, "name", r.function_enabled)},
+              {"affordances", json::array()},
+              {"categories", json::array()},
+              {"detect_ms_median_per_object",
+               sr.detect_ms_median ? json(*sr.detect_ms_median) : json(nullptr)},
+              {"objects_detected", sr.objects_detected},
+              {"candidates", sr.candidates},
+              {"collision_dropped", sr.collision_dropped},
+              {"returned_colliding", sr.returned_colliding},
+              {"mean_pose_score", Opt(sr.mean_pose_score)},
+              {"pose_metrics",
+               {{"mcr", Opt(sr.poses.mcr)},
+                {"mesm", Opt(sr.poses.mesm)},
+                {"pairs_with_truth", sr.poses.pairs_with_truth}}}};
+    for (const GroupStats& g : sr.by_affordance)
+      s["affordances"].push_back(GroupJson(g, "text", r.function_enabled));
+    for (const GroupStats& g : sr.by_category)
+      s["categories"].push_back(GroupJson(g, "category", r.function_enabled));
+    out.push_back(std::move(s));
+  }
+  return out;
+}
+
+std::string SelectionsMarkdown(const Report& r) {
+  std::ostringstream s;
+  const bool f = r.function_enabled;
+  s << "## Pose selections side by side\n\n" << SelectionNote(r) << "\n\n";
+  auto table = [&](bool categories) {
+    s << "| " << (categories ? "category" : "affordance") << " |";
+    for (const std::string& sel : r.selections) {
+      s << " " << sel << " trials | " << sel << " success | 95% | " << sel << " consistent | 95% |";
+      if (f) s << " " << sel << " functional | 95% |";
+    }
+    s << "\n|---|";
+    for (size_t i = 0; i < r.selections.size(); ++i)
+      s << (f ? "---:|---:|---:|---:|---:|---:|---:|" : "---:|---:|---:|---:|---:|");
+    s << "\n";
+    for (const SelectionRow& row : SelectionRows(r, categories)) {
+      s << "| " << MdEscape(row.name) << " |";
+      for (const GroupStats* g : row.per_selection) {
+        if (!g) {
+          s << (f ? " 0 | - | | - | | - | |" : " 0 | - | | - | |");
+          continue;
+        }
+        s << " " << g->trials << " | " << Percent(g->success.rate) << " | " << Interval(g->success)
+          << " | " << Percent(g->consistent_success.rate) << " | "
+          << Interval(g->consistent_success) << " |";
+        if (f) {
+          s << " "
+            << (g->functional_success.n > 0 ? Percent(g->functional_success.rate) : "no test")
+            << " | " << (g->functional_success.n > 0 ? Interval(g->functional_success) : "")
+            << " |";
+        }
+      }
+      s << "\n";
+    }
+    s << "\n";
+  };
+  table(false);
+  table(true);
+  s << "| selection | objects detected | median detect ms per object | candidates | dropped "
+       "(cloud collision) | returned colliding | mean score | mCR | mESM |\n"
+       "|---|---:|---:|---:|---:|---:|---:|---:|---:|\n";
+  for (const SelectionReport& sr : r.by_selection) {
+    s << "| " << sr.selection << " | " << sr.objects_detected << " | "
+      << (sr.detect_ms_median ? Fixed(*sr.detect_ms_median, 1) : "n/a") << " | " << sr.candidates
+      << " | " << sr.collision_dropped << " | " << sr.returned_colliding << " | "
+      << Number(sr.mean_pose_score) << " | " << Percent(sr.poses.mcr) << " | "
+      << Number(sr.poses.mesm) << " |\n";
+  }
+  s << "\n";
+  return s.str();
+}
+
+std::string SelectionsHtml(const Report& r) {
+  std::ostringstream h;
+  const bool f = r.function_enabled;
+  h << "<section id='selections'><h2>Pose selections side by side</h2><p class='note'>"
+    << HtmlEscape(SelectionNote(r)) << "</p>";
+  auto table = [&](bool categories) {
+    h << "<div class='scroll'><table><thead><tr><th rowspan='2'>"
+      << (categories ? "category" : "affordance") << "</th>";
+    for (const std::string& sel : r.selections) {
+      h << "<th colspan='" << (f ? 4 : 3) << "'>" << HtmlEscape(sel) << "</th>";
+    }
+    h << "</tr><tr>";
+    for (size_t i = 0; i < r.selections.size(); ++i) {
+      h << "<th>trials</th><th>success <span class='ci'>[95%]</span></th><th>consistent "
+           "<span class='ci'>[95%]</span></th>";
+      if (f) h << "<th>functional <span class='ci'>[95%]</span></th>";
+    }
+    h << "</tr></thead><tbody>";
+    for (const SelectionRow& row : SelectionRows(r, categories)) {
+      h << "<tr><td class='name'>" << HtmlEscape(row.name) << "</td>";
+      for (const GroupStats* g : row.per_selection) {
+        if (!g) {
+          h << "<td>0</td><td>-</td><td>-</td>" << (f ? "<td>-</td>" : "");
+          continue;
+        }
+        h << "<td>" << g->trials << "</td><td>" << Percent(g->success.rate) << " <span class='ci'>"
+          << Interval(g->success) << "</span></td><td>" << Percent(g->consistent_success.rate)
+          << " <span class='ci'>" << Interval(g->consistent_success) << "</span></td>";
+        if (f) {
+          h << "<td>"
+            << (g->functional_success.n > 0
+                    ? Percent(g->functional_success.rate) + " <span class='ci'>" +
+                          Interval(g->functional_success) + "</span>"
+                    : std::string("<span class='ci'>no test</span>"))
+            << "</td>";
+        }
+      }
+      h << "</tr>";
+    }
+    h << "</tbody></table></div>";
+  };
+  table(false);
+  table(true);
+  h << "<div class='scroll'><table><thead><tr><th>selection</th><th>objects "
+       "detected</th><th>median "
+       "detect ms per object</th><th>candidates</th><th>dropped (cloud collision)</th><th>returned "
+       "colliding</th><th>mean score</th><th>mCR</th><th>mESM</th></tr></thead><tbody>";
+  for (const SelectionReport& sr : r.by_selection) {
+    h << "<tr><td class='name'>" << HtmlEscape(sr.selection) << "</td><td>" << sr.objects_detected
+      << "</td><td>" << (sr.detect_ms_median ? Fixed(*sr.detect_ms_median, 1) : "n/a")
+      << "</td><td>" << sr.candidates << "</td><td>" << sr.collision_dropped << "</td><td>"
+      << sr.returned_colliding << "</td><td>" << Number(sr.mean_pose_score) << "</td><td>"
+      << Percent(sr.poses.mcr) << "</td><td>" << Number(sr.poses.mesm) << "</td></tr>";
+  }
+  h << "</tbody></table></div></section>";
+  return h.str();
 }
 
 }  // namespace
@@ -552,6 +766,10 @@ std::string ReportJson(const Report& r) {
     }
   }
   j["objects_with_warnings"] = ObjectsWithWarnings(r.inputs.object_checks);
+  if (r.multi_selection()) {  // a single-selection run's report.json is what it was
+    j["primary_selection"] = r.selections.front();
+    j["selections"] = SelectionsJson(r);
+  }
 
   json a = {{"pairs", r.affordance.pairs},
             {"acc", Opt(r.affordance.acc)},
@@ -603,7 +821,7 @@ std::string TrialsCsv(const Report& r) {
     << (r.function_enabled ? ",function_test,functional_outcome,function_clearance_m,"
                              "functional_verdict,functional_success"
                            : "")
-    << "\n";
+    << (r.multi_selection() ? ",selection" : "") << "\n";
   for (const CheckedTrial& ct : r.checked) {
     const TrialRecord& t = *ct.trial;
     s << CsvField(r.inputs.run.info.name) << ',' << CsvField(t.key.object_id) << ','
@@ -623,6 +841,7 @@ std::string TrialsCsv(const Report& r) {
         << verdict.value_or("") << ','
         << (verdict ? std::to_string(int(*verdict == kFunctionalPass)) : "");
     }
+    if (r.multi_selection()) s << ',' << CsvField(t.key.selection);
     s << '\n';
   }
   return s.str();
@@ -691,6 +910,7 @@ std::string SummaryMarkdown(const Report& r) {
   }
   s << "## Per category\n\n";
   table(r.by_category, "category");
+  if (r.multi_selection()) s << SelectionsMarkdown(r);
   const std::vector<ObjectCheckRecord>& checks = r.inputs.object_checks;
   if (!checks.empty()) {
     s << "## Objects\n\nHull fit: share of surface samples more than "
@@ -780,6 +1000,7 @@ std::string ReportHtml(const Report& r, const std::vector<Picture>& pictures) {
   h << "<section id='categories'><h2>Per category</h2>"
     << RateChartSvg(r.by_category, r.function_enabled)
     << GroupTableHtml(r.by_category, "category", false, r.function_enabled) << "</section>";
+  if (r.multi_selection()) h << SelectionsHtml(r);
 
   const std::vector<ObjectCheckRecord>& checks = r.inputs.object_checks;
   if (!checks.empty()) {

@@ -187,6 +187,79 @@ CREATE TABLE IF NOT EXISTS shard_objects(
   PRIMARY KEY(run_id, object_id));
 )SQL";
 
+// Version 7: pose selections (raw, evaluator). The keys of `trials` and `affordance_maps` gain
+// the selection, so both tables are rebuilt (every old row copied unchanged, as `raw`); the
+// run's selections and each object's detection time per selection get tables of their own.
+constexpr const char* kSelectionTables = R"SQL(
+CREATE TABLE IF NOT EXISTS run_selections(
+  run_id INTEGER NOT NULL REFERENCES runs(run_id),
+  position INTEGER NOT NULL,
+  selection TEXT NOT NULL,
+  PRIMARY KEY(run_id, position));
+CREATE TABLE IF NOT EXISTS object_detections(
+  run_id INTEGER NOT NULL REFERENCES runs(run_id),
+  object_id TEXT NOT NULL,
+  selection TEXT NOT NULL,
+  detect_ms REAL NOT NULL,
+  detect_cpu_ms REAL NOT NULL,
+  PRIMARY KEY(run_id, object_id, selection));
+)SQL";
+// Run with foreign keys off (contacts, trial_digests and trial_functions keep referring to
+// `trials` by trial_id, which the copy keeps), inside the upgrade's transaction.
+constexpr const char* kSelectionRebuild = R"SQL(
+CREATE TABLE trials_v7(
+  trial_id INTEGER PRIMARY KEY,
+  run_id INTEGER NOT NULL REFERENCES runs(run_id),
+  object_id TEXT NOT NULL,
+  category TEXT NOT NULL,
+  affordance TEXT NOT NULL,
+  kind TEXT NOT NULL CHECK(kind IN ('grasp', 'function')),
+  pose_index INTEGER NOT NULL,
+  qx REAL NOT NULL, qy REAL NOT NULL, qz REAL NOT NULL, qw REAL NOT NULL,
+  tx REAL NOT NULL, ty REAL NOT NULL, tz REAL NOT NULL,
+  outcome TEXT NOT NULL,
+  spawn_penetration_m REAL NOT NULL,
+  opening_after_close_m REAL NOT NULL,
+  object_translation_m REAL NOT NULL,
+  object_rotation_rad REAL NOT NULL,
+  sim_time_s REAL NOT NULL,
+  wall_time_s REAL NOT NULL,
+  steps INTEGER NOT NULL,
+  selection TEXT NOT NULL DEFAULT 'raw',
+  UNIQUE(run_id, object_id, affordance, selection, pose_index));
+INSERT INTO trials_v7(trial_id, run_id, object_id, category, affordance, kind, pose_index, qx, qy,
+  qz, qw, tx, ty, tz, outcome, spawn_penetration_m, opening_after_close_m, object_translation_m,
+  object_rotation_rad, sim_time_s, wall_time_s, steps, selection)
+  SELECT trial_id, run_id, object_id, category, affordance, kind, pose_index, qx, qy, qz, qw, tx,
+  ty, tz, outcome, spawn_penetration_m, opening_after_close_m, object_translation_m,
+  object_rotation_rad, sim_time_s, wall_time_s, steps, 'raw' FROM trials;
+DROP TABLE trials;
+ALTER TABLE trials_v7 RENAME TO trials;
+CREATE TABLE affordance_maps_v7(
+  run_id INTEGER NOT NULL REFERENCES runs(run_id),
+  object_id TEXT NOT NULL,
+  text TEXT NOT NULL,
+  kind TEXT NOT NULL CHECK(kind IN ('grasp', 'function')),
+  predicted BLOB NOT NULL,
+  scores BLOB NOT NULL,
+  gt_region BLOB NOT NULL,
+  gt_grasp_region BLOB NOT NULL,
+  gt_poses BLOB NOT NULL,
+  predicted_poses BLOB NOT NULL,
+  selection TEXT NOT NULL DEFAULT 'raw',
+  pose_scores BLOB NOT NULL DEFAULT x'',
+  pose_collides BLOB NOT NULL DEFAULT x'',
+  candidates INTEGER NOT NULL DEFAULT 0,
+  collision_dropped INTEGER NOT NULL DEFAULT 0,
+  PRIMARY KEY(run_id, object_id, text, selection));
+INSERT INTO affordance_maps_v7(run_id, object_id, text, kind, predicted, scores, gt_region,
+  gt_grasp_region, gt_poses, predicted_poses, selection)
+  SELECT run_id, object_id, text, kind, predicted, scores, gt_region, gt_grasp_region, gt_poses,
+  predicted_poses, 'raw' FROM affordance_maps;
+DROP TABLE affordance_maps;
+ALTER TABLE affordance_maps_v7 RENAME TO affordance_maps;
+)SQL";
+
 // A prepared statement with 1-based binds and 0-based column reads.
 class Stmt {
  public:
@@ -369,10 +442,12 @@ ResultsStore::ResultsStore(const std::string& path, Mode mode)
       // WAL + NORMAL: a committed trial survives a killed process; only a power loss may drop
       // the last commits (never leave a partial one).
       Exec("PRAGMA synchronous = NORMAL");
-      Exec("PRAGMA foreign_keys = ON");
       if (version < kStoreSchemaVersion) {
         // A new store gets every table; an older store gains the tables of the later versions
-        // (its own tables and rows are untouched, so it reads exactly as before).
+        // (its rows are untouched, so it reads exactly as before; version 7 rebuilds `trials`
+        // and `affordance_maps` with the selection in their keys, every old row as raw). Foreign
+        // keys are off during the rebuild (SQLite cannot switch them inside a transaction).
+        Exec("PRAGMA foreign_keys = OFF");
         Transaction tx(db_, path_);
         if (version == 0) Exec(kSchema);
         if (version < 2) Exec(kCrosscheckSchema);
@@ -380,11 +455,16 @@ ResultsStore::ResultsStore(const std::string& path, Mode mode)
         if (version < 4) Exec(kReplaySchema);
         if (version < 5) Exec(kFunctionSchema);
         if (version < 6) Exec(kShardSchema);
+        if (version < 7) {
+          Exec(kSelectionRebuild);
+          Exec(kSelectionTables);
+        }
         Exec(("PRAGMA user_version = " + std::to_string(kStoreSchemaVersion)).c_str());
         tx.Commit();
         version = kStoreSchemaVersion;
         has_object_checks_ = true;
       }
+      Exec("PRAGMA foreign_keys = ON");
     }
     Stmt replay(db_, path_, "SELECT 1 FROM sqlite_master WHERE name = 'trial_digests'");
     has_replay_ = replay.Step();
@@ -392,6 +472,7 @@ ResultsStore::ResultsStore(const std::string& path, Mode mode)
     has_functions_ = functions.Step();
     Stmt shards(db_, path_, "SELECT 1 FROM sqlite_master WHERE name = 'run_shard'");
     has_shards_ = shards.Step();
+    has_selections_ = version >= 7;
   } catch (...) {
     sqlite3_close(db_);
     db_ = nullptr;
@@ -427,9 +508,21 @@ int64_t ResultsStore::OpenRun(const RunInfo& info) {
             "a run with this name exists with a different checkpoint, protocol or "
             "seed; resuming it would mix incomparable trials (choose another run name)");
       }
+      if (RunSelectionsLocked(id) != info.selections) {
+        throw InputError(path_, "runs." + info.name,
+                         "a run with this name exists with other pose selections (" +
+                             JoinSelections(RunSelectionsLocked(id)) + ", now " +
+                             JoinSelections(info.selections) +
+                             "); resuming it would mix runs (choose another run name)");
+      }
       return id;
     }
   }
+  if (info.selections.empty()) {
+    throw InputError(path_, "runs." + info.name, "a run needs at least one pose selection");
+  }
+  if (read_only_) throw InputError(path_, "", "store was opened read-only");
+  Transaction tx(db_, path_);
   Stmt s(db_, path_,
          "INSERT INTO runs(name, scenario, scenario_hash, checkpoint_hash, protocol, seed, "
          "seeds_json, bullet_version, binary_version, schema_version, created_utc) VALUES "
@@ -442,7 +535,32 @@ int64_t ResultsStore::OpenRun(const RunInfo& info) {
       .Bind(11, info.created_utc)
       .Bind(12, info.created_utc);
   s.Step();
-  return sqlite3_last_insert_rowid(db_);
+  const int64_t id = sqlite3_last_insert_rowid(db_);
+  Stmt sel(db_, path_, "INSERT INTO run_selections(run_id, position, selection) VALUES (?,?,?)");
+  for (size_t i = 0; i < info.selections.size(); ++i) {
+    sel.Reset();
+    sel.Bind(1, id).Bind(2, static_cast<int64_t>(i)).Bind(3, info.selections[i]);
+    sel.Step();
+  }
+  tx.Commit();
+  return id;
+}
+
+std::vector<std::string> ResultsStore::RunSelectionsLocked(int64_t run_id) const {
+  std::vector<std::string> out;
+  if (has_selections_) {
+    Stmt s(db_, path_, "SELECT selection FROM run_selections WHERE run_id = ? ORDER BY position");
+    s.Bind(1, run_id);
+    while (s.Step()) out.push_back(s.Text(0));
+  }
+  if (out.empty()) out.push_back(kSelectionRaw);  // a run stored before schema v7
+  return out;
+}
+
+std::string JoinSelections(const std::vector<std::string>& selections) {
+  std::string out;
+  for (const std::string& s : selections) out += (out.empty() ? "" : ", ") + s;
+  return out;
 }
 
 std::vector<StoredRun> ResultsStore::Runs() const {
@@ -469,6 +587,7 @@ std::vector<StoredRun> ResultsStore::Runs() const {
     r.trials = s.Int(12);
     runs.push_back(r);
   }
+  for (StoredRun& r : runs) r.info.selections = RunSelectionsLocked(r.id);
   return runs;
 }
 
@@ -499,9 +618,11 @@ void ResultsStore::PutObjectCloud(int64_t run_id, const ObjectCloudRecord& cloud
 void ResultsStore::PutAffordanceMap(int64_t run_id, const AffordanceMapRecord& m) {
   std::lock_guard<std::mutex> lock(mutex_);
   const std::vector<double> gt = FlattenPoses(m.gt_poses), pred = FlattenPoses(m.predicted_poses);
+  if (!has_selections_) throw InputError(path_, "", "store was opened read-only");
   Stmt s(db_, path_,
          "INSERT OR REPLACE INTO affordance_maps(run_id, object_id, text, kind, predicted, scores, "
-         "gt_region, gt_grasp_region, gt_poses, predicted_poses) VALUES (?,?,?,?,?,?,?,?,?,?)");
+         "gt_region, gt_grasp_region, gt_poses, predicted_poses, selection, pose_scores, "
+         "pose_collides, candidates, collision_dropped) VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?,?,?)");
   s.Bind(1, run_id)
       .Bind(2, m.object_id)
       .Bind(3, m.text)
@@ -512,7 +633,34 @@ void ResultsStore::PutAffordanceMap(int64_t run_id, const AffordanceMapRecord& m
   s.BindBlob(8, m.gt_grasp_region.data(), m.gt_grasp_region.size());
   s.BindBlob(9, gt.data(), gt.size() * sizeof(double));
   s.BindBlob(10, pred.data(), pred.size() * sizeof(double));
+  s.Bind(11, m.selection);
+  s.BindBlob(12, m.pose_scores.data(), m.pose_scores.size() * sizeof(float));
+  s.BindBlob(13, m.pose_collides.data(), m.pose_collides.size());
+  s.Bind(14, m.candidates).Bind(15, m.collision_dropped);
   s.Step();
+}
+
+void ResultsStore::PutDetectionTime(int64_t run_id, const DetectionTimeRecord& d) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (read_only_ || !has_selections_) throw InputError(path_, "", "store was opened read-only");
+  Stmt s(db_, path_,
+         "INSERT OR REPLACE INTO object_detections(run_id, object_id, selection, detect_ms, "
+         "detect_cpu_ms) VALUES (?,?,?,?,?)");
+  s.Bind(1, run_id).Bind(2, d.object_id).Bind(3, d.selection).Bind(4, d.detect_ms);
+  s.Bind(5, d.detect_cpu_ms);
+  s.Step();
+}
+
+std::vector<DetectionTimeRecord> ResultsStore::LoadDetectionTimes(int64_t run_id) const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  std::vector<DetectionTimeRecord> out;
+  if (!has_selections_) return out;  // a store older than v7, opened read-only
+  Stmt s(db_, path_,
+         "SELECT object_id, selection, detect_ms, detect_cpu_ms FROM object_detections WHERE "
+         "run_id = ? ORDER BY object_id, selection");
+  s.Bind(1, run_id);
+  while (s.Step()) out.push_back({s.Text(0), s.Text(1), s.Real(2), s.Real(3)});
+  return out;
 }
 
 void ResultsStore::PutObjectCheck(int64_t run_id, const ObjectCheckRecord& c) {
@@ -591,24 +739,24 @@ bool ResultsStore::InsertTrialLocked(const TrialRecord& t) {
   {
     Stmt exists(db_, path_,
                 "SELECT 1 FROM trials WHERE run_id = ? AND object_id = ? AND affordance = ? AND "
-                "pose_index = ?");
+                "pose_index = ? AND selection = ?");
     exists.Bind(1, t.key.run_id).Bind(2, t.key.object_id).Bind(3, t.key.affordance);
-    exists.Bind(4, static_cast<int64_t>(t.key.pose_index));
+    exists.Bind(4, static_cast<int64_t>(t.key.pose_index)).Bind(5, t.key.selection);
     if (exists.Step()) return false;
   }
   Stmt s(
       db_, path_,
       "INSERT INTO trials(run_id, object_id, category, affordance, kind, pose_index, qx, qy, qz, "
       "qw, tx, ty, tz, outcome, spawn_penetration_m, opening_after_close_m, "
-      "object_translation_m, object_rotation_rad, sim_time_s, wall_time_s, steps) VALUES "
-      "(?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?)");
+      "object_translation_m, object_rotation_rad, sim_time_s, wall_time_s, steps, selection) "
+      "VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?)");
   s.Bind(1, t.key.run_id).Bind(2, t.key.object_id).Bind(3, t.category).Bind(4, t.key.affordance);
   s.Bind(5, std::string(AffordanceKindName(t.kind)))
       .Bind(6, static_cast<int64_t>(t.key.pose_index));
   for (int i = 0; i < 7; ++i) s.Bind(7 + i, t.X_OG[i]);
   s.Bind(14, t.outcome).Bind(15, t.spawn_penetration_m).Bind(16, t.opening_after_close_m);
   s.Bind(17, t.object_translation_m).Bind(18, t.object_rotation_rad).Bind(19, t.sim_time_s);
-  s.Bind(20, t.wall_time_s).Bind(21, t.steps);
+  s.Bind(20, t.wall_time_s).Bind(21, t.steps).Bind(22, t.key.selection);
   s.Step();
   const int64_t trial_id = sqlite3_last_insert_rowid(db_);
   Stmt c(db_, path_,
@@ -665,10 +813,15 @@ bool ResultsStore::InsertTrial(const TrialRecord& trial) {
 
 std::set<TrialKey> ResultsStore::DoneTrialKeys(int64_t run_id) const {
   std::lock_guard<std::mutex> lock(mutex_);
-  Stmt s(db_, path_, "SELECT object_id, affordance, pose_index FROM trials WHERE run_id = ?");
+  Stmt s(db_, path_,
+         has_selections_
+             ? "SELECT object_id, affordance, pose_index, selection FROM trials WHERE run_id = ?"
+             : "SELECT object_id, affordance, pose_index, 'raw' FROM trials WHERE run_id = ?");
   s.Bind(1, run_id);
   std::set<TrialKey> keys;
-  while (s.Step()) keys.insert(TrialKey{run_id, s.Text(0), s.Text(1), static_cast<int>(s.Int(2))});
+  while (s.Step()) {
+    keys.insert(TrialKey{run_id, s.Text(0), s.Text(1), static_cast<int>(s.Int(2)), s.Text(3)});
+  }
   return keys;
 }
 
@@ -681,24 +834,29 @@ int64_t ResultsStore::TrialCount(int64_t run_id) const {
 
 std::vector<TrialRecord> ResultsStore::LoadTrials(int64_t run_id) const {
   std::lock_guard<std::mutex> lock(mutex_);
-  Stmt s(db_, path_,
-         has_replay_
-             ? "SELECT t.trial_id, object_id, category, affordance, kind, pose_index, qx, qy, qz, "
-               "qw, tx, ty, tz, outcome, spawn_penetration_m, opening_after_close_m, "
-               "object_translation_m, object_rotation_rad, sim_time_s, wall_time_s, steps, "
-               "coalesce(d.input_digest, ''), coalesce(d.output_digest, '') FROM trials t LEFT "
-               "JOIN trial_digests d ON d.trial_id = t.trial_id WHERE run_id = ? ORDER BY "
-               "object_id, affordance, pose_index"
-             : "SELECT trial_id, object_id, category, affordance, kind, pose_index, qx, qy, qz, "
-               "qw, tx, ty, tz, outcome, spawn_penetration_m, opening_after_close_m, "
-               "object_translation_m, object_rotation_rad, sim_time_s, wall_time_s, steps, '', "
-               "'' FROM trials WHERE run_id = ? ORDER BY object_id, affordance, pose_index");
+  // In key order (TrialKey::operator<); a store older than v7 has raw trials only.
+  const std::string selection = has_selections_ ? "t.selection" : "'raw'";
+  const std::string sql =
+      has_replay_
+          ? "SELECT t.trial_id, object_id, category, affordance, kind, pose_index, qx, qy, qz, "
+            "qw, tx, ty, tz, outcome, spawn_penetration_m, opening_after_close_m, "
+            "object_translation_m, object_rotation_rad, sim_time_s, wall_time_s, steps, "
+            "coalesce(d.input_digest, ''), coalesce(d.output_digest, ''), " +
+                selection +
+                " FROM trials t LEFT JOIN trial_digests d ON d.trial_id = t.trial_id WHERE run_id "
+                "= ? ORDER BY object_id, affordance, " +
+                selection + ", pose_index"
+          : "SELECT trial_id, object_id, category, affordance, kind, pose_index, qx, qy, qz, "
+            "qw, tx, ty, tz, outcome, spawn_penetration_m, opening_after_close_m, "
+            "object_translation_m, object_rotation_rad, sim_time_s, wall_time_s, steps, '', "
+            "'', 'raw' FROM trials t WHERE run_id = ? ORDER BY object_id, affordance, pose_index";
+  Stmt s(db_, path_, sql.c_str());
   s.Bind(1, run_id);
   std::vector<TrialRecord> trials;
   std::map<int64_t, size_t> by_id;
   while (s.Step()) {
     TrialRecord t;
-    t.key = TrialKey{run_id, s.Text(1), s.Text(3), static_cast<int>(s.Int(5))};
+    t.key = TrialKey{run_id, s.Text(1), s.Text(3), static_cast<int>(s.Int(5)), s.Text(23)};
     t.category = s.Text(2);
     t.kind = ParseAffordanceKind(s.Text(4), path_);
     for (int i = 0; i < 7; ++i) t.X_OG[i] = s.Real(6 + i);
@@ -776,13 +934,14 @@ int64_t ResultsStore::CopyTrialsFrom(const std::string& from_path, int64_t from_
     sqlite3* db;
     ~Detach() { sqlite3_exec(db, "DETACH DATABASE shard", nullptr, nullptr, nullptr); }
   } detach{db_};
-  bool shard_functions = false;
+  bool shard_functions = false, shard_selections = false;
   {
     Stmt version(db_, path_, "PRAGMA shard.user_version");
     if (!version.Step() || version.Int(0) < 4) {
       throw InputError(from_path, "schema_version",
                        "copying trials needs schema version 4 or newer");
     }
+    shard_selections = version.Int(0) >= 7;  // older shards hold raw trials only
     Stmt f(db_, path_, "SELECT 1 FROM shard.sqlite_master WHERE name = 'trial_functions'");
     shard_functions = f.Step();
   }
@@ -792,14 +951,17 @@ int64_t ResultsStore::CopyTrialsFrom(const std::string& from_path, int64_t from_
     Stmt max(db_, path_, "SELECT coalesce(max(trial_id), 0) FROM main.trials");
     if (max.Step()) offset = max.Int(0);
   }
-  const char* kTrials =
-      "INSERT INTO main.trials(trial_id, run_id, object_id, category, affordance, kind, "
-      "pose_index, qx, qy, qz, qw, tx, ty, tz, outcome, spawn_penetration_m, "
-      "opening_after_close_m, object_translation_m, object_rotation_rad, sim_time_s, "
-      "wall_time_s, steps) SELECT trial_id + ?1, ?2, object_id, category, affordance, kind, "
-      "pose_index, qx, qy, qz, qw, tx, ty, tz, outcome, spawn_penetration_m, "
-      "opening_after_close_m, object_translation_m, object_rotation_rad, sim_time_s, "
-      "wall_time_s, steps FROM shard.trials WHERE run_id = ?3";
+  const std::string trials_sql =
+      std::string(
+          "INSERT INTO main.trials(trial_id, run_id, object_id, category, affordance, kind, "
+          "pose_index, qx, qy, qz, qw, tx, ty, tz, outcome, spawn_penetration_m, "
+          "opening_after_close_m, object_translation_m, object_rotation_rad, sim_time_s, "
+          "wall_time_s, steps, selection) SELECT trial_id + ?1, ?2, object_id, category, "
+          "affordance, kind, pose_index, qx, qy, qz, qw, tx, ty, tz, outcome, "
+          "spawn_penetration_m, opening_after_close_m, object_translation_m, "
+          "object_rotation_rad, sim_time_s, wall_time_s, steps, ") +
+      (shard_selections ? "selection" : "'raw'") + " FROM shard.trials WHERE run_id = ?3";
+  const char* kTrials = trials_sql.c_str();
   const char* kContacts =
       "INSERT INTO main.contacts(trial_id, phase, seq, pad, px, py, pz, nx, ny, nz, impulse) "
       "SELECT c.trial_id + ?1, c.phase, c.seq, c.pad, c.px, c.py, c.pz, c.nx, c.ny, c.nz, "
@@ -835,13 +997,17 @@ std::vector<TrialRecord> ResultsStore::LoadTrialDigests(int64_t run_id) const {
   std::vector<TrialRecord> trials;
   if (!has_replay_) throw InputError(path_, "trial_digests", "the store predates schema version 4");
   Stmt s(db_, path_,
-         "SELECT t.object_id, t.affordance, t.pose_index, d.input_digest, d.output_digest FROM "
-         "trials t JOIN trial_digests d ON d.trial_id = t.trial_id WHERE t.run_id = ? ORDER BY "
-         "t.object_id, t.affordance, t.pose_index");
+         has_selections_
+             ? "SELECT t.object_id, t.affordance, t.pose_index, d.input_digest, d.output_digest, "
+               "t.selection FROM trials t JOIN trial_digests d ON d.trial_id = t.trial_id WHERE "
+               "t.run_id = ? ORDER BY t.object_id, t.affordance, t.selection, t.pose_index"
+             : "SELECT t.object_id, t.affordance, t.pose_index, d.input_digest, d.output_digest, "
+               "'raw' FROM trials t JOIN trial_digests d ON d.trial_id = t.trial_id WHERE "
+               "t.run_id = ? ORDER BY t.object_id, t.affordance, t.pose_index");
   s.Bind(1, run_id);
   while (s.Step()) {
     TrialRecord t;
-    t.key = {run_id, s.Text(0), s.Text(1), static_cast<int>(s.Int(2))};
+    t.key = {run_id, s.Text(0), s.Text(1), static_cast<int>(s.Int(2)), s.Text(5)};
     t.input_digest = s.Text(3);
     t.output_digest = s.Text(4);
     trials.push_back(std::move(t));
@@ -986,8 +1152,14 @@ std::vector<ObjectCloudRecord> ResultsStore::LoadObjectClouds(int64_t run_id) co
 std::vector<AffordanceMapRecord> ResultsStore::LoadAffordanceMaps(int64_t run_id) const {
   std::lock_guard<std::mutex> lock(mutex_);
   Stmt s(db_, path_,
-         "SELECT object_id, text, kind, predicted, scores, gt_region, gt_grasp_region, gt_poses, "
-         "predicted_poses FROM affordance_maps WHERE run_id = ? ORDER BY object_id, text");
+         has_selections_
+             ? "SELECT object_id, text, kind, predicted, scores, gt_region, gt_grasp_region, "
+               "gt_poses, predicted_poses, selection, pose_scores, pose_collides, candidates, "
+               "collision_dropped FROM affordance_maps WHERE run_id = ? ORDER BY object_id, text, "
+               "selection"
+             : "SELECT object_id, text, kind, predicted, scores, gt_region, gt_grasp_region, "
+               "gt_poses, predicted_poses, 'raw', x'', x'', 0, 0 FROM affordance_maps WHERE "
+               "run_id = ? ORDER BY object_id, text");
   s.Bind(1, run_id);
   std::vector<AffordanceMapRecord> maps;
   while (s.Step()) {
@@ -1001,6 +1173,11 @@ std::vector<AffordanceMapRecord> ResultsStore::LoadAffordanceMaps(int64_t run_id
     m.gt_grasp_region = s.Blob<uint8_t>(6);
     m.gt_poses = UnflattenPoses(s.Blob<double>(7));
     m.predicted_poses = UnflattenPoses(s.Blob<double>(8));
+    m.selection = s.Text(9);
+    m.pose_scores = s.Blob<float>(10);
+    m.pose_collides = s.Blob<uint8_t>(11);
+    m.candidates = s.Int(12);
+    m.collision_dropped = s.Int(13);
     maps.push_back(std::move(m));
   }
   return maps;

@@ -11,6 +11,7 @@
 #include "affordbench/core/error.h"
 #include "affordbench/core/files.h"
 #include "affordbench/engine/engine.h"
+#include "affordbench/sim/gripper.h"
 #include "commands.h"
 
 namespace affordbench::cli {
@@ -231,9 +232,9 @@ void AddTrain(CLI::App& app, int& exit_code) {
 
 void AddDetect(CLI::App& app, int& exit_code) {
   struct Options {
-    std::string model, cloud, out, sampler = "fast";
+    std::string model, cloud, out, sampler = "fast", select = "raw";
     std::vector<std::string> texts;
-    int poses = 2000, threads = 2;
+    int poses = 2000, threads = 2, oversample = 4, refine_steps = 0;
     std::optional<int> steps;
     double guidance = -1;
     uint64_t seed = 0;
@@ -247,12 +248,25 @@ void AddDetect(CLI::App& app, int& exit_code) {
   cmd->add_option("--cloud", o->cloud, "point cloud (.ply, O frame, metres)")->required();
   cmd->add_option("--text", o->texts, "affordance text (repeatable)")->required();
   cmd->add_option("--poses", o->poses, "poses per text")->capture_default_str();
-  cmd->add_option("--sampler", o->sampler,
-                  "fast (DPM-Solver++ 2M on the fused denoiser) | ddim | ddpm (1000 steps, the paper's)")
+  cmd->add_option(
+         "--sampler", o->sampler,
+         "fast (DPM-Solver++ 2M on the fused denoiser) | ddim | ddpm (1000 steps, the paper's)")
       ->capture_default_str();
   cmd->add_option("--steps", o->steps, "DDIM / fast steps, 1..T (default: ddim 50, fast 10)");
   cmd->add_option("--guidance", o->guidance, "classifier-free guidance w (default: model's, 0.2)");
   cmd->add_option("--seed", o->seed, "sampling seed")->capture_default_str();
+  cmd->add_option("--select", o->select,
+                  "raw (the sampler's first draws, the paper's method) | evaluator (oversample, "
+                  "drop poses whose open 2F-85 contains a cloud point, keep the best-scored by "
+                  "the checkpoint's grasp evaluator; the JSON then has per-pose scores and "
+                  "collision flags)")
+      ->capture_default_str();
+  cmd->add_option("--oversample", o->oversample,
+                  "evaluator: candidates drawn per returned pose (>= 1)")
+      ->capture_default_str();
+  cmd->add_option("--refine-steps", o->refine_steps,
+                  "evaluator: gradient-ascent steps on the evaluator's score (>= 0)")
+      ->capture_default_str();
   cmd->add_option("--threads", o->threads, "LibTorch intra-op threads")->capture_default_str();
   cmd->add_option("--out", o->out, "output JSON")->required();
   cmd->callback([o, &exit_code] {
@@ -261,11 +275,39 @@ void AddDetect(CLI::App& app, int& exit_code) {
         throw InputError("", "--text",
                          "empty affordance text; expected a phrase such as \"grasp\"");
     }
+    const engine::Selection selection = engine::ParseSelection(o->select);
+    if (o->oversample < 1) {
+      throw InputError(
+          "", "--oversample",
+          "expected >= 1 candidates per returned pose, got " + std::to_string(o->oversample));
+    }
+    if (o->refine_steps < 0) {
+      throw InputError("", "--refine-steps",
+                       "expected >= 0 steps, got " + std::to_string(o->refine_steps));
+    }
     engine::SetNumThreads(o->threads);
     const std::string model_path = ModelPathOrDefault(o->model);
     const auto model = engine::Model::Load(model_path);
+    if (selection == engine::Selection::kEvaluator && !model->has_evaluator()) {
+      throw InputError(model_path, "--select",
+                       "this checkpoint has no grasp evaluator (use --select raw, or a checkpoint "
+                       "trained with one)");
+    }
     const LabelledCloud cloud = ReadCloudPly(o->cloud);
     engine::DetectOptions d;
+    d.select = selection;
+    d.oversample = o->oversample;
+    d.refine_steps = o->refine_steps;
+    if (selection == engine::Selection::kEvaluator) {
+      // The open 2F-85's collision boxes, for the engine's cloud-collision filter.
+      const auto gripper = GripperModel::Load(GripperModel::DefaultUrdfPath());
+      for (const auto& [X_GB, size_m] : gripper->CollisionBoxesInG(0.0)) {
+        engine::GripperBoxG box;
+        box.X_GB = X_GB;
+        box.size_m = size_m;
+        d.gripper_boxes_G.push_back(box);
+      }
+    }
     d.num_poses = o->poses;
     d.sampler = engine::ParseSampler(o->sampler);
     d.steps = StepsOption(o->steps, *model);
@@ -286,7 +328,25 @@ void AddDetect(CLI::App& app, int& exit_code) {
       j["affordance"].push_back({{"text", det.texts[i]},
                                  {"scores", det.affordance[i].scores},
                                  {"mask", det.affordance[i].mask}});
-      j["poses"].push_back({{"text", det.texts[i]}, {"poses", det.poses[i]}});
+      nlohmann::json poses = {{"text", det.texts[i]}, {"poses", det.poses[i]}};
+      if (selection == engine::Selection::kEvaluator) {
+        // Per returned pose (best first): the evaluator's score and whether the open gripper
+        // contains a cloud point (a fill-up when too few candidates were collision-free).
+        poses["scores"] = i < det.pose_scores.size() ? nlohmann::json(det.pose_scores[i])
+                                                     : nlohmann::json::array();
+        poses["collides"] = i < det.pose_collides.size() ? nlohmann::json(det.pose_collides[i])
+                                                         : nlohmann::json::array();
+        poses["candidates"] = i < det.candidates.size() ? det.candidates[i] : 0;
+        poses["collision_dropped"] =
+            i < det.collision_dropped.size() ? det.collision_dropped[i] : 0;
+      }
+      j["poses"].push_back(std::move(poses));
+    }
+    j["selection"] = {{"name", engine::SelectionName(selection)}};
+    if (selection == engine::Selection::kEvaluator) {
+      j["selection"]["oversample"] = o->oversample;
+      j["selection"]["refine_steps"] = o->refine_steps;
+      j["selection"]["collision_boxes"] = d.gripper_boxes_G.size();
     }
     j["pose_format"] = "X_OG as [qx,qy,qz,qw,tx,ty,tz], quaternion scalar-last, qw >= 0, metres";
     j["sampler"] = {{"name", o->sampler},
@@ -299,13 +359,27 @@ void AddDetect(CLI::App& app, int& exit_code) {
                       {"points", det.timing.points},
                       {"affordance", det.timing.affordance},
                       {"sampling", det.timing.sampling},
+                      {"select", det.timing.select},
                       {"total", det.timing.total}};
     WriteFileAtomic(o->out, j.dump() + "\n");
+    std::string select;  // the evaluator's part, if it ran
+    if (selection == engine::Selection::kEvaluator) {
+      long candidates = 0, dropped = 0;
+      for (int n : det.candidates) candidates += n;
+      for (int n : det.collision_dropped) dropped += n;
+      char text[160];
+      std::snprintf(text, sizeof(text),
+                    ", select %.1f: evaluator kept the best of %ld candidates, %ld dropped by the "
+                    "cloud-collision filter",
+                    det.timing.select, candidates, dropped);
+      select = text;
+    }
     std::printf(
         "%zu texts, %zu points, %d poses each: %.1f ms (text %.1f, points %.1f, "
-        "affordance %.1f, sampling %.1f); wrote %s\n",
+        "affordance %.1f, sampling %.1f%s); wrote %s\n",
         det.texts.size(), cloud.points.size(), o->poses, det.timing.total, det.timing.text,
-        det.timing.points, det.timing.affordance, det.timing.sampling, o->out.c_str());
+        det.timing.points, det.timing.affordance, det.timing.sampling, select.c_str(),
+        o->out.c_str());
     exit_code = kExitOk;
   });
 }

@@ -212,7 +212,7 @@ void AddRunCommands(CLI::App& app, int& exit_code) {
     if (!args.update_baseline) {  // fail before running
       baseline = metrics::BenchFactsFromJson(ReadFileOrThrow(args.baseline), args.baseline);
       metrics::CheckComparable(*baseline, args.baseline, scenario.protocol.name, kPhysicsVersion,
-                               scenario.protocol.function.enabled);
+                               scenario.protocol.function.enabled, scenario.sampler.select);
       if (baseline->scenario != scenario.name) {
         throw InputError(
             args.baseline, "scenario",
@@ -231,7 +231,7 @@ void AddRunCommands(CLI::App& app, int& exit_code) {
     }
     // A stored run may have been made by another build: its own versions count.
     metrics::CheckComparable(*baseline, args.baseline, now.protocol_name, now.physics_version,
-                             now.function_v1);
+                             now.function_v1, now.selections);
     const metrics::BenchVerdict verdict = metrics::CompareBench(*baseline, now, args.options);
     std::printf("\nbench against %s\n%s\n", args.baseline.c_str(), verdict.text.c_str());
     if (verdict.failures.empty()) {

@@ -512,6 +512,26 @@ std::vector<Case> Catalogue() {
         });
   }
 
+  // --select / --oversample / --refine-steps (pose selection)
+  add("detect_UnknownSelection", [](CaseDir& c) {
+    Invocation inv = Detect(c, c.world.model, c.world.cloud, "grasp", c.Path("o.json"), "--select",
+                            "expected 'raw' or 'evaluator', got 'best'");
+    inv.args.insert(inv.args.end(), {"--select", "best"});
+    return inv;
+  });
+  add("detect_OversampleZero", [](CaseDir& c) {
+    Invocation inv = Detect(c, c.world.model, c.world.cloud, "grasp", c.Path("o.json"),
+                            "--oversample", "expected >= 1 candidates per returned pose, got 0");
+    inv.args.insert(inv.args.end(), {"--select", "evaluator", "--oversample", "0"});
+    return inv;
+  });
+  add("detect_NegativeRefineSteps", [](CaseDir& c) {
+    Invocation inv = Detect(c, c.world.model, c.world.cloud, "grasp", c.Path("o.json"),
+                            "--refine-steps", "expected >= 0 steps, got -1");
+    inv.args.insert(inv.args.end(), {"--select", "evaluator", "--refine-steps", "-1"});
+    return inv;
+  });
+
   // --- evaluate
   add("evaluate_CheckpointOfAnotherVersion", [](CaseDir& c) {
     const std::string ckpt = Checkpoint(
@@ -590,6 +610,20 @@ std::vector<Case> Catalogue() {
     const std::string s = c.Scenario("s.yaml", "poses_per_qeury: 4\n");
     return Run(s, c.OutWithStore(), s, "poses_per_qeury");
   });
+  // sampler.select: an unknown selection, and one listed twice.
+  for (const char* select : {"best", "[raw, raw]"}) {
+    const bool twice = select[0] == '[';
+    add(twice ? "run_SelectionListedTwice" : "run_UnknownSelection", [select, twice](CaseDir& c) {
+      std::string yaml = clitest::TinyScenarioYaml("other", c.world.model);
+      const std::string sampler = "sampler: {name: ddim, steps: 3}";
+      yaml.replace(yaml.find(sampler), sampler.size(),
+                   "sampler: {name: ddim, steps: 3, select: " + std::string(select) + "}");
+      const std::string s = c.Write("s.yaml", yaml);
+      return Run(s, c.OutWithStore(), s,
+                 twice ? "sampler.select[1]: selection 'raw' is listed twice"
+                       : "sampler.select: expected raw, evaluator or a list of them");
+    });
+  }
   add("run_WrongTypeForAKey", [](CaseDir& c) {
     const std::string s =
         c.Write("s.yaml",

@@ -159,7 +159,7 @@ TEST_F(CrosscheckCli, ReplayingAStoredRunRecordsTheCrosscheckInTheStore) {
                                    "SELECT count(*) FROM crosscheck_trials; PRAGMA user_version\"",
                                dir_ + "/sql");
   ASSERT_EQ(rows.exit_code, 0) << rows.err;
-  EXPECT_EQ(rows.out, "1|stored\n6\n5\n") << "5: the store's schema version";
+  EXPECT_EQ(rows.out, "1|stored\n6\n7\n") << "7: the store's schema version";
 
   // Bullet re-run by this binary, on a spread sample: a second crosscheck in the store.
   const Result rerun = Run({"--store", store, "--rerun-bullet", "--limit", "3"});

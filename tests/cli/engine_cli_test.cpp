@@ -231,6 +231,51 @@ TEST_F(EngineCli, TrainResumeContinuesFromTheCheckpoint) {
 // that nothing is left behind; so is evaluate on an empty split (evaluate_EmptySplit: exit 2, the
 // metrics of nothing are undefined, not 0 %).
 
+// --select raw is the default (the same poses, no per-pose scores); --select evaluator writes a
+// score and a collision flag per returned pose, or, on a checkpoint without a grasp evaluator,
+// is refused naming --select with nothing written. --help documents the three flags.
+TEST_F(EngineCli, DetectSelectRawIsTheDefaultAndEvaluatorAddsScoresAndCollisionFlags) {
+  const std::string cloud = Path("cloud.ply");
+  WriteBytes(cloud, AsciiCloud(300));
+  ASSERT_EQ(Detect(cloud, {"grasp"}, Path("default.json")).exit_code, 0);
+  const Result raw = Detect(cloud, {"grasp"}, Path("raw.json"), {"--select", "raw"});
+  ASSERT_EQ(raw.exit_code, 0) << raw.Describe();
+  const json d = json::parse(Slurp(Path("default.json")));
+  const json r = json::parse(Slurp(Path("raw.json")));
+  EXPECT_EQ(r["poses"], d["poses"]);
+  EXPECT_EQ(r["selection"]["name"], "raw");
+  EXPECT_FALSE(r["poses"][0].contains("scores"));
+  EXPECT_TRUE(r["timing_ms"].contains("select"));
+
+  const Result e = Detect(cloud, {"grasp", "pour"}, Path("e.json"),
+                          {"--select", "evaluator", "--oversample", "3", "--refine-steps", "1"});
+  if (e.exit_code == 0) {  // the checkpoint carries a grasp evaluator
+    const json j = json::parse(Slurp(Path("e.json")));
+    EXPECT_EQ(j["selection"]["name"], "evaluator");
+    EXPECT_EQ(j["selection"]["oversample"], 3);
+    EXPECT_EQ(j["selection"]["refine_steps"], 1);
+    EXPECT_GT(j["selection"]["collision_boxes"].get<int>(), 0);
+    ASSERT_EQ(j["poses"].size(), 2u);
+    for (const json& p : j["poses"]) {
+      ASSERT_EQ(p["poses"].size(), 5u);
+      ASSERT_EQ(p["scores"].size(), 5u);
+      ASSERT_EQ(p["collides"].size(), 5u);
+      EXPECT_EQ(p["candidates"], 15);
+      for (const json& score : p["scores"]) {
+        EXPECT_TRUE(score.get<double>() >= 0 && score.get<double>() <= 1) << score;
+      }
+    }
+  } else {
+    ExpectRefused(e, world_->model, "--select: this checkpoint has no grasp evaluator",
+                  Path("e.json"));
+  }
+  const Result help = Run({"detect", "--help"});
+  EXPECT_EQ(help.exit_code, 0);
+  for (const char* flag : {"--select", "--oversample", "--refine-steps"}) {
+    EXPECT_THAT(help.out, HasSubstr(flag)) << flag;
+  }
+}
+
 TEST_F(EngineCli, EveryEngineCommandHasHelp) {
   for (const char* command : {"train", "detect", "evaluate"}) {
     const Result r = Run({command, "--help"});

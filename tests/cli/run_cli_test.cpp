@@ -290,7 +290,9 @@ TEST_F(RunCli, BenchIsBitIdenticalOnARerunAndFailsOnEveryKindOfChange) {
   const nlohmann::json b = nlohmann::json::parse(Slurp(baseline));
   ASSERT_EQ(b["affordances"].size(), 3u);
   ASSERT_EQ(b["trials"].size(), 25u);
-  ASSERT_EQ(b["version"], 3);
+  ASSERT_EQ(b["version"], 4);
+  EXPECT_EQ(b["selections"], nlohmann::json::array({"raw"}));
+  EXPECT_EQ(b["affordances"][0]["selection"], "raw");
   EXPECT_EQ(b["protocol"]["name"], "shake-v2");
   EXPECT_EQ(b["protocol"]["function_v1"], false);
   EXPECT_GT(b["performance"]["trial_cost_ratio"].get<double>(), 0.0);
@@ -340,7 +342,7 @@ TEST_F(RunCli, BenchIsBitIdenticalOnARerunAndFailsOnEveryKindOfChange) {
   EXPECT_THAT(r.out, HasSubstr("update the baseline with --update-baseline if intended"));
   // A pair the run no longer has.
   nlohmann::json missing = b;
-  missing["trials"].push_back({"bottle_s9_00", "grasp", 0, "0", "0", "0", "success"});
+  missing["trials"].push_back({"bottle_s9_00", "grasp", 0, "0", "0", "0", "success", "raw"});
   r = bench_edited("missing.json", missing);
   EXPECT_EQ(r.exit_code, 1) << r.out << r.err;
   EXPECT_THAT(r.out, HasSubstr("pair missing: (bottle_s9_00, grasp) had 1 trials"));

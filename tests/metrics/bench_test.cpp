@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 #include <sqlite3.h>
 
+#include <map>
 #include <nlohmann/json.hpp>
 #include <string>
 
@@ -123,9 +124,13 @@ constexpr const char* kGripperHash = "gripper-hash";
 // A complete schema-v3 run: objects mug_1 and knife_1, texts grasp and cut, `poses` trials per
 // pair (success on even pose indices), as the runner writes it. With `function` (function-v1
 // on), cut's held trials pass their test on pose indices 0, 4, 8 and are dropped otherwise.
-void MakeBenchStore(const std::string& path, int poses = 10, bool function = false) {
+// With `evaluator`, the run trialled selections [raw, evaluator]: every map and trial again
+// under the evaluator selection, whose trials all succeed.
+void MakeBenchStore(const std::string& path, int poses = 10, bool function = false,
+                    bool evaluator = false) {
   ResultsStore store(path);
-  const RunInfo info = TestRun();
+  RunInfo info = TestRun();
+  if (evaluator) info.selections = {kSelectionRaw, kSelectionEvaluator};
   const int64_t run = store.OpenRun(info);
   RunReplayInfo replay{kGripperHash,
                        "shake-v2",
@@ -150,6 +155,22 @@ void MakeBenchStore(const std::string& path, int poses = 10, bool function = fal
       map.gt_region = {1, 1, 1, 0, 0, 0, 0, 0};
       map.gt_grasp_region = map.gt_region;
       store.PutAffordanceMap(run, map);
+      if (evaluator) {
+        AffordanceMapRecord e = map;
+        e.selection = kSelectionEvaluator;
+        e.pose_scores = {0.5f};
+        e.pose_collides = {0};
+        e.candidates = 4;
+        store.PutAffordanceMap(run, e);
+        for (int i = 0; i < poses; ++i) {
+          TrialRecord t = TestTrial(run, object, text, i);
+          t.key.selection = kSelectionEvaluator;
+          t.outcome = kOutcomeSuccess;
+          t.input_digest = TrialInputDigest("asset-" + object, kGripperHash, info.protocol, t.X_OG);
+          t.output_digest = TrialOutputDigest(t);
+          store.InsertTrial(t);
+        }
+      }
       for (int i = 0; i < poses; ++i) {
         TrialRecord t = TestTrial(run, object, text, i);
         if (function) {
@@ -371,12 +392,86 @@ TEST(Bench, ABaselineWithFunctionV1OnOneSideOnlyIsRefused) {
               HasSubstr("not comparable"));
 }
 
+// A run of [raw, evaluator] is benched per selection: each selection's rates against the same
+// selection's in the baseline; a baseline of other selections is refused; a version-3 baseline
+// (before selections) reads as raw only.
+TEST(Bench, EachSelectionIsComparedWithTheSameSelectionOfTheBaseline) {
+  TempDir dir;
+  MakeBenchStore(dir / "both.sqlite", 10, false, true);
+  MakeBenchStore(dir / "raw.sqlite", 10);
+  const BenchFacts both = LoadBenchFacts(dir / "both.sqlite", "run-a");
+  const BenchFacts raw = LoadBenchFacts(dir / "raw.sqlite", "run-a");
+  EXPECT_EQ(both.selections, (std::vector<std::string>{"raw", "evaluator"}));
+  EXPECT_EQ(raw.selections, std::vector<std::string>{"raw"});
+  ASSERT_EQ(both.trials.size(), 80u);
+  ASSERT_EQ(both.affordances.size(), 4u);
+  EXPECT_EQ(both.affordances[0].selection, "raw");
+  EXPECT_EQ(both.affordances[0].successes, 10);
+  EXPECT_EQ(both.affordances[2].selection, "evaluator");
+  EXPECT_EQ(both.affordances[2].text, "cut");
+  EXPECT_EQ(both.affordances[2].successes, 20);
+  EXPECT_NE(both.run_digest, raw.run_digest);
+  // The raw half of the two-selection run is the raw-only run's, trial for trial.
+  std::map<std::string, std::string> raw_outputs;
+  for (const BenchTrial& t : raw.trials) {
+    raw_outputs[t.object + t.query + std::to_string(t.pose_index)] = t.output_digest;
+  }
+  int raw_trials = 0;
+  for (const BenchTrial& t : both.trials) {
+    if (t.selection != "raw") continue;
+    ++raw_trials;
+    EXPECT_EQ(t.output_digest, raw_outputs.at(t.object + t.query + std::to_string(t.pose_index)));
+  }
+  EXPECT_EQ(raw_trials, 40);
+  // Through the baseline file (version 4) and back.
+  const BenchFacts back = BenchFactsFromJson(BenchFactsToJson(both), "both.json");
+  EXPECT_EQ(back.selections, both.selections);
+  EXPECT_EQ(back.affordances[3].selection, "evaluator");
+  EXPECT_EQ(back.trials.size(), 80u);
+  EXPECT_EQ(BenchFactsToJson(back), BenchFactsToJson(both));
+  BenchVerdict v = CompareBench(back, both, {});
+  EXPECT_TRUE(v.bit_identical);
+  EXPECT_TRUE(v.failures.empty()) << v.text;
+  EXPECT_THAT(v.text, HasSubstr("grasp [evaluator]"));
+  // The evaluator's grasp rate falling fails as its own row; raw's is untouched.
+  BenchFacts worse = both;
+  for (BenchAffordance& a : worse.affordances) {
+    if (a.selection == "evaluator" && a.text == "grasp") a.successes = a.consistent = 2;
+  }
+  v = CompareBench(both, worse, {});
+  ASSERT_FALSE(v.failures.empty()) << v.text;
+  EXPECT_THAT(v.failures[0], HasSubstr("grasp [evaluator] success worse: 20/20 100.0% -> 2/20"));
+  for (const std::string& f : v.failures) EXPECT_THAT(f, HasSubstr("[evaluator]"));
+  // Another selection list is refused before anything runs.
+  EXPECT_NO_THROW(CheckComparable(both, "both.json", "shake-v2", 2, false, both.selections));
+  EXPECT_THAT(ErrorOf([&] {
+                CheckComparable(raw, "raw.json", "shake-v2", 2, false, {"raw", "evaluator"});
+              }),
+              HasSubstr("raw.json: selections: recorded with pose selections raw; this run has "
+                        "raw, evaluator"));
+  // A version-3 baseline predates selections: raw only, and compares with a raw-only run.
+  nlohmann::json doc = nlohmann::json::parse(BenchFactsToJson(raw));
+  doc["version"] = 3;
+  doc.erase("selections");
+  for (auto& a : doc["affordances"]) a.erase("selection");
+  for (auto& m : doc["maps"]) m.erase(3);
+  for (auto& t : doc["trials"]) t.erase(7);
+  const BenchFacts v3 = BenchFactsFromJson(doc.dump(), "v3.json");
+  EXPECT_EQ(v3.selections, std::vector<std::string>{"raw"});
+  EXPECT_EQ(v3.trials[0].selection, "raw");
+  EXPECT_EQ(v3.maps[0].selection, "raw");
+  EXPECT_NO_THROW(CheckComparable(v3, "v3.json", "shake-v2", 2, false, {"raw"}));
+  v = CompareBench(v3, raw, {});
+  EXPECT_TRUE(v.bit_identical) << v.text;
+  EXPECT_TRUE(v.failures.empty()) << v.text;
+}
+
 TEST(Bench, ABaselineOfTheOldFormatOrMalformedIsAClearError) {
   EXPECT_THAT(ErrorOf([] {
                 BenchFactsFromJson(R"({"format": "affordbench-bench-baseline", "version": 1})",
                                    "old.json");
               }),
-              HasSubstr("old.json: version: is 1, this affordbench reads version 3"));
+              HasSubstr("old.json: version: is 1, this affordbench reads version 4"));
   EXPECT_THAT(ErrorOf([] { BenchFactsFromJson("{\"format\": 3", "broken.json"); }),
               HasSubstr("broken.json"));
   EXPECT_THAT(ErrorOf([] {

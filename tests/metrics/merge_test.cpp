@@ -208,7 +208,7 @@ TEST(Merge, ShardTablesRoundTripAndAVersion5StoreReadsAsAWholeRun) {
     ASSERT_TRUE(store.InsertTrial(TestTrial(run, "mug_1", "grasp", 0)));
   }
   EXPECT_EQ(testing::UserVersion(path), kStoreSchemaVersion);
-  EXPECT_EQ(kStoreSchemaVersion, 6);
+  EXPECT_EQ(kStoreSchemaVersion, 7);
   // What a version-5 binary wrote: no shard tables.
   sqlite3* db = nullptr;
   ASSERT_EQ(sqlite3_open(path.c_str(), &db), SQLITE_OK);
@@ -233,7 +233,7 @@ TEST(Merge, ShardTablesRoundTripAndAVersion5StoreReadsAsAWholeRun) {
     store.PutShardObjectDone(run, "mug_1", 1);
     EXPECT_EQ(store.LoadShardObjectsDone(run).size(), 1u);
   }
-  EXPECT_EQ(testing::UserVersion(path), 6);
+  EXPECT_EQ(testing::UserVersion(path), kStoreSchemaVersion);
 }
 
 TEST(Merge, InsertTrialsSkipsStoredKeysInOneTransaction) {

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <sstream>
@@ -178,6 +179,103 @@ TEST(Report, WithoutFunctionV1NoReportShowsFunctionalSuccess) {
   EXPECT_EQ(TrialsCsv(r).find("function_test"), std::string::npos);
   EXPECT_EQ(SummaryMarkdown(r).find("unctional"), std::string::npos);
   EXPECT_EQ(ReportHtml(r, {}).find("unctional"), std::string::npos);
+}
+
+// A run of [raw, evaluator]: the main tables are raw's, and every format adds the selections
+// side by side with their rates, Wilson intervals and median detection time per object.
+TEST(Report, ARunWithTwoSelectionsShowsThemSideBySide) {
+  TempDir dir;
+  const std::string path = dir / "results.sqlite";
+  {
+    ResultsStore store(path);
+    RunInfo info = TestRun();
+    info.selections = {kSelectionRaw, kSelectionEvaluator};
+    const int64_t run = store.OpenRun(info);
+    const std::vector<Eigen::Vector3f> points = {{0, 0, 0}, {0.01f, 0, 0}};
+    for (const std::string object : {"mug_1", "mug_2"}) {
+      store.PutObjectCloud(run, {object, "mug", points});
+      for (const std::string selection : {kSelectionRaw, kSelectionEvaluator}) {
+        AffordanceMapRecord m;
+        m.object_id = object;
+        m.text = "grasp";
+        m.predicted = {1, 0};
+        m.gt_region = m.gt_grasp_region = {1, 1};
+        m.selection = selection;
+        m.predicted_poses = {Pose7{0, 0, 0, 1, 0, 0, 0.1}, Pose7{0, 0, 0, 1, 0, 0, 0.2}};
+        if (selection == kSelectionEvaluator) {
+          m.pose_scores = {0.75f, 0.25f};
+          m.pose_collides = {0, 1};
+          m.candidates = 8;
+          m.collision_dropped = 5;
+        }
+        store.PutAffordanceMap(run, m);
+        // raw: 1 of 2 held per object; evaluator: both.
+        for (int i = 0; i < 2; ++i) {
+          TrialRecord t = testing::TestTrial(run, object, "grasp", i);
+          t.key.selection = selection;
+          t.outcome = selection == kSelectionRaw && i == 1 ? kOutcomeSlipped : kOutcomeSuccess;
+          store.InsertTrial(t);
+        }
+      }
+      store.PutDetectionTime(run, {object, kSelectionRaw, object == "mug_1" ? 10.0 : 20.0, 9});
+      store.PutDetectionTime(run, {object, kSelectionEvaluator, object == "mug_1" ? 30 : 50.0, 9});
+    }
+  }
+  const Report r = ComputeReport(LoadReportInputs(path));
+  ASSERT_TRUE(r.multi_selection());
+  EXPECT_EQ(r.overall.trials, 4);  // raw's
+  EXPECT_EQ(r.overall.success.k, 2);
+  EXPECT_EQ(r.affordance.pairs, 2);  // each map once
+  ASSERT_EQ(r.by_selection.size(), 2u);
+  const SelectionReport& raw = r.by_selection[0];
+  const SelectionReport& evaluator = r.by_selection[1];
+  EXPECT_EQ(raw.selection, "raw");
+  EXPECT_EQ(raw.overall.success.k, 2);
+  EXPECT_EQ(raw.overall.success.n, 4);
+  EXPECT_DOUBLE_EQ(*raw.detect_ms_median, 15.0);
+  EXPECT_EQ(raw.candidates, 0);
+  EXPECT_FALSE(raw.mean_pose_score.has_value());
+  EXPECT_EQ(evaluator.overall.success.k, 4);
+  EXPECT_NEAR(evaluator.overall.success.lo, 0.5101, 1e-4);  // Wilson 4/4
+  EXPECT_DOUBLE_EQ(*evaluator.detect_ms_median, 40.0);
+  EXPECT_EQ(evaluator.objects_detected, 2);
+  EXPECT_EQ(evaluator.candidates, 16);
+  EXPECT_EQ(evaluator.collision_dropped, 10);
+  EXPECT_EQ(evaluator.returned_colliding, 2);
+  EXPECT_DOUBLE_EQ(*evaluator.mean_pose_score, 0.5);
+  ASSERT_EQ(evaluator.by_affordance.size(), 1u);
+  EXPECT_EQ(evaluator.by_affordance[0].trials, 4);
+
+  const nlohmann::json j = nlohmann::json::parse(ReportJson(r));
+  EXPECT_EQ(j["primary_selection"], "raw");
+  ASSERT_EQ(j["selections"].size(), 2u);
+  EXPECT_EQ(j["selections"][1]["selection"], "evaluator");
+  EXPECT_EQ(j["selections"][1]["affordances"][0]["success_rate"], 1.0);
+  EXPECT_EQ(j["selections"][1]["detect_ms_median_per_object"], 40.0);
+  EXPECT_EQ(j["selections"][0]["affordances"][0]["success_rate"], 0.5);
+  const std::string md = SummaryMarkdown(r);
+  EXPECT_NE(md.find("## Pose selections side by side"), std::string::npos) << md;
+  EXPECT_NE(md.find("| grasp | 4 | 50.0% | [15.0, 85.0] | 0.0% | [0.0, 49.0] | 4 | 100.0% | "
+                    "[51.0, 100.0] |"),
+            std::string::npos)
+      << md;
+  EXPECT_NE(md.find("| evaluator | 2 | 40.0 | 16 | 10 | 2 | 0.500 |"), std::string::npos) << md;
+  const std::string html = ReportHtml(r, {});
+  EXPECT_NE(html.find("id='selections'"), std::string::npos);
+  EXPECT_NE(html.find("<td class='name'>evaluator</td><td>2</td><td>40.0</td>"), std::string::npos);
+  const std::string csv = TrialsCsv(r);
+  EXPECT_NE(csv.find(",selection\n"), std::string::npos);
+  EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), 9);  // header + 8 trials
+  EXPECT_NE(csv.find(",evaluator\n"), std::string::npos);
+
+  // A single-selection run's report shows none of it.
+  TempDir other;
+  const Report single = ComputeReport(LoadReportInputs(MakeStore(other)));
+  EXPECT_FALSE(single.multi_selection());
+  EXPECT_FALSE(nlohmann::json::parse(ReportJson(single)).contains("selections"));
+  EXPECT_EQ(SummaryMarkdown(single).find("selection"), std::string::npos);
+  EXPECT_EQ(TrialsCsv(single).find("selection"), std::string::npos);
+  EXPECT_EQ(ReportHtml(single, {}).find("selections"), std::string::npos);
 }
 
 TEST(Report, WithFunctionV1EveryFormatShowsFunctionalSuccessAndWhyTestsFailed) {

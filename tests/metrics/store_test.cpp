@@ -9,6 +9,7 @@
 #include <cmath>
 #include <fstream>
 #include <map>
+#include <set>
 
 #include "affordbench/core/error.h"
 #include "affordbench/metrics/digest.h"
@@ -197,6 +198,202 @@ TEST(ResultsStore, AVersion4StoreReadsWithEveryFunctionTestOff) {
     EXPECT_EQ(trials[1].functional_outcome, kFunctionalPass);
   }
   EXPECT_EQ(testing::UserVersion(path), kStoreSchemaVersion);
+}
+
+// Schema v7: a run's selections, trials and maps per selection (the same trial key under two
+// selections is two trials), the evaluator's per-pose scores and collision flags, and each
+// object's detection time per selection round-trip.
+TEST(ResultsStore, SelectionsTrialsMapsAndDetectionTimesRoundTrip) {
+  TempDir dir;
+  const std::string path = dir / "r.sqlite";
+  ResultsStore store(path);
+  EXPECT_EQ(kStoreSchemaVersion, 7);
+  RunInfo info = TestRun();
+  info.selections = {kSelectionRaw, kSelectionEvaluator};
+  const int64_t run = store.OpenRun(info);
+  EXPECT_EQ(store.FindRun("").info.selections, info.selections);
+  EXPECT_EQ(store.OpenRun(info), run);  // resume
+  RunInfo other = info;
+  other.selections = {kSelectionRaw};
+  try {
+    store.OpenRun(other);
+    FAIL() << "expected InputError";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("other pose selections (raw, evaluator, now raw)"),
+              std::string::npos)
+        << e.what();
+  }
+  TrialRecord raw = TestTrial(run, "mug_1", "grasp", 0);
+  TrialRecord evaluated = TestTrial(run, "mug_1", "grasp", 0);
+  evaluated.key.selection = kSelectionEvaluator;
+  evaluated.outcome = kOutcomeSlipped;
+  ASSERT_TRUE(store.InsertTrial(raw));
+  ASSERT_TRUE(store.InsertTrial(evaluated));
+  EXPECT_FALSE(store.InsertTrial(evaluated));  // never counted twice
+  const std::set<TrialKey> done = store.DoneTrialKeys(run);
+  EXPECT_EQ(done.size(), 2u);
+  EXPECT_TRUE(done.count(evaluated.key));
+  const std::vector<TrialRecord> trials = store.LoadTrials(run);
+  ASSERT_EQ(trials.size(), 2u);
+  EXPECT_EQ(trials[0].key.selection, kSelectionEvaluator);  // key order: evaluator < raw
+  EXPECT_EQ(trials[0].outcome, kOutcomeSlipped);
+  EXPECT_EQ(trials[0].contacts_after_close.size(), 1u);
+  EXPECT_EQ(trials[1].key, raw.key);
+  EXPECT_EQ(trials[1].outcome, kOutcomeSuccess);
+
+  AffordanceMapRecord m;
+  m.object_id = "mug_1";
+  m.text = "grasp";
+  m.predicted = {1, 0, 1};
+  m.scores = {0.9f, 0.1f, 0.8f};
+  m.predicted_poses = {Pose7{0, 0, 0, 1, 0.01, 0, 0.1}};
+  store.PutAffordanceMap(run, m);
+  m.selection = kSelectionEvaluator;
+  m.predicted_poses = {Pose7{0, 0, 0, 1, 0.02, 0, 0.1}, Pose7{0, 0, 0, 1, 0.03, 0, 0.1}};
+  m.pose_scores = {0.75f, 0.25f};
+  m.pose_collides = {0, 1};
+  m.candidates = 8;
+  m.collision_dropped = 5;
+  store.PutAffordanceMap(run, m);
+  const std::vector<AffordanceMapRecord> maps = store.LoadAffordanceMaps(run);
+  ASSERT_EQ(maps.size(), 2u);
+  EXPECT_EQ(maps[0].selection, kSelectionEvaluator);
+  EXPECT_EQ(maps[0].predicted_poses, m.predicted_poses);
+  EXPECT_EQ(maps[0].pose_scores, m.pose_scores);
+  EXPECT_EQ(maps[0].pose_collides, m.pose_collides);
+  EXPECT_EQ(maps[0].candidates, 8);
+  EXPECT_EQ(maps[0].collision_dropped, 5);
+  EXPECT_EQ(maps[1].selection, kSelectionRaw);
+  EXPECT_EQ(maps[1].predicted_poses.size(), 1u);
+  EXPECT_TRUE(maps[1].pose_scores.empty());
+  EXPECT_EQ(maps[1].candidates, 0);
+  // The selection's outputs are in the map digest only for a non-raw map.
+  AffordanceMapRecord as_raw = maps[0];
+  as_raw.selection = kSelectionRaw;
+  EXPECT_NE(MapDigest(as_raw), MapDigest(maps[0]));
+  as_raw.pose_scores.clear();
+  EXPECT_EQ(MapDigest(as_raw), MapDigest(AffordanceMapRecord(as_raw)));
+
+  store.PutDetectionTime(run, {"mug_1", kSelectionRaw, 12.5, 11.0});
+  store.PutDetectionTime(run, {"mug_1", kSelectionEvaluator, 30.25, 29.0});
+  const std::vector<DetectionTimeRecord> times = store.LoadDetectionTimes(run);
+  ASSERT_EQ(times.size(), 2u);
+  EXPECT_EQ(times[0].selection, kSelectionEvaluator);
+  EXPECT_DOUBLE_EQ(times[0].detect_ms, 30.25);
+  EXPECT_DOUBLE_EQ(times[1].detect_cpu_ms, 11.0);
+
+  // The run digest: a raw-only set of trials and maps never sees the selection; a run with
+  // another selection does.
+  const std::vector<ObjectCloudRecord> clouds;
+  std::vector<TrialRecord> raw_trials = {trials[1]};
+  std::vector<AffordanceMapRecord> raw_maps = {maps[1]};
+  const std::string raw_digest = RunDigest(raw_trials, raw_maps, clouds);
+  EXPECT_EQ(RunDigest(raw_trials, raw_maps, clouds), raw_digest);
+  EXPECT_NE(RunDigest(trials, maps, clouds), raw_digest);
+  std::vector<TrialRecord> relabelled = {trials[1]};
+  relabelled[0].key.selection = kSelectionEvaluator;
+  std::vector<AffordanceMapRecord> relabelled_maps = {maps[1]};
+  relabelled_maps[0].selection = kSelectionEvaluator;
+  EXPECT_NE(RunDigest(relabelled, relabelled_maps, clouds), raw_digest);
+}
+
+// A schema-v5 store (trials and maps without a selection) reads as raw: its runs have the raw
+// selection only, no detection times; opened for writing it is rebuilt to v7 with every row
+// and its trial id (contacts, digests) intact, and then takes evaluator trials of the same key.
+TEST(ResultsStore, AVersion5StoreReadsAsRawAndIsRebuiltWhenWritten) {
+  TempDir dir;
+  const std::string path = dir / "v5.sqlite";
+  std::string digest;
+  {
+    ResultsStore store(path);
+    const int64_t run = store.OpenRun(TestRun());
+    const TrialRecord t = TestTrial(run, "mug_1", "grasp", 2);
+    digest = TrialOutputDigest(t);
+    ASSERT_TRUE(store.InsertTrial(t));
+    AffordanceMapRecord m;
+    m.object_id = "mug_1";
+    m.text = "grasp";
+    m.predicted = {1, 0};
+    m.predicted_poses = {Pose7{0, 0, 0, 1, 0.01, 0, 0.1}};
+    store.PutAffordanceMap(run, m);
+  }
+  // What a version-5 binary wrote: trials and affordance_maps without the v7 columns (and the
+  // v5 keys), no v6 (shard) or v7 tables, user_version 5.
+  sqlite3* db = nullptr;
+  ASSERT_EQ(sqlite3_open(path.c_str(), &db), SQLITE_OK);
+  const char* downgrade = R"SQL(
+    PRAGMA foreign_keys = OFF;
+    CREATE TABLE t5(trial_id INTEGER PRIMARY KEY, run_id INTEGER NOT NULL, object_id TEXT NOT NULL,
+      category TEXT NOT NULL, affordance TEXT NOT NULL, kind TEXT NOT NULL,
+      pose_index INTEGER NOT NULL, qx REAL NOT NULL, qy REAL NOT NULL, qz REAL NOT NULL,
+      qw REAL NOT NULL, tx REAL NOT NULL, ty REAL NOT NULL, tz REAL NOT NULL, outcome TEXT NOT NULL,
+      spawn_penetration_m REAL NOT NULL, opening_after_close_m REAL NOT NULL,
+      object_translation_m REAL NOT NULL, object_rotation_rad REAL NOT NULL,
+      sim_time_s REAL NOT NULL, wall_time_s REAL NOT NULL, steps INTEGER NOT NULL,
+      UNIQUE(run_id, object_id, affordance, pose_index));
+    INSERT INTO t5 SELECT trial_id, run_id, object_id, category, affordance, kind, pose_index, qx,
+      qy, qz, qw, tx, ty, tz, outcome, spawn_penetration_m, opening_after_close_m,
+      object_translation_m, object_rotation_rad, sim_time_s, wall_time_s, steps FROM trials;
+    DROP TABLE trials;
+    ALTER TABLE t5 RENAME TO trials;
+    CREATE TABLE m5(run_id INTEGER NOT NULL, object_id TEXT NOT NULL, text TEXT NOT NULL,
+      kind TEXT NOT NULL, predicted BLOB NOT NULL, scores BLOB NOT NULL, gt_region BLOB NOT NULL,
+      gt_grasp_region BLOB NOT NULL, gt_poses BLOB NOT NULL, predicted_poses BLOB NOT NULL,
+      PRIMARY KEY(run_id, object_id, text));
+    INSERT INTO m5 SELECT run_id, object_id, text, kind, predicted, scores, gt_region,
+      gt_grasp_region, gt_poses, predicted_poses FROM affordance_maps;
+    DROP TABLE affordance_maps;
+    ALTER TABLE m5 RENAME TO affordance_maps;
+    DROP TABLE run_selections;
+    DROP TABLE object_detections;
+    DROP TABLE run_shard;
+    DROP TABLE shard_objects;
+    PRAGMA user_version = 5;
+  )SQL";
+  ASSERT_EQ(sqlite3_exec(db, downgrade, nullptr, nullptr, nullptr), SQLITE_OK)
+      << sqlite3_errmsg(db);
+  sqlite3_close(db);
+  {
+    ResultsStore store(path, ResultsStore::Mode::kReadOnly);
+    const StoredRun run = store.FindRun("");
+    EXPECT_EQ(run.info.selections, std::vector<std::string>{kSelectionRaw});
+    const std::vector<TrialRecord> trials = store.LoadTrials(run.id);
+    ASSERT_EQ(trials.size(), 1u);
+    EXPECT_EQ(trials[0].key.selection, kSelectionRaw);
+    EXPECT_EQ(trials[0].output_digest, digest);
+    EXPECT_EQ(store.DoneTrialKeys(run.id).begin()->selection, kSelectionRaw);
+    const std::vector<AffordanceMapRecord> maps = store.LoadAffordanceMaps(run.id);
+    ASSERT_EQ(maps.size(), 1u);
+    EXPECT_EQ(maps[0].selection, kSelectionRaw);
+    EXPECT_EQ(maps[0].predicted_poses.size(), 1u);
+    EXPECT_TRUE(store.LoadDetectionTimes(run.id).empty());
+  }
+  EXPECT_EQ(testing::UserVersion(path), 5);
+  {
+    ResultsStore store(path);  // rebuilt in place
+    const int64_t run = store.FindRun("").id;
+    std::vector<TrialRecord> trials = store.LoadTrials(run);
+    ASSERT_EQ(trials.size(), 1u);
+    EXPECT_EQ(trials[0].output_digest, digest);
+    EXPECT_EQ(trials[0].contacts_after_close.size(), 3u);  // its contacts still belong to it
+    EXPECT_EQ(TrialOutputDigest(trials[0]), digest);
+    TrialRecord evaluated = TestTrial(run, "mug_1", "grasp", 2);
+    evaluated.key.selection = kSelectionEvaluator;
+    ASSERT_TRUE(store.InsertTrial(evaluated));
+    EXPECT_FALSE(store.InsertTrial(TestTrial(run, "mug_1", "grasp", 2)));
+    EXPECT_EQ(store.LoadTrials(run).size(), 2u);
+    EXPECT_EQ(store.LoadAffordanceMaps(run).size(), 1u);
+    store.PutDetectionTime(run, {"mug_1", kSelectionRaw, 1.0, 1.0});
+    EXPECT_EQ(store.LoadDetectionTimes(run).size(), 1u);
+  }
+  EXPECT_EQ(testing::UserVersion(path), kStoreSchemaVersion);
+  sqlite3* check = nullptr;
+  ASSERT_EQ(sqlite3_open(path.c_str(), &check), SQLITE_OK);
+  sqlite3_stmt* s = nullptr;
+  ASSERT_EQ(sqlite3_prepare_v2(check, "PRAGMA foreign_key_check", -1, &s, nullptr), SQLITE_OK);
+  EXPECT_EQ(sqlite3_step(s), SQLITE_DONE) << "a foreign key points nowhere after the rebuild";
+  sqlite3_finalize(s);
+  sqlite3_close(check);
 }
 
 TEST(ResultsStore, NewerSchemaVersionIsAClearInputError) {

@@ -294,6 +294,48 @@ TEST(VerifyGroundTruthPoses, NothingWithoutTheKeyAndNothingForStoredPairs) {
 
 // --- PlanTrials ---
 
+// With select: [raw, evaluator] every pair gets the poses of each selection, keyed apart, and a
+// done key of one selection does not hide the other's trial.
+TEST(PlanTrials, EverySelectionOfEveryPairGetsItsOwnTrials) {
+  const Scenario s = TestScenario("objects:\n  - mesh: {file: " + BoxMesh() +
+                                  ", id: box}\nqueries: [grasp]\n"
+                                  "sampler: {select: [raw, evaluator]}\n");
+  std::vector<RunObject> objects = MaterializeObjects(s);
+  MakeClouds(objects);
+  const QueryPlan plan = PlanQueries(s, objects);
+  AffordanceMaps maps;
+  for (const char* selection : {"raw", "evaluator"}) {
+    metrics::AffordanceMapRecord& m = maps[{"box", "grasp", selection}];
+    m.selection = selection;
+    const double z = std::string(selection) == "raw" ? 0.1 : 0.2;
+    for (int i = 0; i < 2; ++i) m.predicted_poses.push_back({0, 0, 0, 1, 0.01 * i, 0, z});
+  }
+  const std::vector<TrialJob> jobs =
+      PlanTrials(s, objects, plan, maps, 4, {{4, "box", "grasp", 1, "raw"}});
+  ASSERT_EQ(jobs.size(), 3u);  // raw 0, evaluator 0 and 1
+  EXPECT_EQ(jobs[0].selection, "raw");
+  EXPECT_EQ(jobs[0].pose_index, 0);
+  EXPECT_DOUBLE_EQ(jobs[0].X_OG[6], 0.1);
+  EXPECT_EQ(jobs[1].selection, "evaluator");
+  EXPECT_EQ(jobs[2].selection, "evaluator");
+  EXPECT_EQ(jobs[2].pose_index, 1);
+  EXPECT_DOUBLE_EQ(jobs[2].X_OG[6], 0.2);
+  // Their records carry the selection in the trial key.
+  std::vector<metrics::TrialRecord> records;
+  std::mutex mutex;
+  RunTrials(
+      *Gripper(), s.protocol, objects, {jobs[0], jobs[1]}, 4, 1,
+      [&](const metrics::TrialRecord& r) {
+        std::lock_guard<std::mutex> lock(mutex);
+        records.push_back(r);
+      },
+      false);
+  ASSERT_EQ(records.size(), 2u);
+  EXPECT_EQ(records[0].key.selection, "raw");
+  EXPECT_EQ(records[1].key.selection, "evaluator");
+  EXPECT_FALSE(records[0].key == records[1].key);
+}
+
 TEST(PlanTrials, EverySampledPoseOfEveryPairExceptTheStoredOnes) {
   const Scenario s = TestScenario("objects:\n  - mesh: {file: " + BoxMesh() +
                                   ", id: box}\nqueries: [grasp, cut]\n");
@@ -547,11 +589,14 @@ TEST(RunTrials, WithFunctionV1EveryRecordCarriesItsTestAndTheStatsAddUp) {
 
 // --- SummariseRun and WriteRunReport ---
 
-// A computed report of one box with a 4-point cloud, one text and three trials.
-metrics::Report SmallReport() {
+// A computed report of one box with a 4-point cloud, one text and three trials. With
+// `evaluator`, the run's selections are [raw, evaluator] and the evaluator's three trials (same
+// contacts) all succeed.
+metrics::Report SmallReport(bool evaluator = false) {
   metrics::ReportInputs in;
   in.store_path = "memory";
   in.run.info.name = "small";
+  if (evaluator) in.run.info.selections = {"raw", "evaluator"};
   in.clouds.push_back({"box", "box", {{0, 0, 0}, {0.01f, 0, 0}, {0.02f, 0, 0}, {0.03f, 0, 0}}});
   metrics::AffordanceMapRecord map;
   map.object_id = "box";
@@ -574,8 +619,36 @@ metrics::Report SmallReport() {
       t.contacts_after_close.push_back(c);
     }
     in.trials.push_back(t);
+    if (evaluator) {
+      t.key.selection = "evaluator";
+      t.outcome = metrics::kOutcomeSuccess;
+      in.trials.push_back(t);
+    }
+  }
+  if (evaluator) {
+    map.selection = "evaluator";
+    in.maps.push_back(map);
   }
   return metrics::ComputeReport(std::move(in));
+}
+
+TEST(SummariseRun, ARunWithTwoSelectionsHasARowPerAffordanceAndSelectionSideBySide) {
+  const metrics::Report report = SmallReport(true);
+  const std::vector<AffordanceRow> rows = SummariseRun(report);
+  ASSERT_EQ(rows.size(), 2u);
+  EXPECT_EQ(rows[0].selection, "raw");
+  EXPECT_EQ(rows[0].successes, 2);
+  EXPECT_EQ(rows[0].trials, 3);
+  EXPECT_EQ(rows[1].selection, "evaluator");
+  EXPECT_EQ(rows[1].text, "grasp");
+  EXPECT_EQ(rows[1].successes, 3);
+  EXPECT_EQ(rows[1].consistent, 1);  // the same contacts: one trial inside the grasp region
+  EXPECT_DOUBLE_EQ(rows[1].success_lo, report.by_selection[1].by_affordance[0].success.lo);
+  EXPECT_DOUBLE_EQ(rows[1].map_iou, rows[0].map_iou);  // one map for both
+  // The pictures show the first selection's trials only, as the main tables do.
+  EXPECT_EQ(RenderReportPictures(report, {}).size(), 2u);
+  EXPECT_EQ(report.by_affordance[0].trials, 3);
+  EXPECT_EQ(SummariseRun(SmallReport())[0].selection, "raw");
 }
 
 TEST(SummariseRun, RowsCarryTheReportsCountsIntervalsAndMapIou) {

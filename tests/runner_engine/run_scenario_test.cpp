@@ -5,7 +5,10 @@
 
 #include <filesystem>
 #include <fstream>
+#include <map>
+#include <tuple>
 
+#include "affordbench/core/error.h"
 #include "affordbench/engine/engine.h"
 #include "affordbench/metrics/store.h"
 #include "affordbench/runner/runner.h"
@@ -51,11 +54,11 @@ TEST(DetectAffordances, StoresEveryPlannedMapOnceAndReusesThemOnResume) {
   EXPECT_EQ(first.detect_ms.size(), 2u);  // one engine call per object
   ASSERT_EQ(first.maps.size(), 4u);
   for (const auto& [key, map] : first.maps) {
-    EXPECT_EQ(map.predicted_poses.size(), 3u) << key.first << " " << key.second;
+    EXPECT_EQ(map.predicted_poses.size(), 3u) << key.object_id << " " << key.text;
     EXPECT_EQ(map.predicted.size(), static_cast<size_t>(kCloudPoints));
     EXPECT_EQ(map.gt_region.size(), static_cast<size_t>(kCloudPoints));
-    EXPECT_EQ(map.kind, key.second == "pour" ? metrics::AffordanceKind::kFunction
-                                             : metrics::AffordanceKind::kGrasp);
+    EXPECT_EQ(map.kind, key.text == "pour" ? metrics::AffordanceKind::kFunction
+                                           : metrics::AffordanceKind::kGrasp);
   }
   EXPECT_EQ(run.store->LoadAffordanceMaps(run.run_id).size(), 4u);
   EXPECT_EQ(run.store->LoadObjectClouds(run.run_id).size(), 2u);
@@ -125,6 +128,118 @@ TEST(RunScenario, WithFunctionV1TheRunStoresAndReportsEveryTrialsFunctionalTest)
   std::ifstream json(dir / "out/report/report.json");
   const std::string text((std::istreambuf_iterator<char>(json)), {});
   EXPECT_NE(text.find("\"functional_success_rate\""), std::string::npos);
+}
+
+std::string Slurp(const std::string& path) {
+  std::ifstream in(path);
+  return std::string((std::istreambuf_iterator<char>(in)), {});
+}
+
+// A scenario asking for the evaluator selection with a checkpoint that has no grasp evaluator
+// is refused before anything is written (exit 2 in the CLI).
+TEST(RunScenario, TheEvaluatorSelectionNeedsACheckpointWithAnEvaluator) {
+  if (TinyModel()->has_evaluator()) {
+    GTEST_SKIP() << "the tiny model carries a grasp evaluator (issue 13 engine): the refusal "
+                    "cannot be reached with it";
+  }
+  TempDir dir;
+  TinyModel()->Save(dir / "tiny.abck");
+  std::ofstream(dir / "both.yaml") << "name: both\nmodel: " << dir / "tiny.abck"
+                                   << "\nobjects: [{generated: {category: mug}}]\n"
+                                      "queries: [grasp]\nsampler: {select: [raw, evaluator]}\n";
+  const Scenario s = LoadScenario(dir / "both.yaml");
+  RunOptions options;
+  options.out_dir = dir / "out";
+  options.progress = false;
+  try {
+    RunScenario(s, options);
+    FAIL() << "expected InputError";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("sampler.select: selection 'evaluator' needs a "
+                                         "checkpoint with a grasp evaluator"),
+              std::string::npos)
+        << e.what();
+  }
+  EXPECT_FALSE(std::filesystem::exists(dir / "out/results.sqlite"));
+}
+
+// select: [raw, evaluator] trials both selections on the same objects and queries: raw's maps,
+// poses and trials are a raw-only run's (same detection seed), the evaluator's poses carry
+// scores and collision flags, every object has a detection time per selection, and the
+// report shows both.
+TEST(RunScenario, RawAndEvaluatorSelectionsTrialTheSameObjectsAndRawIsARawOnlyRun) {
+  if (!TinyModel()->has_evaluator()) {
+    GTEST_SKIP() << "the engine's grasp evaluator has not landed (Model::has_evaluator() is "
+                    "false): the evaluator selection cannot run yet";
+  }
+  TempDir dir;
+  TinyModel()->Save(dir / "tiny.abck");
+  RunOptions options;
+  options.threads = 2;
+  options.progress = false;
+  options.out_dir = dir / "raw";
+  const RunSummary raw = RunScenario(WriteScenario(dir, dir / "tiny.abck"), options);
+  options.out_dir = dir / "both";
+  const Scenario s = [&] {  // the same scenario (name, seed, objects) with both selections
+    std::string yaml = Slurp(dir / "tiny.yaml");
+    const std::string sampler = "sampler: {name: ddim, steps: 5}\n";
+    yaml.replace(yaml.find(sampler), sampler.size(),
+                 "sampler: {name: ddim, steps: 5, select: [raw, evaluator], oversample: 2}\n");
+    std::ofstream(dir / "both.yaml") << yaml;
+    return LoadScenario(dir / "both.yaml");
+  }();
+  ASSERT_EQ(s.sampler.select.size(), 2u);
+  const RunSummary both = RunScenario(s, options);
+  EXPECT_EQ(raw.trials_total, 12);
+  EXPECT_EQ(both.trials_total, 24);  // every pair's poses under each selection
+  EXPECT_NE(both.run_digest, raw.run_digest);
+  ASSERT_EQ(both.detect_ms_by_selection.size(), 2u);
+  EXPECT_GT(both.detect_ms_by_selection[1].second, 0.0);
+  ASSERT_EQ(both.affordances.size(), 4u);  // (grasp, pour) x (raw, evaluator), side by side
+  EXPECT_EQ(both.affordances[0].selection, "raw");
+  EXPECT_EQ(both.affordances[1].selection, "evaluator");
+  EXPECT_EQ(both.affordances[0].text, both.affordances[1].text);
+
+  const metrics::ResultsStore a(raw.store_path, metrics::ResultsStore::Mode::kReadOnly);
+  const metrics::ResultsStore b(both.store_path, metrics::ResultsStore::Mode::kReadOnly);
+  const int64_t ra = a.FindRun("tiny").id, rb = b.FindRun("tiny").id;
+  EXPECT_EQ(b.FindRun("tiny").info.selections, s.sampler.select);
+  std::map<std::pair<std::string, std::string>, metrics::AffordanceMapRecord> raw_maps;
+  for (auto& m : a.LoadAffordanceMaps(ra)) raw_maps[{m.object_id, m.text}] = m;
+  int evaluator_maps = 0;
+  for (const metrics::AffordanceMapRecord& m : b.LoadAffordanceMaps(rb)) {
+    const metrics::AffordanceMapRecord& r = raw_maps.at({m.object_id, m.text});
+    EXPECT_EQ(m.predicted, r.predicted);  // the same map for both selections
+    if (m.selection == "raw") {
+      EXPECT_EQ(m.predicted_poses, r.predicted_poses);
+      EXPECT_TRUE(m.pose_scores.empty());
+    } else {
+      ++evaluator_maps;
+      ASSERT_EQ(m.predicted_poses.size(), 3u);
+      ASSERT_EQ(m.pose_scores.size(), 3u);
+      ASSERT_EQ(m.pose_collides.size(), 3u);
+      EXPECT_EQ(m.candidates, 6);  // poses_per_query x oversample
+      for (float score : m.pose_scores) EXPECT_TRUE(score >= 0 && score <= 1);
+    }
+  }
+  EXPECT_EQ(evaluator_maps, 4);
+  std::map<std::tuple<std::string, std::string, int>, std::string> raw_outputs;
+  for (const auto& t : a.LoadTrials(ra)) {
+    raw_outputs[{t.key.object_id, t.key.affordance, t.key.pose_index}] = t.output_digest;
+  }
+  int raw_trials = 0;
+  for (const auto& t : b.LoadTrials(rb)) {
+    if (t.key.selection != "raw") continue;
+    ++raw_trials;
+    EXPECT_EQ(t.output_digest,
+              raw_outputs.at({t.key.object_id, t.key.affordance, t.key.pose_index}));
+  }
+  EXPECT_EQ(raw_trials, 12);
+  EXPECT_EQ(b.LoadDetectionTimes(rb).size(), 4u);  // 2 objects x 2 selections
+  const std::string report = Slurp(dir / "both/report/report.json");
+  EXPECT_NE(report.find("\"selections\""), std::string::npos);
+  EXPECT_NE(Slurp(dir / "both/report/summary.md").find("Pose selections side by side"),
+            std::string::npos);
 }
 
 }  // namespace

@@ -39,6 +39,48 @@ TEST(Scenario, SamplerStepsDefaultPerSamplerAndStayInRange) {
             std::string::npos);
 }
 
+TEST(Scenario, SamplerSelectIsOneNameOrAListWithOversampleAndRefineSteps) {
+  auto parse = [](const std::string& sampler) {
+    return ParseScenario("objects: [{generated: {category: mug}}]\nqueries: [grasp]\nsampler: " +
+                             sampler + "\n",
+                         "s.yaml", AFFORDBENCH_SOURCE_DIR)
+        .sampler;
+  };
+  const SamplerSpec defaults = parse("{name: fast}");
+  EXPECT_EQ(defaults.select, std::vector<std::string>{"raw"});
+  EXPECT_EQ(defaults.oversample, 4);
+  EXPECT_EQ(defaults.refine_steps, 0);
+  EXPECT_EQ(parse("{select: evaluator}").select, std::vector<std::string>{"evaluator"});
+  EXPECT_EQ(parse("{select: [raw, evaluator]}").select,
+            (std::vector<std::string>{"raw", "evaluator"}));
+  EXPECT_EQ(parse("{select: [evaluator, raw]}").select,
+            (std::vector<std::string>{"evaluator", "raw"}));
+  const SamplerSpec tuned = parse("{select: evaluator, oversample: 8, refine_steps: 3}");
+  EXPECT_EQ(tuned.oversample, 8);
+  EXPECT_EQ(tuned.refine_steps, 3);
+  const std::string head = "objects: [{generated: {category: mug}}]\nqueries: [grasp]\nsampler: ";
+  const std::string unknown = ErrorOf(head + "{select: best}\n");
+  EXPECT_NE(unknown.find("s.yaml:3"), std::string::npos) << unknown;
+  EXPECT_NE(unknown.find("sampler.select: expected raw, evaluator or a list of them"),
+            std::string::npos)
+      << unknown;
+  EXPECT_NE(unknown.find("got 'best'"), std::string::npos) << unknown;
+  EXPECT_NE(ErrorOf(head + "{select: [raw, best]}\n").find("sampler.select[1]: expected raw"),
+            std::string::npos);
+  EXPECT_NE(ErrorOf(head + "{select: []}\n").find("sampler.select: expected raw"),
+            std::string::npos);
+  EXPECT_NE(ErrorOf(head + "{select: {a: 1}}\n").find("got a mapping"), std::string::npos);
+  EXPECT_NE(ErrorOf(head + "{select: [raw, raw]}\n")
+                .find("sampler.select[1]: selection 'raw' is listed twice"),
+            std::string::npos);
+  EXPECT_NE(ErrorOf(head + "{oversample: 0}\n")
+                .find("sampler.oversample: expected an integer in [1, 1000], got 0"),
+            std::string::npos);
+  EXPECT_NE(ErrorOf(head + "{refine_steps: -1}\n")
+                .find("sampler.refine_steps: expected an integer in [0, 1000], got -1"),
+            std::string::npos);
+}
+
 TEST(Scenario, MinimalScenarioGetsDocumentedDefaults) {
   const Scenario s =
       ParseScenario("objects:\n  - generated: {category: mug, count: 2}\nqueries: [grasp]\n",

@@ -25,11 +25,13 @@ std::vector<TrialJob> PlanTrials(const Scenario& scenario, const std::vector<Run
   for (const QueryPair& pair : plan.pairs) {
     const std::string& id = objects[pair.object].id;
     const std::string& text = scenario.queries[pair.query].text;
-    const metrics::AffordanceMapRecord& map = maps.at({id, text});
-    for (int i = 0; i < static_cast<int>(map.predicted_poses.size()); ++i) {
-      if (done.count({run_id, id, text, i})) continue;
-      jobs.push_back({pair.object, text, map.kind, i, map.predicted_poses[i],
-                      scenario.queries[pair.query].ground_truth, pair.gt_affordance});
+    for (const std::string& selection : scenario.sampler.select) {
+      const metrics::AffordanceMapRecord& map = maps.at({id, text, selection});
+      for (int i = 0; i < static_cast<int>(map.predicted_poses.size()); ++i) {
+        if (done.count({run_id, id, text, i, selection})) continue;
+        jobs.push_back({pair.object, text, map.kind, i, map.predicted_poses[i],
+                        scenario.queries[pair.query].ground_truth, pair.gt_affordance, selection});
+      }
     }
   }
   return jobs;

@@ -67,9 +67,15 @@ std::vector<metrics::Picture> RenderReportPictures(const metrics::Report& report
   std::map<std::string, const ObjectCloudRecord*> clouds;
   for (const auto& c : in.clouds) clouds[c.object_id] = &c;
   std::map<std::pair<std::string, std::string>, const AffordanceMapRecord*> maps;
-  for (const auto& m : in.maps) maps[{m.object_id, m.text}] = &m;
+  // The pictures, like the report's main tables, show the first selection's poses and trials.
+  const std::string& selection = report.selections.front();
+  for (const auto& m : in.maps) {
+    if (m.selection == selection) maps[{m.object_id, m.text}] = &m;
+  }
   std::map<std::pair<std::string, std::string>, std::vector<const TrialRecord*>> trials;
-  for (const auto& t : in.trials) trials[{t.key.object_id, t.key.affordance}].push_back(&t);
+  for (const auto& t : in.trials) {
+    if (t.key.selection == selection) trials[{t.key.object_id, t.key.affordance}].push_back(&t);
+  }
 
   std::vector<metrics::Picture> maps_pictures, grasp_pictures;
   int done = 0;

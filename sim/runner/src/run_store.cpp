@@ -3,6 +3,7 @@
 #include <sys/stat.h>
 
 #include <cstdio>
+#include <nlohmann/json.hpp>
 
 #include "affordbench/core/error.h"
 #include "affordbench/core/files.h"
@@ -30,7 +31,9 @@ std::string ParentFolder(const std::string& path) {
 
 }  // namespace
 
-std::string ScenarioHash(const std::string& scenario_text) { return Hex(HashString(scenario_text)); }
+std::string ScenarioHash(const std::string& scenario_text) {
+  return Hex(HashString(scenario_text));
+}
 
 metrics::RunInfo MakeRunInfo(const Scenario& scenario, const std::string& scenario_text,
                              const std::string& checkpoint_bytes) {
@@ -48,6 +51,14 @@ metrics::RunInfo MakeRunInfo(const Scenario& scenario, const std::string& scenar
       scenario.sampler.name.c_str(), scenario.sampler.steps, scenario.sampler.guidance,
       scenario.poses_per_query);
   info.seeds_json = seeds;
+  info.selections = scenario.sampler.select;
+  if (!metrics::IsRawOnly(info.selections)) {  // a raw-only run's row stays what it was
+    nlohmann::json j = nlohmann::json::parse(info.seeds_json);
+    j["select"] = info.selections;
+    j["oversample"] = scenario.sampler.oversample;
+    j["refine_steps"] = scenario.sampler.refine_steps;
+    info.seeds_json = j.dump();
+  }
   info.bullet_version = std::to_string(btGetVersion());
   info.binary_version = AFFORDBENCH_VERSION;
   return info;

@@ -42,7 +42,7 @@ void FillSpeedRatios(const Detections& detections, const TrialTimings& timings,
   summary.trial_cpu_cost_ratio =
       Ratio(Median(timings.trial_cpu_s), Median(timings.calibration_cpu_s));
   summary.detect_cost_ratio = Ratio(summary.detect_ms_median, summary.matmul_calibration_ms);
-  summary.performance_json =
+  nlohmann::json performance =
       nlohmann::json{{"trials_measured", timings.trial_wall_s.size()},
                      {"trials_per_s", summary.trials_per_s},
                      {"detect_ms", summary.detect_ms_median},
@@ -51,8 +51,26 @@ void FillSpeedRatios(const Detections& detections, const TrialTimings& timings,
                      {"trial_cost_ratio", summary.trial_cost_ratio},
                      {"trial_cpu_cost_ratio", summary.trial_cpu_cost_ratio},
                      {"detect_cost_ratio", summary.detect_cost_ratio},
-                     {"detect_cpu_cost_ratio", summary.detect_cpu_cost_ratio}}
-          .dump();
+                     {"detect_cpu_cost_ratio", summary.detect_cpu_cost_ratio}};
+  // Runs with several selections: each one's median detection time per object (this call's).
+  for (const auto& [selection, ms] : summary.detect_ms_by_selection) {
+    performance["detect_ms_by_selection"][selection] = ms;
+  }
+  summary.performance_json = performance.dump();
+}
+
+// A scenario's evaluator selection needs a checkpoint with a grasp evaluator (checked before
+// the store is touched).
+void RequireSelectionsOf(const Scenario& scenario, const engine::Model& model) {
+  for (const std::string& selection : scenario.sampler.select) {
+    if (engine::ParseSelection(selection) == engine::Selection::kEvaluator &&
+        !model.has_evaluator()) {
+      throw InputError(scenario.source, "sampler.select",
+                       "selection 'evaluator' needs a checkpoint with a grasp evaluator; " +
+                           scenario.model +
+                           " has none (select raw, or use a checkpoint trained with one)");
+    }
+  }
 }
 
 }  // namespace
@@ -76,6 +94,8 @@ void AppendDetections(Detections& total, const Detections& part) {
   append(total.detect_cpu_ms, part.detect_cpu_ms);
   append(total.calibration_wall_ms, part.calibration_wall_ms);
   append(total.calibration_cpu_ms, part.calibration_cpu_ms);
+  total.detect_selection.insert(total.detect_selection.end(), part.detect_selection.begin(),
+                                part.detect_selection.end());
 }
 
 // A store that already holds the run must hold the same shard (or, for a whole run, none).
@@ -138,6 +158,7 @@ RunSummary RunScenario(const Scenario& scenario, const RunOptions& options) {
   // load vs 1.8 s at 1), and the poses (float reduction order) then never depend on `threads`.
   engine::SetNumThreads(1);
   const std::shared_ptr<engine::Model> model = engine::Model::Load(scenario.model);
+  RequireSelectionsOf(scenario, *model);
 
   const metrics::RunInfo info = MakeRunInfo(scenario, scenario_text, checkpoint_bytes);
   const OpenedRun run = OpenRunStore(summary.store_path, info, options.resume);
@@ -163,7 +184,7 @@ RunSummary RunScenario(const Scenario& scenario, const RunOptions& options) {
       store.PutObjectCheck(run.run_id, ObjectCheckRecordOf(object));
       store.PutObjectAssetHash(run.run_id, object.id, object.asset_hash);
     }
-    std::set<MapKey> stored;
+    std::set<MapKey> stored;  // ground-truth poses are the same for every selection
     for (const auto& map : store.LoadAffordanceMaps(run.run_id)) {
       stored.insert({map.object_id, map.text});
     }
@@ -171,7 +192,7 @@ RunSummary RunScenario(const Scenario& scenario, const RunOptions& options) {
                                                             stored, threads, options.progress);
     // Predicted maps and poses are stored before any trial runs: a resumed run trials them.
     const Detections part = DetectAffordances(*model, scenario, objects, plan, ground_truth, store,
-                                              run.run_id, options.progress);
+                                              run.run_id, options.progress, gripper.get());
     AppendDetections(detections, part);
     const std::vector<TrialJob> jobs =
         PlanTrials(scenario, objects, plan, part.maps, run.run_id, store.DoneTrialKeys(run.run_id));
@@ -188,9 +209,11 @@ RunSummary RunScenario(const Scenario& scenario, const RunOptions& options) {
       int64_t trials = 0;
       for (const QueryPair& pair : plan.pairs) {
         if (pair.object != o) continue;
-        trials +=
-            static_cast<int64_t>(part.maps.at({objects[o].id, scenario.queries[pair.query].text})
-                                     .predicted_poses.size());
+        for (const std::string& selection : scenario.sampler.select) {
+          trials += static_cast<int64_t>(
+              part.maps.at({objects[o].id, scenario.queries[pair.query].text, selection})
+                  .predicted_poses.size());
+        }
       }
       store.PutShardObjectDone(run.run_id, objects[o].id, trials);
     }
@@ -204,6 +227,15 @@ RunSummary RunScenario(const Scenario& scenario, const RunOptions& options) {
     }
   }
   summary.detect_ms_median = Median(detections.detect_ms);
+  if (scenario.sampler.select.size() > 1) {
+    for (const std::string& selection : scenario.sampler.select) {
+      std::vector<double> ms;
+      for (size_t i = 0; i < detections.detect_ms.size(); ++i) {
+        if (detections.detect_selection[i] == selection) ms.push_back(detections.detect_ms[i]);
+      }
+      summary.detect_ms_by_selection.emplace_back(selection, ms.empty() ? 0.0 : Median(ms));
+    }
+  }
   summary.trials_per_s = trial_seconds > 0 ? summary.trials_run_now / trial_seconds : 0.0;
   summary.trials_total = store.TrialCount(run.run_id);
   FillSpeedRatios(detections, timings, summary);
@@ -231,10 +263,13 @@ RunSummary RunScenario(const Scenario& scenario, const RunOptions& options) {
 
 void PrintAffordanceTable(const RunSummary& summary) {
   // The third rate only for a run with function-v1 enabled.
-  bool function = false;
-  for (const AffordanceRow& row : summary.affordances) function |= row.function_trials > 0;
-  std::printf("\n%-22s %-8s %7s  %-22s  %-22s  %s", "affordance", "kind", "trials",
-              "success [95% CI]", "consistent [95% CI]",
+  bool function = false, selections = false;
+  for (const AffordanceRow& row : summary.affordances) {
+    function |= row.function_trials > 0;
+    selections |= row.selection != summary.affordances.front().selection;
+  }
+  std::printf("\n%-22s %s%-8s %7s  %-22s  %-22s  %s", "affordance", selections ? "select     " : "",
+              "kind", "trials", "success [95% CI]", "consistent [95% CI]",
               function ? "functional [95% CI]     " : "");
   std::printf("%s\n", "map IoU");
   auto rate = [](long k, long n, double lo, double hi) {
@@ -257,7 +292,7 @@ void PrintAffordanceTable(const RunSummary& summary) {
       std::snprintf(padded, sizeof(padded), "%-22s  ", functional.c_str());
       functional = padded;
       if (row.function_tested > 0 && row.functional < row.function_tested) {
-        why += "  " + row.text + ":";
+        why += "  " + row.text + (selections ? " (" + row.selection + ")" : "") + ":";
         for (const auto& [verdict, count] : row.functional_outcomes) {
           if (verdict != "pass" && count > 0) why += " " + verdict + " " + std::to_string(count);
         }
@@ -266,8 +301,11 @@ void PrintAffordanceTable(const RunSummary& summary) {
     }
     char iou[16] = "-";
     if (row.map_iou >= 0) std::snprintf(iou, sizeof(iou), "%5.1f%%", 100 * row.map_iou);
-    std::printf("%-22s %-8s %7ld  %-22s  %-22s  %s%s\n", row.text.c_str(), row.kind.c_str(),
-                row.trials, success.c_str(), consistent.c_str(), functional.c_str(), iou);
+    char selection[32] = "";
+    if (selections) std::snprintf(selection, sizeof(selection), "%-10s ", row.selection.c_str());
+    std::printf("%-22s %s%-8s %7ld  %-22s  %-22s  %s%s\n", row.text.c_str(), selection,
+                row.kind.c_str(), row.trials, success.c_str(), consistent.c_str(),
+                functional.c_str(), iou);
   }
   if (!why.empty()) {
     std::printf(
@@ -278,6 +316,13 @@ void PrintAffordanceTable(const RunSummary& summary) {
   std::printf("\n%ld trials (%ld run now, %.1f trials/s), median detect %.0f ms, %.1f s in total\n",
               summary.trials_total, summary.trials_run_now, summary.trials_per_s,
               summary.detect_ms_median, summary.wall_s);
+  if (!summary.detect_ms_by_selection.empty()) {
+    std::printf("median detect per object and selection:");
+    for (const auto& [selection, ms] : summary.detect_ms_by_selection) {
+      std::printf(" %s %.0f ms", selection.c_str(), ms);
+    }
+    std::printf("\n");
+  }
   if (summary.objects_with_warnings > 0) {
     std::printf(
         "%ld of %ld objects had warnings (listed above and in the report's warnings "

@@ -112,8 +112,9 @@ void RunTrials(const GripperModel& gripper, const ProtocolParams& protocol,
             RunTrial(gripper, object.asset, PoseFromXyzwXyz(job.X_OG, "sampled pose"), protocol,
                      nullptr, task);
         const double wall_s = WallSeconds() - wall_start, cpu_s = ThreadCpuSeconds() - cpu_start;
-        metrics::TrialRecord record = ToRecord(
-            result, {run_id, object.id, job.text, job.pose_index}, object, job.kind, job.X_OG);
+        metrics::TrialRecord record =
+            ToRecord(result, {run_id, object.id, job.text, job.pose_index, job.selection}, object,
+                     job.kind, job.X_OG);
         if (task) {
           record.function_test = FunctionKindName(task->kind);
           record.functional_outcome = FunctionalOutcomeName(result.functional_outcome);

@@ -177,6 +177,11 @@ class Parser {
       const int default_steps = s.sampler.name == "fast" ? kFastSamplerDefaultSteps : 50;
       s.sampler.steps = static_cast<int>(m.Integer("steps", default_steps, 1, 1000));
       s.sampler.guidance = m.Number("guidance", s.sampler.guidance, 0.0, 100.0);
+      if (m.Has("select")) s.sampler.select = ParseSelections(m);
+      s.sampler.oversample =
+          static_cast<int>(m.Integer("oversample", s.sampler.oversample, 1, 1000));
+      s.sampler.refine_steps =
+          static_cast<int>(m.Integer("refine_steps", s.sampler.refine_steps, 0, 1000));
       m.Finish();
     }
 
@@ -191,6 +196,36 @@ class Parser {
   }
 
  private:
+  // sampler.select: one selection name or a non-empty list of distinct ones.
+  static std::vector<std::string> ParseSelections(StrictMap& m) {
+    const YAML::Node v = m.Take("select");
+    const char* expected = "expected raw, evaluator or a list of them (e.g. [raw, evaluator])";
+    std::vector<YAML::Node> items;
+    if (v.IsScalar()) {
+      items.push_back(v);
+    } else if (v.IsSequence() && v.size() > 0) {
+      for (const auto& item : v) items.push_back(item);
+    } else {
+      m.Fail(v, "sampler.select", std::string(expected) + ", got " + StrictMap::Describe(v));
+    }
+    std::vector<std::string> out;
+    for (size_t i = 0; i < items.size(); ++i) {
+      const std::string path =
+          v.IsSequence() ? "sampler.select[" + std::to_string(i) + "]" : "sampler.select";
+      if (!items[i].IsScalar() ||
+          (items[i].Scalar() != "raw" && items[i].Scalar() != "evaluator")) {
+        m.Fail(items[i], path, std::string(expected) + ", got " + StrictMap::Describe(items[i]));
+      }
+      for (const std::string& seen : out) {
+        if (seen == items[i].Scalar()) {
+          m.Fail(items[i], path, "selection '" + seen + "' is listed twice");
+        }
+      }
+      out.push_back(items[i].Scalar());
+    }
+    return out;
+  }
+
   void ParseObjects(StrictMap& top, Scenario* s) {
     const YAML::Node list = top.Take("objects");
     if (!list)

@@ -23,8 +23,9 @@ namespace affordbench::metrics {
 
 inline constexpr const char* kBaselineFormat = "affordbench-bench-baseline";
 // 1: rates and Wilson intervals only (refused); 2: replay digests (read: function-v1 off);
-// 3: whether function-v1 ran, and each affordance's functional success.
-inline constexpr int kBaselineVersion = 3;
+// 3: whether function-v1 ran, and each affordance's functional success; 4: the pose selections
+// (per affordance row, map and trial; versions 2 and 3 read as raw only).
+inline constexpr int kBaselineVersion = 4;
 
 struct BenchTrial {
   std::string object;
@@ -34,12 +35,14 @@ struct BenchTrial {
   std::string input_digest;   // pose + object asset + gripper + protocol
   std::string output_digest;  // every deterministic output
   std::string outcome;
+  std::string selection = "raw";  // whose poses (the trial key's)
 };
 
 struct BenchMap {
   std::string object;
   std::string text;
   std::string digest;  // MapDigest
+  std::string selection = "raw";
 };
 
 struct BenchAffordance {
@@ -51,6 +54,7 @@ struct BenchAffordance {
   int64_t function_tested = 0;    // function-v1: trials with a functional test (0: off / no test)
   int64_t functional = 0;         // ... whose functional verdict is pass
   std::optional<double> map_iou;  // pooled foreground IoU; nullopt without ground truth
+  std::string selection = "raw";  // rates of this selection's trials (one row per selection)
 };
 
 // Speed in calibration units (runner.h); 0 = not measured.
@@ -70,9 +74,10 @@ struct BenchFacts {
   std::string scenario;  // run name
   std::string protocol_name;
   int physics_version = 0;
-  bool function_v1 = false;     // the run's protocol enabled the functional test
-  std::string protocol_digest;  // of the protocol text (every parameter)
-  std::string model_hash;       // checkpoint
+  bool function_v1 = false;                       // the run's protocol enabled the functional test
+  std::vector<std::string> selections = {"raw"};  // the run's pose selections, in its order
+  std::string protocol_digest;                    // of the protocol text (every parameter)
+  std::string model_hash;                         // checkpoint
   std::string gripper_hash;
   std::map<std::string, std::string> fingerprint;  // machine and libraries
   std::string run_digest;
@@ -98,9 +103,12 @@ BenchFacts BenchFactsFromJson(const std::string& text, const std::string& file);
 // `function_v1` cannot be compared with the baseline's: verdicts of different protocol or
 // physics versions differ by construction, and a run with the functional test has a rate the
 // other lacks.
+// Also refuses a run of other pose selections than the baseline's (a rate of one selection is
+// no baseline for another's).
 void CheckComparable(const BenchFacts& baseline, const std::string& file,
                      const std::string& protocol_name, int physics_version,
-                     bool function_v1 = false);
+                     bool function_v1 = false,
+                     const std::vector<std::string>& selections = {"raw"});
 
 struct BenchOptions {
   double alpha = 0.05;           // family-wise false-alarm rate of the rate tests (Holm)

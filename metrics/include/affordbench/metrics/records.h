@@ -62,20 +62,26 @@ AffordanceKind ParseAffordanceKind(const std::string& text, const std::string& s
 /// One pad contact: the same type as sim's Contact (core/contact.h).
 using ContactRecord = PadContact;
 
+/// How the engine picked a pair's poses (engine::SelectionName's strings): "raw", the sampler's
+/// first draws (every trial and map of a store older than schema v7), or "evaluator".
+inline constexpr const char* kSelectionRaw = "raw";
+inline constexpr const char* kSelectionEvaluator = "evaluator";
+
 /// What makes a trial unique inside a store: a resumed run skips keys that are done.
 struct TrialKey {
   int64_t run_id = 0;
   std::string object_id;
   std::string affordance;  // the queried text
   int pose_index = 0;      // index of the pose among those sampled for (object, affordance)
+  std::string selection = kSelectionRaw;  // whose poses (schema v7; older stores: raw)
 
   bool operator<(const TrialKey& o) const {
-    return std::tie(run_id, object_id, affordance, pose_index) <
-           std::tie(o.run_id, o.object_id, o.affordance, o.pose_index);
+    return std::tie(run_id, object_id, affordance, selection, pose_index) <
+           std::tie(o.run_id, o.object_id, o.affordance, o.selection, o.pose_index);
   }
   bool operator==(const TrialKey& o) const {
-    return std::tie(run_id, object_id, affordance, pose_index) ==
-           std::tie(o.run_id, o.object_id, o.affordance, o.pose_index);
+    return std::tie(run_id, object_id, affordance, selection, pose_index) ==
+           std::tie(o.run_id, o.object_id, o.affordance, o.selection, o.pose_index);
   }
 };
 
@@ -125,6 +131,25 @@ struct AffordanceMapRecord {
   std::vector<uint8_t> gt_grasp_region;  // (n_points) 0/1: where the pads should touch, or empty
   std::vector<Pose7> gt_poses;           // ground-truth X_OG poses (may be empty)
   std::vector<Pose7> predicted_poses;    // every sampled X_OG (trialled or not)
+  /// Which selection gave `predicted_poses` (schema v7; older stores: raw). A run with several
+  /// selections stores one record per (object, text, selection), with the same map.
+  std::string selection = kSelectionRaw;
+  /// Evaluator selection only (empty / 0 for raw): per predicted pose the evaluator's score in
+  /// [0, 1] and whether the open gripper contains a cloud point; the candidates drawn and those
+  /// the cloud-collision filter dropped.
+  std::vector<float> pose_scores;
+  std::vector<uint8_t> pose_collides;
+  int64_t candidates = 0;
+  int64_t collision_dropped = 0;
+};
+
+/// One object's detection time for one selection (schema v7, table object_detections): the
+/// engine's wall time and the calling thread's CPU time, milliseconds. Timed, so in no digest.
+struct DetectionTimeRecord {
+  std::string object_id;
+  std::string selection = kSelectionRaw;
+  double detect_ms = 0.0;
+  double detect_cpu_ms = 0.0;
 };
 
 // How an object was loaded and how well its collision hulls fit it (sim's ObjectCheck, which
@@ -168,7 +193,14 @@ struct RunInfo {
   std::string bullet_version;
   std::string binary_version;
   std::string created_utc;  // ISO 8601; filled by the store if empty
+  /// The pose selections the run trials, in the scenario's order (schema v7, table
+  /// run_selections; runs of older stores: raw only).
+  std::vector<std::string> selections = {kSelectionRaw};
 };
+
+/// Whether a run of these selections is the raw-only run every store before v7 holds (its
+/// digests and reports are exactly what they were before selections existed).
+bool IsRawOnly(const std::vector<std::string>& selections);
 
 // What a run needs for an exact replay comparison (store schema v3, table run_replay; absent
 // for runs of older stores). Written when the run opens; digest and performance when it ends.

@@ -3,6 +3,7 @@
 // the renderer lives in sim/ and the `affordbench report` command composes the two.
 #pragma once
 
+#include <optional>
 #include <set>
 #include <string>
 #include <vector>
@@ -26,7 +27,24 @@ struct ReportInputs {
   std::vector<TrialRecord> trials;
   std::vector<ObjectCloudRecord> clouds;
   std::vector<AffordanceMapRecord> maps;
-  std::vector<ObjectCheckRecord> object_checks;  // empty for runs stored before schema 2
+  std::vector<ObjectCheckRecord> object_checks;      // empty for runs stored before schema 2
+  std::vector<DetectionTimeRecord> detection_times;  // empty for runs stored before schema 7
+};
+
+/// One pose selection of a run (raw, evaluator): its trials' rates, its poses' metrics and its
+/// detection cost.
+struct SelectionReport {
+  std::string selection;
+  GroupStats overall;
+  std::vector<GroupStats> by_affordance;
+  std::vector<GroupStats> by_category;
+  PoseMetrics poses;                       // GT vs this selection's poses
+  std::optional<double> detect_ms_median;  // engine wall time per object (nullopt: not stored)
+  int64_t objects_detected = 0;
+  // Evaluator only (0 / nullopt for raw): candidates drawn, dropped by the cloud-collision
+  // filter, returned poses that still collide (fill-ups), mean evaluator score of those returned.
+  int64_t candidates = 0, collision_dropped = 0, returned_colliding = 0;
+  std::optional<double> mean_pose_score;
 };
 /// Reads run `run_name` (empty: the latest run) from the store, read-only.
 ReportInputs LoadReportInputs(const std::string& store_path, const std::string& run_name = "");
@@ -55,6 +73,11 @@ struct Report {
   /// third rate, functional success, and why functional tests failed. Off: the reports are
   /// exactly what they were before function-v1 existed.
   bool function_enabled = false;
+  /// The run's pose selections (RunInfo::selections). With more than one, the tables above are
+  /// the first selection's, and the reports add the selections side by side (by_selection).
+  std::vector<std::string> selections = {kSelectionRaw};
+  std::vector<SelectionReport> by_selection;  // one per selection, in the run's order
+  bool multi_selection() const { return selections.size() > 1; }
 };
 Report ComputeReport(ReportInputs inputs);
 

@@ -31,7 +31,6 @@ namespace affordbench::metrics {
 // stored columns, LoadRunReplay is empty; every trial's function test off) and
 // upgraded in place (the new, empty tables) when opened for writing. A store written by a newer
 // binary (higher PRAGMA user_version) is refused with InputError rather than misread.
-inline constexpr int kStoreSchemaVersion = 6;
 
 // Schema v6: the store is one shard of a run (`run --shard K/N`, or one MPI rank's part of
 // `mpirun -np N affordbench run`), to be merged with the others (metrics/merge.h).
@@ -41,6 +40,14 @@ struct ShardInfo {
   int count = 1;             // N
   int64_t plan_objects = 0;  // objects of the whole run (every shard)
 };
+
+// Version 7: pose selections. `trials` and `affordance_maps` carry the selection in their keys
+// (rebuilt on upgrade, every old row as raw), `run_selections` the run's selections and
+// `object_detections` each object's detection time per selection.
+inline constexpr int kStoreSchemaVersion = 7;
+
+// "raw, evaluator".
+std::string JoinSelections(const std::vector<std::string>& selections);
 
 struct StoredCrosscheck {
   int64_t id = 0;
@@ -84,6 +91,10 @@ class ResultsStore {
   void PutObjectCloud(int64_t run_id, const ObjectCloudRecord& cloud);
   void PutAffordanceMap(int64_t run_id, const AffordanceMapRecord& map);
   void PutObjectCheck(int64_t run_id, const ObjectCheckRecord& check);
+  // One object's detection time for one selection (schema v7), insert or replace; loaded in
+  // (object, selection) order, none from an older store.
+  void PutDetectionTime(int64_t run_id, const DetectionTimeRecord& time);
+  std::vector<DetectionTimeRecord> LoadDetectionTimes(int64_t run_id) const;
 
   // Writes the trial and its contacts in one transaction. Returns false (and writes nothing)
   // if a trial with the same key is already stored.
@@ -107,7 +118,7 @@ class ResultsStore {
   // Each trial's key and digests only (what RunDigest needs), in key order; schema v4 or newer.
   std::vector<TrialRecord> LoadTrialDigests(int64_t run_id) const;
 
-  // Shards (schema v6): the run's shard identity (nullopt: not a shard, or an older store), and
+  // Shards (schema v7): the run's shard identity (nullopt: not a shard, or an older store), and
   // the objects this shard has finished (every trial stored), with their trial counts. An object
   // with an object_checks row but no done row was claimed and not finished (a killed rank).
   void PutRunShard(int64_t run_id, const ShardInfo& shard);
@@ -140,6 +151,7 @@ class ResultsStore {
 
  private:
   bool InsertTrialLocked(const TrialRecord& trial);
+  std::vector<std::string> RunSelectionsLocked(int64_t run_id) const;
   void Exec(const char* sql) const;
 
   std::string path_;
@@ -149,6 +161,7 @@ class ResultsStore {
   bool has_replay_ = false;         // the schema-v4 tables exist (not in an older store read-only)
   bool has_functions_ = false;      // the schema-v5 table trial_functions exists
   bool has_shards_ = false;         // the schema-v6 tables run_shard, shard_objects exist
+  bool has_selections_ = false;     // schema v7: selection columns and tables exist
   mutable std::mutex mutex_;
 };
 

@@ -60,6 +60,13 @@ struct SamplerSpec {
   std::string name = "fast";
   int steps = kFastSamplerDefaultSteps;
   double guidance = 0.2;  // classifier-free guidance w: (w+1) eps_cond - w eps_uncond
+  /// How the engine picks the poses it returns (engine::Selection's names): "raw" (the
+  /// sampler's first draws, the paper's method) or "evaluator" (oversample, drop poses whose
+  /// open gripper contains a cloud point, keep the best-scored). Several: one run trials every
+  /// listed selection on the same objects, queries and detection seed. Unique, in file order.
+  std::vector<std::string> select = {"raw"};
+  int oversample = 4;    // evaluator: candidates drawn per returned pose (>= 1)
+  int refine_steps = 0;  // evaluator: gradient-ascent steps on the evaluator's score (>= 0)
 };
 
 /// A parsed, validated scenario file: everything a run needs to be reproduced.

@@ -54,6 +54,9 @@ struct RunSummary {
   long objects_with_warnings = 0;  // plausibility warnings (sim/object_check.h)
   double trials_per_s = 0;         // of the trials executed by this call
   double detect_ms_median = 0;     // engine latency per (object, all queries) call
+  /// Runs with several selections: per selection (in the scenario's order) the median engine
+  /// latency per object of this call's detections (0: none detected now).
+  std::vector<std::pair<std::string, double>> detect_ms_by_selection;
   double wall_s = 0;
   std::vector<AffordanceRow> affordances;
   // Replay (store schema v3): the run's digest over every trial, map and cloud in the store

@@ -26,6 +26,7 @@
 #include <optional>
 #include <set>
 #include <string>
+#include <tuple>
 #include <utility>
 #include <vector>
 
@@ -148,9 +149,17 @@ struct CalibrationTime {
   double cpu_s = 0;
 };
 
-// Predicted maps and poses, per (object id, query text).
+// Predicted maps and poses, per (object id, query text) and, for the maps, pose selection.
 using MapKey = std::pair<std::string, std::string>;
-using AffordanceMaps = std::map<MapKey, metrics::AffordanceMapRecord>;
+struct SelectedMapKey {
+  std::string object_id;
+  std::string text;
+  std::string selection = metrics::kSelectionRaw;  // scenario.sampler.select's names
+  bool operator<(const SelectedMapKey& o) const {
+    return std::tie(object_id, text, selection) < std::tie(o.object_id, o.text, o.selection);
+  }
+};
+using AffordanceMaps = std::map<SelectedMapKey, metrics::AffordanceMapRecord>;
 using PosesByPair = std::map<MapKey, std::vector<Pose7>>;  // X_OG [qx,qy,qz,qw,tx,ty,tz]
 
 /// Ground-truth poses of every planned pair with ground truth whose key is not in `stored` (a
@@ -166,9 +175,10 @@ PosesByPair VerifyGroundTruthPoses(const Scenario& scenario, const std::vector<R
 
 /// DetectAffordances' output.
 struct Detections {
-  AffordanceMaps maps;                // every pair of the plan
-  std::vector<double> detect_ms;      // engine latency per object detected by this call
-  std::vector<double> detect_cpu_ms;  // the same in thread-CPU time
+  AffordanceMaps maps;                        // every (pair of the plan, selection of the scenario)
+  std::vector<double> detect_ms;              // engine latency per (object, selection) detected now
+  std::vector<double> detect_cpu_ms;          // the same in thread-CPU time
+  std::vector<std::string> detect_selection;  // the selection of each of those detections
   // The matrix-product calibration (RunMatmulCalibration) run just before each of those
   // detections, on the same thread: detection latency as a ratio to it does not depend on how
   // fast or how loaded the machine is.
@@ -176,13 +186,18 @@ struct Detections {
 };
 
 /// (affordbench_runner only: needs the engine.) Re-uses the maps already in the store (resume)
-/// and runs the engine once per object for the pairs still missing, storing the object's cloud
-/// and every new map (with its `ground_truth` poses, if any) before returning, so a resumed run
-/// trials the same poses.
+/// and runs the engine once per (object, selection of scenario.sampler.select) for the pairs
+/// still missing, storing the object's cloud, every new map (with its `ground_truth` poses, if
+/// any) and the detection's time per selection (object_detections) before returning, so a
+/// resumed run trials the same poses. Every selection of an object uses the same detection seed,
+/// so a selection's poses do not depend on which other selections the scenario lists; the maps
+/// are the first selection's (the same network pass for every selection). The evaluator
+/// selection gets `gripper`'s open collision boxes (CollisionBoxesInG(0)) for the engine's
+/// cloud-collision filter (nullptr: no filter).
 Detections DetectAffordances(const engine::Model& model, const Scenario& scenario,
                              const std::vector<RunObject>& objects, const QueryPlan& plan,
                              const PosesByPair& ground_truth, metrics::ResultsStore& store,
-                             int64_t run_id, bool progress);
+                             int64_t run_id, bool progress, const GripperModel* gripper = nullptr);
 
 // (affordbench_runner only.) The detection calibration: a fixed LibTorch float matrix-product
 // chain (128 x 128, 40 products) on the calling thread; wall and thread-CPU seconds.
@@ -205,9 +220,11 @@ struct TrialJob {
   /// `ground_truth`) and its index in the object's cloud.affordances (-1: no ground truth).
   std::string ground_truth;
   int gt_affordance = -1;
+  std::string selection = metrics::kSelectionRaw;  // whose poses (the trial key's)
 };
 
-/// Every sampled pose of every planned pair whose key is not in `done`, in plan order.
+/// Every sampled pose of every planned pair and selection (scenario.sampler.select, in its
+/// order) whose key is not in `done`, in plan order.
 std::vector<TrialJob> PlanTrials(const Scenario& scenario, const std::vector<RunObject>& objects,
                                  const QueryPlan& plan, const AffordanceMaps& maps, int64_t run_id,
                                  const std::set<metrics::TrialKey>& done);
@@ -251,7 +268,8 @@ std::string FunctionTestOf(const TrialJob& job);
 /// A row of the per-affordance summary printed at the end of a run and compared by `bench`.
 struct AffordanceRow {
   std::string text;
-  std::string kind;  // "grasp" / "function"
+  std::string selection = metrics::kSelectionRaw;  // whose poses (runs with several: one row each)
+  std::string kind;                                // "grasp" / "function"
   long trials = 0;
   long successes = 0;
   long consistent = 0;                    // success and both pads in the ground-truth grasp region
@@ -269,7 +287,9 @@ struct AffordanceRow {
   double map_iou = -1;
 };
 
-/// The rows of a computed report (one per affordance), from the same numbers as the report.
+/// The rows of a computed report (one per affordance; a run with several selections: one per
+/// affordance and selection, the selections of an affordance next to each other, each from that
+/// selection's trials), from the same numbers as the report.
 std::vector<AffordanceRow> SummariseRun(const metrics::Report& report);
 
 }  // namespace affordbench::runner
