@@ -138,12 +138,13 @@ std::string Slurp(const std::string& path) {
 // A scenario asking for the evaluator selection with a checkpoint that has no grasp evaluator
 // is refused before anything is written (exit 2 in the CLI).
 TEST(RunScenario, TheEvaluatorSelectionNeedsACheckpointWithAnEvaluator) {
-  if (TinyModel()->has_evaluator()) {
-    GTEST_SKIP() << "the tiny model carries a grasp evaluator (issue 13 engine): the refusal "
-                    "cannot be reached with it";
-  }
+  engine::ModelConfig config = engine::TinyConfig();
+  config.diffusion_steps = 20;
+  config.evaluator.enabled = false;  // a checkpoint without a grasp evaluator
+  const auto model = engine::Model::Create(config, engine::MakeWordNetTextEncoder(256), 5);
+  ASSERT_FALSE(model->has_evaluator());
   TempDir dir;
-  TinyModel()->Save(dir / "tiny.abck");
+  model->Save(dir / "tiny.abck");
   std::ofstream(dir / "both.yaml") << "name: both\nmodel: " << dir / "tiny.abck"
                                    << "\nobjects: [{generated: {category: mug}}]\n"
                                       "queries: [grasp]\nsampler: {select: [raw, evaluator]}\n";
