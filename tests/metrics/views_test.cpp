@@ -29,7 +29,7 @@ ObjectViewRecord TestView() {
   return v;
 }
 
-TEST(StoreViews, AViewRoundTripsAndAVersion6StoreReadsWithoutViews) {
+TEST(StoreViews, AViewRoundTripsAndAVersion7StoreReadsWithoutViews) {
   TempDir dir;
   const std::string path = dir / "r.sqlite";
   {
@@ -55,12 +55,12 @@ TEST(StoreViews, AViewRoundTripsAndAVersion6StoreReadsWithoutViews) {
     EXPECT_THROW(store.PutObjectView(run, bad), InputError);
   }
   EXPECT_EQ(testing::UserVersion(path), kStoreSchemaVersion);
-  // What a version-6 binary wrote: no view tables.
+  // What a version-7 binary wrote (selections, no views): no view tables.
   sqlite3* db = nullptr;
   ASSERT_EQ(sqlite3_open(path.c_str(), &db), SQLITE_OK);
   ASSERT_EQ(sqlite3_exec(db,
                          "DROP TABLE object_views; DROP TABLE object_view_labels; PRAGMA "
-                         "user_version = 6",
+                         "user_version = 7",
                          nullptr, nullptr, nullptr),
             SQLITE_OK);
   sqlite3_close(db);

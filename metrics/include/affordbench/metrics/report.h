@@ -3,6 +3,7 @@
 // the renderer lives in sim/ and the `affordbench report` command composes the two.
 #pragma once
 
+#include <optional>
 #include <set>
 #include <string>
 #include <vector>
@@ -26,8 +27,9 @@ struct ReportInputs {
   std::vector<TrialRecord> trials;
   std::vector<ObjectCloudRecord> clouds;
   std::vector<AffordanceMapRecord> maps;
-  std::vector<ObjectCheckRecord> object_checks;  // empty for runs stored before schema 2
-  std::vector<ObjectViewRecord> views;           // partial views (schema v7); none: all full
+  std::vector<ObjectCheckRecord> object_checks;      // empty for runs stored before schema 2
+  std::vector<DetectionTimeRecord> detection_times;  // empty for runs stored before schema 7
+  std::vector<ObjectViewRecord> views;               // partial views (schema v8); none: all full
 };
 
 /// One view's figures (the report's "Per view" table): its trials, their categories, its maps'
@@ -43,6 +45,22 @@ struct ViewStats {
   std::optional<double> render_ms_median;
   std::optional<double> success_drop;
   std::optional<double> consistent_drop;
+};
+
+/// One pose selection of a run (raw, evaluator): its trials' rates, its poses' metrics and its
+/// detection cost.
+struct SelectionReport {
+  std::string selection;
+  GroupStats overall;
+  std::vector<GroupStats> by_affordance;
+  std::vector<GroupStats> by_category;
+  PoseMetrics poses;                       // GT vs this selection's poses
+  std::optional<double> detect_ms_median;  // engine wall time per object (nullopt: not stored)
+  int64_t objects_detected = 0;
+  // Evaluator only (0 / nullopt for raw): candidates drawn, dropped by the cloud-collision
+  // filter, returned poses that still collide (fill-ups), mean evaluator score of those returned.
+  int64_t candidates = 0, collision_dropped = 0, returned_colliding = 0;
+  std::optional<double> mean_pose_score;
 };
 /// Reads run `run_name` (empty: the latest run) from the store, read-only.
 ReportInputs LoadReportInputs(const std::string& store_path, const std::string& run_name = "");
@@ -75,6 +93,11 @@ struct Report {
   /// there are several): empty unless the run has a partial view, so a full-cloud run's reports
   /// are exactly what they were.
   std::vector<ViewStats> by_view;
+  /// The run's pose selections (RunInfo::selections). With more than one, the tables above are
+  /// the first selection's, and the reports add the selections side by side (by_selection).
+  std::vector<std::string> selections = {kSelectionRaw};
+  std::vector<SelectionReport> by_selection;  // one per selection, in the run's order
+  bool multi_selection() const { return selections.size() > 1; }
 };
 Report ComputeReport(ReportInputs inputs);
 

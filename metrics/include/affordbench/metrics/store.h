@@ -31,8 +31,6 @@ namespace affordbench::metrics {
 // stored columns, LoadRunReplay is empty; every trial's function test off) and
 // upgraded in place (the new, empty tables) when opened for writing. A store written by a newer
 // binary (higher PRAGMA user_version) is refused with InputError rather than misread.
-// Version 7 adds the partial views (object_views, object_view_labels; none for full clouds).
-inline constexpr int kStoreSchemaVersion = 7;
 
 // Schema v6: the store is one shard of a run (`run --shard K/N`, or one MPI rank's part of
 // `mpirun -np N affordbench run`), to be merged with the others (metrics/merge.h).
@@ -42,6 +40,15 @@ struct ShardInfo {
   int count = 1;             // N
   int64_t plan_objects = 0;  // objects of the whole run (every shard)
 };
+
+// Version 7: pose selections. `trials` and `affordance_maps` carry the selection in their keys
+// (rebuilt on upgrade, every old row as raw), `run_selections` the run's selections and
+// `object_detections` each object's detection time per selection.
+// Version 8 adds the partial views (object_views, object_view_labels; none for full clouds).
+inline constexpr int kStoreSchemaVersion = 8;
+
+// "raw, evaluator".
+std::string JoinSelections(const std::vector<std::string>& selections);
 
 struct StoredCrosscheck {
   int64_t id = 0;
@@ -85,6 +92,10 @@ class ResultsStore {
   void PutObjectCloud(int64_t run_id, const ObjectCloudRecord& cloud);
   void PutAffordanceMap(int64_t run_id, const AffordanceMapRecord& map);
   void PutObjectCheck(int64_t run_id, const ObjectCheckRecord& check);
+  // One object's detection time for one selection (schema v7), insert or replace; loaded in
+  // (object, selection) order, none from an older store.
+  void PutDetectionTime(int64_t run_id, const DetectionTimeRecord& time);
+  std::vector<DetectionTimeRecord> LoadDetectionTimes(int64_t run_id) const;
 
   // Writes the trial and its contacts in one transaction. Returns false (and writes nothing)
   // if a trial with the same key is already stored.
@@ -108,7 +119,7 @@ class ResultsStore {
   // Each trial's key and digests only (what RunDigest needs), in key order; schema v4 or newer.
   std::vector<TrialRecord> LoadTrialDigests(int64_t run_id) const;
 
-  // Shards (schema v6): the run's shard identity (nullopt: not a shard, or an older store), and
+  // Shards (schema v7): the run's shard identity (nullopt: not a shard, or an older store), and
   // the objects this shard has finished (every trial stored), with their trial counts. An object
   // with an object_checks row but no done row was claimed and not finished (a killed rank).
   void PutRunShard(int64_t run_id, const ShardInfo& shard);
@@ -138,13 +149,14 @@ class ResultsStore {
   std::vector<AffordanceMapRecord> LoadAffordanceMaps(int64_t run_id) const;
   // Empty for runs stored before schema version 3.
   std::vector<ObjectCheckRecord> LoadObjectChecks(int64_t run_id) const;
-  // Partial views (schema v7): insert or replace; every view of the run, by object id (none
+  // Partial views (schema v8): insert or replace; every view of the run, by object id (none
   // in an older store or a run of full clouds).
   void PutObjectView(int64_t run_id, const ObjectViewRecord& view);
   std::vector<ObjectViewRecord> LoadObjectViews(int64_t run_id) const;
 
  private:
   bool InsertTrialLocked(const TrialRecord& trial);
+  std::vector<std::string> RunSelectionsLocked(int64_t run_id) const;
   void Exec(const char* sql) const;
 
   std::string path_;
@@ -154,7 +166,8 @@ class ResultsStore {
   bool has_replay_ = false;         // the schema-v4 tables exist (not in an older store read-only)
   bool has_functions_ = false;      // the schema-v5 table trial_functions exists
   bool has_shards_ = false;         // the schema-v6 tables run_shard, shard_objects exist
-  bool has_views_ = false;          // the schema-v7 tables object_views, object_view_labels exist
+  bool has_selections_ = false;     // schema v7: selection columns and tables exist
+  bool has_views_ = false;          // the schema-v8 tables object_views, object_view_labels exist
   mutable std::mutex mutex_;
 };
 
