@@ -28,6 +28,7 @@
 #include "../tests/engine/engine_fixtures.h"
 #include "affordbench/core/files.h"
 #include "affordbench/engine/engine.h"
+#include "affordbench/sim/gripper.h"
 
 namespace affordbench::engine {
 namespace {
@@ -66,9 +67,24 @@ std::shared_ptr<Model> BenchModel(const std::string& which) {
   return m;
 }
 
-// threads: 0 = SetThreads() (ENGINE_BENCH_THREADS or 2).
+// The open 2F-85's collision boxes in G, from the shipped URDF (as the runner passes them).
+std::vector<GripperBoxG> OpenGripperBoxes() {
+  static const std::vector<GripperBoxG> boxes = [] {
+    const auto gripper = GripperModel::Load(std::string(AFFORDBENCH_SOURCE_DIR) +
+                                            "/assets/grippers/robotiq_2f85/robotiq_2f85.urdf");
+    std::vector<GripperBoxG> out;
+    for (const auto& [X_GB, size] : gripper->CollisionBoxesInG(gripper->min_angle())) {
+      out.push_back({X_GB, size});
+    }
+    return out;
+  }();
+  return boxes;
+}
+
+// threads: 0 = SetThreads() (ENGINE_BENCH_THREADS or 2). oversample 0: the raw selection, else
+// the evaluator selection with that oversampling (needs a checkpoint with an evaluator).
 void Detect(benchmark::State& state, const std::string& which, Sampler sampler, int steps,
-            int texts = 1, int poses = 2000) {
+            int texts = 1, int poses = 2000, int oversample = 0) {
   const int threads = static_cast<int>(state.range(0));
   if (threads > 0) {
     torch::set_num_threads(threads);
@@ -81,6 +97,15 @@ void Detect(benchmark::State& state, const std::string& which, Sampler sampler, 
   o.num_poses = poses;
   o.sampler = sampler;
   o.steps = steps;
+  if (oversample > 0) {
+    if (!model->has_evaluator()) {
+      state.SkipWithError("the model has no grasp evaluator (set ENGINE_BENCH_MODEL)");
+      return;
+    }
+    o.select = Selection::kEvaluator;
+    o.oversample = oversample;
+    o.gripper_boxes_G = OpenGripperBoxes();
+  }
   DetectTiming sum;
   int64_t n = 0;
   static uint64_t seed = 0;
@@ -97,6 +122,7 @@ void Detect(benchmark::State& state, const std::string& which, Sampler sampler, 
     sum.points += d.timing.points;
     sum.affordance += d.timing.affordance;
     sum.sampling += d.timing.sampling;
+    sum.select += d.timing.select;
     sum.total += d.timing.total;
     ++n;
   }
@@ -104,6 +130,7 @@ void Detect(benchmark::State& state, const std::string& which, Sampler sampler, 
   state.counters["points_ms"] = sum.points / n;
   state.counters["affordance_ms"] = sum.affordance / n;
   state.counters["sampling_ms"] = sum.sampling / n;
+  state.counters["select_ms"] = sum.select / n;
   state.counters["total_ms"] = sum.total / n;
   state.counters["peak_rss_mb"] = PeakRssMb();
   state.counters["load1"] = Load1();
@@ -119,6 +146,13 @@ void BM_DetectRunObjectFast10(benchmark::State& s) {
 }
 void BM_DetectRunObjectDdim50(benchmark::State& s) {
   Detect(s, "default", Sampler::kDdim, 50, 8, 16);
+}
+// The same object with the evaluator selection: x4 and x2 candidates, filter, scores.
+void BM_DetectRunObjectFast10Evaluator4(benchmark::State& s) {
+  Detect(s, "default", Sampler::kFast, 10, 8, 16, 4);
+}
+void BM_DetectRunObjectFast10Evaluator2(benchmark::State& s) {
+  Detect(s, "default", Sampler::kFast, 10, 8, 16, 2);
 }
 BENCHMARK(BM_DetectFast10)
     ->Arg(1)
@@ -145,6 +179,20 @@ BENCHMARK(BM_DetectDdpm1000)
     ->Iterations(1)
     ->Repetitions(1);
 BENCHMARK(BM_DetectRunObjectFast10)
+    ->Arg(1)
+    ->Unit(benchmark::kMillisecond)
+    ->MeasureProcessCPUTime()
+    ->UseRealTime()
+    ->Iterations(5)
+    ->Repetitions(3);
+BENCHMARK(BM_DetectRunObjectFast10Evaluator4)
+    ->Arg(1)
+    ->Unit(benchmark::kMillisecond)
+    ->MeasureProcessCPUTime()
+    ->UseRealTime()
+    ->Iterations(5)
+    ->Repetitions(3);
+BENCHMARK(BM_DetectRunObjectFast10Evaluator2)
     ->Arg(1)
     ->Unit(benchmark::kMillisecond)
     ->MeasureProcessCPUTime()

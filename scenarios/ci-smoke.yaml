@@ -13,4 +13,6 @@ queries:
   - cut
   - {text: grip, ground_truth: grasp}
 poses_per_query: 16
-sampler: {name: fast, guidance: 0.2}
+# Both pose selections on the same objects: the paper's raw draws and the grasp evaluator's pick
+# of four times as many (engine/README.md, "Grasp evaluator"), each benched against its own rows.
+sampler: {name: fast, guidance: 0.2, select: [raw, evaluator], oversample: 4}

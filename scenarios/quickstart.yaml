@@ -22,7 +22,10 @@ poses_per_query: 16
 # Ground-truth poses for the report's mCR and mESM: 12 antipodal candidates per (object,
 # ground-truth affordance) verified on the run's own instances, the dataset builder's way.
 ground_truth_candidates: 12
-sampler: {name: fast, guidance: 0.2}
+# The shipped checkpoint's grasp evaluator picks the 16 poses per query from 64 draws, dropping
+# those whose open gripper would contain a cloud point (engine/README.md, "Grasp evaluator").
+# `select: [raw, evaluator]` trials the paper's raw draws beside it (about twice the time).
+sampler: {name: fast, guidance: 0.2, select: evaluator, oversample: 4}
 # The functional test after the shake (function-v1, physics README "Functional test"): pour,
 # cut and pound get a test; the grasp-type words' functional success is consistent success.
 protocol: {function: {enabled: true}}
