@@ -62,14 +62,20 @@ TEST(Plan, SplitsSevenOneTwoPerCategoryAndHoldsOutKettles) {
   EXPECT_GT(differ, 0);
 }
 
-TEST(Builder, VerifiedPosesReproduceTheirOutcomeWhenReRun) {
-  const auto gripper = Gripper();
-  DatasetBuildOptions options;
-  options.candidates = 12;
+// mug_0000 of the train split, seed 5.
+PlannedObject PlannedMug() {
   PlannedObject planned;
   planned.entry = {
       "mug_0000", "mug", "train", "objects/mug_0000.ply", "objects/mug_0000.grasps.json", {}};
   planned.seed = 5;
+  return planned;
+}
+
+TEST(Builder, VerifiedPosesReproduceTheirOutcomeWhenReRun) {
+  const auto gripper = Gripper();
+  DatasetBuildOptions options;
+  options.candidates = 12;
+  const PlannedObject planned = PlannedMug();
   const ObjectBuildResult r = BuildDatasetObject(planned, *gripper, options);
   ASSERT_EQ(r.cloud.size(), 2048u);
   ASSERT_EQ(r.grasps.candidates.size(), 12u);
@@ -109,10 +115,7 @@ TEST(Builder, PerturbedCandidatesAreFlaggedCopiesMovedByNoise) {
   const auto gripper = Gripper();
   DatasetBuildOptions options;
   options.candidates = 12;
-  PlannedObject planned;
-  planned.entry = {
-      "mug_0000", "mug", "train", "objects/mug_0000.ply", "objects/mug_0000.grasps.json", {}};
-  planned.seed = 5;
+  const PlannedObject planned = PlannedMug();
   const ObjectBuildResult plain = BuildDatasetObject(planned, *gripper, options);
   options.perturbed = 6;
   const ObjectBuildResult r = BuildDatasetObject(planned, *gripper, options);
