@@ -232,7 +232,30 @@ EvaluationMetrics Validate(const Model& model, const std::vector<DatasetSample>&
   eo.steps = 20;
   eo.seed = options.seed;
   eo.progress = false;
+  // The joint and pose stages do not change the evaluator; its stage validates it itself.
+  eo.score_evaluator = false;
   return Evaluate(model, val, eo);
+}
+
+// Per sample, its training pairs in pairs' order (empty for a sample without labels); the
+// first one's normalised cloud is the sample's.
+std::vector<std::vector<const Pair*>> PairsBySample(size_t samples,
+                                                    const std::vector<Pair>& pairs) {
+  std::vector<std::vector<const Pair*>> out(samples);
+  for (const Pair& p : pairs) out[p.sample].push_back(&p);
+  return out;
+}
+
+// A normalised cloud (N x 3) rotated by 2 pi r / R about z, r = 0..R-1: [R,N,3].
+torch::Tensor RotatedClouds(const std::vector<float>& xyz0, int R) {
+  const int64_t N = static_cast<int64_t>(xyz0.size() / 3);
+  torch::Tensor xyz = torch::empty({R, N, 3});
+  for (int r = 0; r < R; ++r) {
+    float* x = xyz.data_ptr<float>() + r * N * 3;
+    std::copy(xyz0.begin(), xyz0.end(), x);
+    if (r != 0) RotateZ(2.0 * M_PI * r / R, x, N, nullptr);
+  }
+  return xyz;
 }
 
 // Global features c [samples * R, C] of the frozen backbone (eval mode, FPS from point 0 as in
@@ -241,23 +264,13 @@ torch::Tensor CacheGlobalFeatures(ModelImpl& impl, const std::vector<DatasetSamp
                                   const std::vector<Pair>& pairs, int R, bool progress) {
   torch::NoGradGuard no_grad;
   impl.network->eval();
-  std::vector<const Pair*> cloud_of(samples.size(), nullptr);
-  for (const Pair& p : pairs) {
-    if (!cloud_of[p.sample]) cloud_of[p.sample] = &p;
-  }
+  const auto pairs_of = PairsBySample(samples.size(), pairs);
   const int64_t C = impl.config.sa3_mlp.back();
   torch::Tensor out = torch::zeros({static_cast<int64_t>(samples.size()) * R, C});
   ProgressBar bar("features", samples.size(), "clouds", progress);
   for (size_t s = 0; s < samples.size(); ++s) {
-    if (cloud_of[s]) {
-      const std::vector<float>& xyz0 = cloud_of[s]->xyz;
-      const int64_t N = static_cast<int64_t>(xyz0.size() / 3);
-      torch::Tensor xyz = torch::empty({R, N, 3});
-      for (int r = 0; r < R; ++r) {
-        float* x = xyz.data_ptr<float>() + r * N * 3;
-        std::copy(xyz0.begin(), xyz0.end(), x);
-        if (r != 0) RotateZ(2.0 * M_PI * r / R, x, N, nullptr);
-      }
+    if (!pairs_of[s].empty()) {
+      const torch::Tensor xyz = RotatedClouds(pairs_of[s].front()->xyz, R);
       const std::vector<int64_t> starts(R, 0);
       out.slice(0, static_cast<int64_t>(s) * R, static_cast<int64_t>(s + 1) * R)
           .copy_(impl.network->backbone->forward(xyz, starts).global_feature);
@@ -659,27 +672,24 @@ class Trainer {
       int64_t candidates = 0;
     };
     std::vector<EvalObject> objects;
-    std::vector<const Pair*> cloud_of(train_.size(), nullptr);
-    for (const Pair& p : pairs_) {
-      if (!cloud_of[p.sample]) cloud_of[p.sample] = &p;
-    }
+    const auto pairs_of = PairsBySample(train_.size(), pairs_);
     long rows_total = 0, positives_total = 0;
     for (size_t si = 0; si < train_.size(); ++si) {
       const DatasetSample& sample = train_[si];
-      if (!cloud_of[si] || sample.candidate_poses.empty()) continue;
+      if (pairs_of[si].empty() || sample.candidate_poses.empty()) continue;
       EvalObject o;
       o.sample = si;
       o.candidates = static_cast<int64_t>(sample.candidate_poses.size());
       Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
       for (const auto& q : sample.cloud.points) centroid += q.cast<double>();
       centroid /= static_cast<double>(sample.cloud.points.size());
-      const torch::Tensor g = NormalisePoses(sample.candidate_poses, centroid, config_.length_scale);
+      const torch::Tensor g =
+          NormalisePoses(sample.candidate_poses, centroid, config_.length_scale);
       o.poses.assign(g.data_ptr<float>(), g.data_ptr<float>() + g.numel());
-      for (const Pair& p : pairs_) {
-        if (p.sample != si) continue;
-        o.texts.push_back(p.text);
+      for (const Pair* p : pairs_of[si]) {
+        o.texts.push_back(p->text);
         std::vector<uint8_t> label(o.candidates, 0);
-        const auto served = sample.candidate_served.find(text_names_[p.text]);
+        const auto served = sample.candidate_served.find(text_names_[p->text]);
         if (served != sample.candidate_served.end()) {
           for (int i : served->second) label[i] = 1;
         }
@@ -694,10 +704,10 @@ class Trainer {
                        "no training object has candidates (the evaluator stage needs the grasps "
                        "files' candidates)");
     }
-    Log(options_, Fmt("evaluator stage: %.0f objects, %.0f (text, candidate) rows, %.1f %% "
-                      "positive, %.0f azimuths",
-                      objects.size(), rows_total, 100.0 * positives_total / std::max(1L, rows_total),
-                      R));
+    Log(options_,
+        Fmt("evaluator stage: %.0f objects, %.0f (text, candidate) rows, %.1f %% "
+            "positive, %.0f azimuths",
+            objects.size(), rows_total, 100.0 * positives_total / std::max(1L, rows_total), R));
     // Point features F of the frozen backbone per (object, azimuth), and the rotated clouds.
     impl_->network->eval();
     const int64_t N = n_points_, D = config_.point_feature_dim;
@@ -707,17 +717,13 @@ class Trainer {
     {
       ProgressBar bar("features", objects.size(), "clouds", options_.progress);
       for (size_t k = 0; k < objects.size(); ++k) {
-        const std::vector<float>& xyz0 = cloud_of[objects[k].sample]->xyz;
-        for (int r = 0; r < R; ++r) {
-          float* x = cached_xyz[k * R + r].data_ptr<float>();
-          std::copy(xyz0.begin(), xyz0.end(), x);
-          if (r != 0) RotateZ(2.0 * M_PI * r / R, x, N, nullptr);
-        }
+        cached_xyz.slice(0, k * R, (k + 1) * R)
+            .copy_(RotatedClouds(pairs_of[objects[k].sample].front()->xyz, R));
         const std::vector<int64_t> starts(R, 0);
         cached_features.slice(0, k * R, (k + 1) * R)
-            .copy_(impl_->network->backbone->forward(cached_xyz.slice(0, k * R, (k + 1) * R),
-                                                     starts)
-                       .point_features);
+            .copy_(
+                impl_->network->backbone->forward(cached_xyz.slice(0, k * R, (k + 1) * R), starts)
+                    .point_features);
         bar.Advance();
       }
       bar.Finish();
@@ -752,8 +758,8 @@ class Trainer {
       const torch::Tensor xyz = cached_xyz.index_select(0, index);
       const torch::Tensor features = cached_features.index_select(0, index);
       const torch::Tensor g = torch::from_blob(g0.data(), {B, rows, 7}, torch::kFloat).clone();
-      const torch::Tensor text = text_table_.index_select(0, torch::tensor(text_row, torch::kLong))
-                                     .view({B, rows, -1});
+      const torch::Tensor text =
+          text_table_.index_select(0, torch::tensor(text_row, torch::kLong)).view({B, rows, -1});
       const torch::Tensor y = torch::from_blob(target.data(), {B, rows}, torch::kFloat).clone();
       double loss_value = 0;
       {
@@ -790,8 +796,7 @@ class Trainer {
           Log(options_, Fmt("evaluator step %.0f  bce %.4f  val AP %.1f %% (base rate %.1f %%), "
                             "accuracy %.1f %%",
                             evaluator_steps_done_, window_loss / window_n,
-                            100.0 * m.average_precision, 100.0 * m.base_rate,
-                            100.0 * m.accuracy));
+                            100.0 * m.average_precision, 100.0 * m.base_rate, 100.0 * m.accuracy));
         }
         history_.push_back(entry);
         window_loss = 0;
@@ -868,7 +873,7 @@ EvaluationMetrics Evaluate(const Model& model, const std::vector<DatasetSample>&
   EvaluationMetrics m;
   m.affordance = metrics::ComputeAffordanceMetrics(masks);
   m.poses = metrics::ComputePoseMetrics(poses);
-  m.evaluator = EvaluateGraspEvaluator(model, samples);
+  if (options.score_evaluator) m.evaluator = EvaluateGraspEvaluator(model, samples);
   return m;
 }
 

@@ -274,7 +274,8 @@ TrainResult Train(const std::vector<DatasetSample>& train, const std::vector<Dat
 // metrics/README.md, comparison with the paper and the official code in docs/3dapnet.md).
 
 struct EvaluateOptions {
-  int num_poses = 200;  // poses sampled per pair (the paper: 200)
+  int num_poses = 200;          // poses sampled per pair (the paper: 200)
+  bool score_evaluator = true;  // also EvaluateGraspEvaluator (when the model has an evaluator)
   Sampler sampler = Sampler::kDdpm;
   int steps = 0;
   double guidance = -1;
