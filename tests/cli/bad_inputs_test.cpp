@@ -847,17 +847,25 @@ TEST_F(AcceptedInput, NonUnitQuaternionIsNormalisedAsDocumented) {
   EXPECT_EQ(a["steps"], b["steps"]);
 }
 
-// The disk fills up in the middle of a run, before the first trial (no room beyond the store's
-// current size) or during the trials (28 kB more: the object's cloud and maps fit in the WAL,
-// not all six trials): the run stops with exit 2 naming the store, the run already recorded
-// there is intact, and --resume finishes the new run once there is space.
+// The disk fills up in the middle of a run: the store may not grow at all, or by 28 kB. What
+// runs out first is the write-ahead log, which sits beside the store under the same per-file
+// limit and must hold every page the run writes until the checkpoint at close: three mugs
+// (18 trials) write more than 390 kB of it, so both limits stop the run with at least 170 kB to
+// spare. (With one mug the log needed 218 kB and fitted under the store's size + 28 kB; the
+// checkpoint then failed quietly at close, which is harmless, since the log keeps the data.) The
+// run stops with exit 2 naming the store, the run already recorded there is intact, and --resume
+// finishes the new run once there is space.
 class MidRun : public AcceptedInput {};
 
 TEST_F(MidRun, DiskFullExitsTwoKeepsTheStoreAndResumes) {
   const clitest::TinyWorld& world = clitest::SharedTinyWorld();
   ASSERT_TRUE(world.ok) << world.error;
   const std::string scenario = dir_ + "/s.yaml";
-  WriteBytes(scenario, clitest::TinyScenarioYaml("other", world.model));
+  std::string yaml = clitest::TinyScenarioYaml("other", world.model);
+  const std::string one_mug = "count: 1,";
+  ASSERT_NE(yaml.find(one_mug), std::string::npos) << yaml;
+  yaml.replace(yaml.find(one_mug), one_mug.size(), "count: 3,");
+  WriteBytes(scenario, yaml);
   const long long store_size = static_cast<long long>(fs::file_size(world.store));
   for (const long long extra : {0LL, 28LL * 1024}) {
     SCOPED_TRACE("RLIMIT_FSIZE = store size + " + std::to_string(extra) + " bytes");
@@ -887,7 +895,7 @@ TEST_F(MidRun, DiskFullExitsTwoKeepsTheStoreAndResumes) {
     EXPECT_EQ(report_of_tiny("after"), tiny_before) << "the recorded run changed";
     const Result resumed = Run({"run", scenario, "--out", out, "--quiet", "--resume"});
     ASSERT_EQ(resumed.exit_code, 0) << resumed.Describe();
-    EXPECT_THAT(resumed.out, HasSubstr("6 trials"));
+    EXPECT_THAT(resumed.out, HasSubstr("18 trials"));
     EXPECT_EQ(report_of_tiny("final"), tiny_before);
   }
 }
