@@ -407,6 +407,23 @@ class Transaction {
   bool done_ = false;
 };
 
+// A points blob (x y z floats) whose row says it holds `n` points; `count_column` names that
+// column in the error.
+std::vector<Eigen::Vector3f> PointsFromBlob(const std::vector<float>& flat, int64_t n,
+                                            const std::string& path, const std::string& field,
+                                            const std::string& count_column) {
+  if (static_cast<int64_t>(flat.size()) != 3 * n) {
+    throw InputError(
+        path, field,
+        "blob holds " + std::to_string(flat.size()) + " floats; expected 3 x " + count_column);
+  }
+  std::vector<Eigen::Vector3f> points(flat.size() / 3);
+  for (size_t i = 0; i < points.size(); ++i) {
+    points[i] = Eigen::Vector3f(flat[3 * i], flat[3 * i + 1], flat[3 * i + 2]);
+  }
+  return points;
+}
+
 }  // namespace
 
 bool ResultsStore::IsBlank(const std::string& path) {
@@ -1188,16 +1205,8 @@ std::vector<ObjectViewRecord> ResultsStore::LoadObjectViews(int64_t run_id) cons
     v.seen_points = s.Int(4);
     v.distinct_points = s.Int(5);
     v.render_ms = s.Real(6);
-    const std::vector<float> flat = s.Blob<float>(8);
-    if (static_cast<int64_t>(flat.size()) != 3 * s.Int(7)) {
-      throw InputError(
-          path_, "object_views." + v.object_id + ".gt_points",
-          "blob holds " + std::to_string(flat.size()) + " floats; expected 3 x n_gt_points");
-    }
-    v.gt_points.resize(flat.size() / 3);
-    for (size_t i = 0; i < v.gt_points.size(); ++i) {
-      v.gt_points[i] = Eigen::Vector3f(flat[3 * i], flat[3 * i + 1], flat[3 * i + 2]);
-    }
+    v.gt_points = PointsFromBlob(s.Blob<float>(8), s.Int(7), path_,
+                                 "object_views." + v.object_id + ".gt_points", "n_gt_points");
     l.Reset();
     l.Bind(1, run_id).Bind(2, v.object_id);
     while (l.Step()) {
@@ -1245,16 +1254,8 @@ std::vector<ObjectCloudRecord> ResultsStore::LoadObjectClouds(int64_t run_id) co
     ObjectCloudRecord r;
     r.object_id = s.Text(0);
     r.category = s.Text(1);
-    const std::vector<float> flat = s.Blob<float>(3);
-    if (static_cast<int64_t>(flat.size()) != 3 * s.Int(2)) {
-      throw InputError(
-          path_, "objects." + r.object_id + ".points",
-          "blob holds " + std::to_string(flat.size()) + " floats; expected 3 x n_points");
-    }
-    r.points.resize(flat.size() / 3);
-    for (size_t i = 0; i < r.points.size(); ++i) {
-      r.points[i] = Eigen::Vector3f(flat[3 * i], flat[3 * i + 1], flat[3 * i + 2]);
-    }
+    r.points = PointsFromBlob(s.Blob<float>(3), s.Int(2), path_,
+                              "objects." + r.object_id + ".points", "n_points");
     clouds.push_back(std::move(r));
   }
   return clouds;

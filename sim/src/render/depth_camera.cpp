@@ -51,15 +51,7 @@ struct CachedContext {
 void MakeCachedContextCurrent(int width, int height) {
   static CachedContext cached;  // guarded by RenderMutex()
   if (!cached.context) {
-    const int attribs[] = {OSMESA_FORMAT,
-                           OSMESA_RGBA,
-                           OSMESA_DEPTH_BITS,
-                           24,
-                           OSMESA_PROFILE,
-                           OSMESA_COMPAT_PROFILE,
-                           0};
-    cached.context = OSMesaCreateContextAttribs(attribs, nullptr);
-    if (!cached.context) throw std::runtime_error("render: OSMesaCreateContextAttribs failed");
+    cached.context = CreateRgbaDepth24Context();
   }
   cached.buffer.resize(static_cast<size_t>(width) * height * 4);
   if (!OSMesaMakeCurrent(cached.context, cached.buffer.data(), GL_UNSIGNED_BYTE, width, height)) {

@@ -19,19 +19,20 @@ inline std::mutex& RenderMutex() {
   return m;
 }
 
+// A new OSMesa context: RGBA colour, 24-bit depth, compatibility profile.
+inline OSMesaContext CreateRgbaDepth24Context() {
+  const int attribs[] = {
+      OSMESA_FORMAT, OSMESA_RGBA, OSMESA_DEPTH_BITS, 24, OSMESA_PROFILE, OSMESA_COMPAT_PROFILE, 0};
+  OSMesaContext context = OSMesaCreateContextAttribs(attribs, nullptr);
+  if (!context) throw std::runtime_error("render: OSMesaCreateContextAttribs failed");
+  return context;
+}
+
 // OSMesa context + colour buffer, released on scope exit.
 class OffscreenContext {
  public:
   OffscreenContext(int width, int height) : buffer_(static_cast<size_t>(width) * height * 4) {
-    const int attribs[] = {OSMESA_FORMAT,
-                           OSMESA_RGBA,
-                           OSMESA_DEPTH_BITS,
-                           24,
-                           OSMESA_PROFILE,
-                           OSMESA_COMPAT_PROFILE,
-                           0};
-    context_ = OSMesaCreateContextAttribs(attribs, nullptr);
-    if (!context_) throw std::runtime_error("render: OSMesaCreateContextAttribs failed");
+    context_ = CreateRgbaDepth24Context();
     if (!OSMesaMakeCurrent(context_, buffer_.data(), GL_UNSIGNED_BYTE, width, height)) {
       OSMesaDestroyContext(context_);
       throw std::runtime_error("render: OSMesaMakeCurrent failed");

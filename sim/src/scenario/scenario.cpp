@@ -30,6 +30,14 @@ std::string Stem(const std::string& path) {
 
 // Reads one YAML mapping strictly: every key must be consumed, or Finish() names the unknown
 // one. Errors carry "file:line" and the key path.
+// An InputError at `at`'s line of `source` (the file alone when the node has no position).
+[[noreturn]] void FailAt(const std::string& source, const YAML::Node& at,
+                         const std::string& key_path, const std::string& problem) {
+  const YAML::Mark mark = at.Mark();
+  const std::string where = mark.line >= 0 ? source + ":" + std::to_string(mark.line + 1) : source;
+  throw InputError(where, key_path, problem);
+}
+
 class StrictMap {
  public:
   StrictMap(const YAML::Node& node, std::string path, const std::string& source)
@@ -110,10 +118,7 @@ class StrictMap {
 
   [[noreturn]] void Fail(const YAML::Node& at, const std::string& key_path,
                          const std::string& problem) const {
-    const YAML::Mark mark = at.Mark();
-    const std::string where =
-        mark.line >= 0 ? source_ + ":" + std::to_string(mark.line + 1) : source_;
-    throw InputError(where, key_path, problem);
+    FailAt(source_, at, key_path, problem);
   }
 
   static std::string Describe(const YAML::Node& v) {
@@ -384,10 +389,7 @@ class Parser {
 
   [[noreturn]] void Fail(const YAML::Node& at, const std::string& key_path,
                          const std::string& problem) const {
-    const YAML::Mark mark = at.Mark();
-    const std::string where =
-        mark.line >= 0 ? source_ + ":" + std::to_string(mark.line + 1) : source_;
-    throw InputError(where, key_path, problem);
+    FailAt(source_, at, key_path, problem);
   }
 
   void ParseQueries(StrictMap& top, Scenario* s) {
