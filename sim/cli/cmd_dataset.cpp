@@ -18,6 +18,7 @@
 #include "affordbench/sim/object_check.h"
 #include "affordbench/sim/trial.h"
 #include "commands.h"
+#include "mpi_dataset.h"
 
 namespace affordbench::cli {
 namespace {
@@ -125,7 +126,7 @@ void AddDatasetCommands(CLI::App& app, int& exit_code) {
       "Generate procedural objects (and load --meshes), sample labelled 2048-point clouds and "
       "antipodal candidates, verify them with shake-v2 trials, and keep per affordance the poses "
       "whose contacts on both pads lie on its grasp region. Deterministic for a seed, whatever "
-      "--threads.");
+      "--threads. Under mpirun the ranks share the objects and write the same folder.");
   build->add_option("--out", build_args->options.out_dir, "Output folder (created)")->required();
   build
       ->add_option("--objects", build_args->options.objects,
@@ -183,7 +184,10 @@ void AddDatasetCommands(CLI::App& app, int& exit_code) {
       ->check(CLI::Range(0, 100000))
       ->capture_default_str();
   build->add_option("--seed", build_args->options.seed, "Dataset seed")->capture_default_str();
-  build->add_option("--threads", build_args->options.threads, "Worker threads (0 = all cores)")
+  build
+      ->add_option("--threads", build_args->options.threads,
+                   "Worker threads (0 = all cores; under mpirun, per rank: 0 = the machine's "
+                   "cores over its ranks)")
       ->check(CLI::Range(0, 1024))
       ->capture_default_str();
   build
@@ -192,16 +196,33 @@ void AddDatasetCommands(CLI::App& app, int& exit_code) {
       ->check(CLI::ExistingFile);
   build->add_flag("--quiet", build_args->quiet, "No progress bar");
   build->callback([build_args, &exit_code] {
-    DatasetBuildOptions options = build_args->options;
-    options.progress = !build_args->quiet;
-    options.part_labels = !build_args->no_part_labels;
-    if (!build_args->protocol_file.empty()) {
-      options.protocol = LoadProtocolFile(build_args->protocol_file);
+    auto read_options = [build_args] {
+      DatasetBuildOptions options = build_args->options;
+      options.progress = !build_args->quiet;
+      options.part_labels = !build_args->no_part_labels;
+      if (!build_args->protocol_file.empty()) {
+        options.protocol = LoadProtocolFile(build_args->protocol_file);
+      }
+      if (!build_args->meshes.empty()) {
+        options.meshes = ReadMeshInputs(
+            build_args->meshes, MeshLoadDefaults(build_args->mesh_scale, build_args->mesh_up));
+      }
+      return options;
+    };
+    const int launched = MpiLaunchSize();
+    if (launched > 1) {  // under mpirun: the ranks share the objects (mpi_dataset.cpp)
+      if (!MpiBuilt()) {
+        throw InputError("mpirun", "",
+                         "this affordbench was built without MPI (libopenmpi-dev missing at "
+                         "configure time, or AFFORDBENCH_WITH_MPI=OFF): " +
+                             std::to_string(launched) +
+                             " processes would each build the whole dataset. Rebuild after "
+                             "scripts/setup.sh, or build on one machine");
+      }
+      exit_code = RunMpiDatasetBuild({read_options, build_args->quiet});
+      return;
     }
-    if (!build_args->meshes.empty()) {
-      options.meshes = ReadMeshInputs(
-          build_args->meshes, MeshLoadDefaults(build_args->mesh_scale, build_args->mesh_up));
-    }
+    const DatasetBuildOptions options = read_options();
     const auto gripper = GripperModel::Load(GripperModel::DefaultUrdfPath());
     const DatasetBuildSummary s = BuildDataset(options, *gripper);
     std::fprintf(stderr,

@@ -8,9 +8,9 @@
 // object is built, detected and trialled exactly as in the whole run (its seeds derive from its
 // id).
 //
-// Hand-out: a thread on rank 0 answers requests (MPI_Iprobe every 2 ms, so it costs no core);
-// rank 0's own runner takes objects from the same queue without MPI. Only one thread of a
-// process calls MPI at a time (MPI_THREAD_SERIALIZED).
+// Hand-out (mpi_work.h, shared with `dataset build`): a thread on rank 0 answers requests
+// (MPI_Iprobe every 2 ms, so it costs no core); rank 0's own runner takes objects from the same
+// queue without MPI. Only one thread of a process calls MPI at a time (MPI_THREAD_SERIALIZED).
 //
 // Faults: a killed rank leaves its shard with the objects it finished; mpirun then stops the
 // job. `--resume` with the same N re-opens every shard: finished objects are not handed out
@@ -24,6 +24,7 @@
 #include <deque>
 #include <filesystem>
 #include <map>
+#include <memory>
 #include <mutex>
 #include <set>
 #include <string>
@@ -37,7 +38,7 @@
 #include "commands.h"
 
 #ifdef AFFORDBENCH_HAVE_MPI
-#include <mpi.h>
+#include "mpi_work.h"
 #endif
 
 namespace affordbench::cli {
@@ -65,31 +66,11 @@ namespace {
 
 namespace fs = std::filesystem;
 
-constexpr int kTagRequest = 1;   // worker -> 0: the next object, please
-constexpr int kTagObject = 2;    // 0 -> worker: an object position, or -1: no more
-constexpr int kTagFinished = 3;  // worker -> 0: my shard is complete and closed
-constexpr int kTagExit = 4;      // 0 -> worker: the job's exit code (after the merge)
+using mpi::WorkQueue;
 
 std::string ShardPath(const std::string& out_dir, int rank) {
   return out_dir + "/shards/rank-" + std::to_string(rank) + ".sqlite";
 }
-
-// Rank 0's queue: the objects still to hand out, and per rank the objects it had started before
-// a kill (resume), which go back to it first.
-struct WorkQueue {
-  std::mutex mutex;
-  std::deque<int> open;
-  std::map<int, std::deque<int> > pinned;
-  int Next(int rank) {
-    std::lock_guard<std::mutex> lock(mutex);
-    std::deque<int>& mine = pinned[rank];
-    std::deque<int>& from = mine.empty() ? open : mine;
-    if (from.empty()) return -1;
-    const int position = from.front();
-    from.pop_front();
-    return position;
-  }
-};
 
 // What rank 0 checks before any rank starts (so that bad input stops every rank with one
 // message and exit 2, nothing written): the scenario, an existing job without --resume, a
@@ -154,24 +135,6 @@ void PlanJob(const MpiRunRequest& request, const Scenario& scenario, const std::
   }
 }
 
-// Waits for a message with `tag` from `source` without spinning (MPI's blocking receive
-// busy-polls, which would take a core from the ranks still working).
-void SleepUntilMessage(int source, int tag) {
-  for (;;) {
-    int flag = 0;
-    MPI_Iprobe(source, tag, MPI_COMM_WORLD, &flag, MPI_STATUS_IGNORE);
-    if (flag) return;
-    std::this_thread::sleep_for(std::chrono::milliseconds(2));
-  }
-}
-
-void Broadcast(std::string& text) {
-  int length = static_cast<int>(text.size());
-  MPI_Bcast(&length, 1, MPI_INT, 0, MPI_COMM_WORLD);
-  text.resize(static_cast<size_t>(length));
-  MPI_Bcast(text.data(), length, MPI_CHAR, 0, MPI_COMM_WORLD);
-}
-
 }  // namespace
 
 int RunMpiJob(const MpiRunRequest& request) {
@@ -195,26 +158,13 @@ int RunMpiJob(const MpiRunRequest& request) {
   } catch (const InputError& e) {
     problem = e.what();
   }
-  std::string agreed = rank == 0 ? problem : std::string();
-  Broadcast(agreed);  // rank 0's message, if any, is the job's
-  int failed = problem.empty() ? 0 : 1, any_failed = 0;
-  MPI_Allreduce(&failed, &any_failed, 1, MPI_INT, MPI_MAX, MPI_COMM_WORLD);
-  if (any_failed) {
-    if (rank == 0 && failed) std::fprintf(stderr, "affordbench: error: %s\n", agreed.c_str());
-    if (rank != 0 && failed && agreed.empty()) {  // this rank alone (another file system?)
-      std::fprintf(stderr, "affordbench: error (rank %d): %s\n", rank, problem.c_str());
-    }
+  if (mpi::AnyFailed(rank, problem)) {
     MPI_Finalize();
     return kExitBadInput;
   }
 
   // 2. Every rank runs the objects it is handed into its shard.
-  int threads = request.threads;
-  if (threads < 0) {  // the machine's cores over its ranks
-    const char* local = std::getenv("OMPI_COMM_WORLD_LOCAL_SIZE");
-    const int ranks_here = local ? std::max(1, std::atoi(local)) : 1;
-    threads = std::max(1, static_cast<int>(std::thread::hardware_concurrency()) / ranks_here);
-  }
+  const int threads = mpi::ThreadsPerRank(request.threads);
   runner::RunOptions options;
   options.out_dir = out_dir;
   options.store_path = ShardPath(out_dir, rank);
@@ -228,52 +178,24 @@ int RunMpiJob(const MpiRunRequest& request) {
   shard.count = size;
   shard.plan_objects = static_cast<int64_t>(runner::PlanObjectIds(scenario).size());
   options.shard = shard;
-  std::thread dispatcher;
+  std::unique_ptr<mpi::Dispatcher> dispatcher;
+  mpi::WorkClient client;
   if (rank == 0) {
     options.next_object = [&queue] { return queue.Next(0); };
-    dispatcher = std::thread([&queue, size] {
-      int finished = 0;
-      while (finished < size - 1) {
-        int flag = 0;
-        MPI_Status status;
-        MPI_Iprobe(MPI_ANY_SOURCE, MPI_ANY_TAG, MPI_COMM_WORLD, &flag, &status);
-        if (!flag) {
-          std::this_thread::sleep_for(std::chrono::milliseconds(2));
-          continue;
-        }
-        int message = 0;
-        MPI_Recv(&message, 1, MPI_INT, status.MPI_SOURCE, status.MPI_TAG, MPI_COMM_WORLD,
-                 MPI_STATUS_IGNORE);
-        if (status.MPI_TAG == kTagFinished) {
-          ++finished;
-        } else if (status.MPI_TAG == kTagRequest) {
-          int position = queue.Next(status.MPI_SOURCE);
-          MPI_Send(&position, 1, MPI_INT, status.MPI_SOURCE, kTagObject, MPI_COMM_WORLD);
-        }
-      }
-    });
+    dispatcher = std::make_unique<mpi::Dispatcher>(queue, size);
   } else {
-    options.next_object = [] {
-      int request_message = 0, position = -1;
-      MPI_Send(&request_message, 1, MPI_INT, 0, kTagRequest, MPI_COMM_WORLD);
-      SleepUntilMessage(0, kTagObject);
-      MPI_Recv(&position, 1, MPI_INT, 0, kTagObject, MPI_COMM_WORLD, MPI_STATUS_IGNORE);
-      return position;
-    };
+    options.next_object = [&client] { return client.Next(); };
   }
   try {
     fs::create_directories(out_dir + "/shards");
     const runner::RunSummary summary = runner::RunScenario(scenario, options);
     if (rank != 0) {
-      int done = 0;
-      MPI_Send(&done, 1, MPI_INT, 0, kTagFinished, MPI_COMM_WORLD);
-      SleepUntilMessage(0, kTagExit);
-      int exit_code = 0;
-      MPI_Recv(&exit_code, 1, MPI_INT, 0, kTagExit, MPI_COMM_WORLD, MPI_STATUS_IGNORE);
+      client.Finish();
+      const int exit_code = client.WaitExitCode();
       MPI_Finalize();
       return exit_code;
     }
-    dispatcher.join();
+    dispatcher->Join();
     if (!request.quiet) {
       std::printf("rank 0: %ld objects, %ld trials run now (%.1f trials/s)\n", summary.objects,
                   summary.trials_run_now, summary.trials_per_s);
@@ -289,7 +211,7 @@ int RunMpiJob(const MpiRunRequest& request) {
       std::fprintf(stderr, "affordbench: error: %s\n", e.what());
       exit_code = kExitBadInput;
     }
-    for (int r = 1; r < size; ++r) MPI_Send(&exit_code, 1, MPI_INT, r, kTagExit, MPI_COMM_WORLD);
+    mpi::SendExitCode(exit_code, size);
     MPI_Finalize();
     return exit_code;
   } catch (const std::exception& e) {

@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <mutex>
+#include <nlohmann/json.hpp>
 #include <set>
 #include <sstream>
 #include <thread>
@@ -19,6 +20,7 @@
 #include "affordbench/core/progress.h"
 #include "affordbench/core/random.h"
 #include "affordbench/metrics/digest.h"
+#include "affordbench/sim/dataset_build_steps.h"
 #include "affordbench/sim/depth_camera.h"
 #include "affordbench/sim/gripper.h"
 #include "affordbench/sim/object.h"
@@ -33,9 +35,7 @@ std::map<std::string, std::vector<std::string>> DefaultHeldoutPhrasings() {
           {"open", {"unscrew"}}};
 }
 
-namespace {
-
-void CheckOptions(const DatasetBuildOptions& o) {
+void CheckDatasetOptions(const DatasetBuildOptions& o) {
   if (o.out_dir.empty()) throw InputError("--out", "", "an output folder is required");
   if (o.objects < 0 || (o.objects == 0 && o.meshes.empty())) {
     throw InputError("--objects", "", "expected at least 1 object (0 only with --meshes)");
@@ -60,6 +60,8 @@ void CheckOptions(const DatasetBuildOptions& o) {
     }
   }
 }
+
+namespace {
 
 // Appends options.perturbed hard negatives (DatasetBuildOptions::perturbed) drawn from the
 // pre-check-passed candidates among `candidates`; returns how many were appended.
@@ -564,138 +566,101 @@ VerifiedCandidates VerifyCandidates(const std::vector<GraspCandidate>& candidate
   return out;
 }
 
-DatasetBuildSummary BuildDataset(const DatasetBuildOptions& options, const GripperModel& gripper) {
-  CheckOptions(options);
-  const auto start = std::chrono::steady_clock::now();
-  std::vector<PlannedObject> plan = PlanDataset(options);
-  int threads =
-      options.threads > 0 ? options.threads : static_cast<int>(std::thread::hardware_concurrency());
-  threads = std::max(1, std::min(threads, static_cast<int>(plan.size())));
+LoadedDatasetMesh LoadDatasetMesh(const MeshInput& mesh) {
+  LoadedDatasetMesh loaded;
+  loaded.hash = MeshFileHash(mesh.path);
+  loaded.object = LoadCheckedObject(mesh.path, mesh.load, false);
+  return loaded;
+}
 
-  // Every mesh is loaded and checked as the runner loads a scenario's `mesh:` entry (units,
-  // hull fit, mass) before anything is written, so a bad mesh leaves no output behind.
-  std::vector<CheckedObject> meshes(options.meshes.size());
-  std::vector<std::string> hashes(options.meshes.size());
-  {
-    ProgressBar load_bar("load meshes", meshes.size(), "meshes",
-                         options.progress && !meshes.empty());
-    ParallelFor(
-        meshes.size(), threads,
-        [&](size_t k) {
-          const MeshInput& m = options.meshes[k];
-          hashes[k] = MeshFileHash(m.path);
-          meshes[k] = LoadCheckedObject(m.path, m.load, false);
-        },
-        [&] { load_bar.Advance(); });
-    load_bar.Finish();
+MeshCheckReport SummarizeMeshCheck(const ObjectCheck& check, const DatasetBuildOptions& options) {
+  MeshCheckReport report;
+  for (const ObjectNote& n : check.notes) {
+    if (n.level == ObjectNote::Level::kWarning) report.warnings.push_back(n.message);
   }
-  for (size_t k = 0; k < meshes.size(); ++k) {
-    for (const ObjectNote& n : meshes[k].check.notes) {
-      if (n.level == ObjectNote::Level::kWarning) {  // printed even with --quiet
-        std::fprintf(stderr, "warning: %s\n", n.message.c_str());
-      }
+  if (options.strict_meshes) {
+    try {
+      ThrowIfWarnings(check, "--strict");
+    } catch (const InputError& e) {
+      report.strict_error = e.what();
     }
-    if (options.strict_meshes) ThrowIfWarnings(meshes[k].check, "--strict");
   }
+  return report;
+}
+
+void ReportMeshChecks(const std::vector<MeshCheckReport>& reports) {
+  for (const MeshCheckReport& r : reports) {
+    for (const std::string& w : r.warnings) std::fprintf(stderr, "warning: %s\n", w.c_str());
+  }
+  for (const MeshCheckReport& r : reports) {
+    if (!r.strict_error.empty()) throw InputError(r.strict_error);
+  }
+}
+
+void SetMeshHashes(std::vector<PlannedObject>& plan, const std::vector<std::string>& hashes) {
   for (PlannedObject& p : plan) {
-    if (p.mesh >= 0) p.entry.origin.content_hash = hashes[p.mesh];
+    if (p.mesh >= 0) p.entry.origin.content_hash = hashes.at(p.mesh);
   }
-  CreateDirectories(options.out_dir, "--out");
-  CreateDirectories(options.out_dir + "/objects", "--out");
+}
 
-  struct Done {
-    DatasetObjectEntry entry;                // with what the build found (parts rule, defects)
-    std::vector<DatasetObjectEntry> copies;  // rotated and partial-view copies
-    int views = 0;
-    long copy_poses = 0;
-    std::vector<std::string> affordances;
-    int trials = 0, successes = 0;
-    long poses = 0, candidates = 0;
-  };
-  std::vector<Done> done(plan.size());
-  std::atomic<size_t> next{0};
-  std::atomic<bool> failed{false};
-  std::mutex error_mutex;
-  std::string first_error;
-  bool first_error_is_input = false;
-  std::atomic<long> total_poses{0};
-  ProgressBar bar("dataset build", plan.size(), "objects", options.progress);
-  auto worker = [&] {
-    for (size_t i = next++; i < plan.size() && !failed; i = next++) {
-      try {
-        const ObjectBuildResult r =
-            plan[i].mesh >= 0
-                ? BuildMeshDatasetObject(plan[i], meshes[plan[i].mesh].asset, gripper, options)
-                : BuildDatasetObject(plan[i], gripper, options);
-        WriteCloudPly(options.out_dir + "/" + r.entry.cloud_file, r.cloud);
-        WriteObjectGrasps(options.out_dir + "/" + r.entry.grasps_file, r.grasps);
-        Done& d = done[i];
-        d.entry = r.entry;
-        for (int k = 1; k <= options.rotations; ++k) {
-          const ObjectBuildResult copy = RotatedCopy(r, plan[i].seed, k);
-          WriteCloudPly(options.out_dir + "/" + copy.entry.cloud_file, copy.cloud);
-          WriteObjectGrasps(options.out_dir + "/" + copy.entry.grasps_file, copy.grasps);
-          d.copies.push_back(copy.entry);
-          for (const auto& [text, indices] : copy.grasps.affordance_poses) {
-            d.copy_poses += indices.size();
-          }
+BuiltObjectFiles BuildAndWriteObject(const PlannedObject& planned, const ObjectAsset* asset,
+                                     const GripperModel& gripper,
+                                     const DatasetBuildOptions& options) {
+  const ObjectBuildResult r = planned.mesh >= 0
+                                  ? BuildMeshDatasetObject(planned, *asset, gripper, options)
+                                  : BuildDatasetObject(planned, gripper, options);
+  WriteCloudPly(options.out_dir + "/" + r.entry.cloud_file, r.cloud);
+  WriteObjectGrasps(options.out_dir + "/" + r.entry.grasps_file, r.grasps);
+  BuiltObjectFiles d;
+  d.entry = r.entry;
+  for (int k = 1; k <= options.rotations; ++k) {
+    const ObjectBuildResult copy = RotatedCopy(r, planned.seed, k);
+    WriteCloudPly(options.out_dir + "/" + copy.entry.cloud_file, copy.cloud);
+    WriteObjectGrasps(options.out_dir + "/" + copy.entry.grasps_file, copy.grasps);
+    d.copies.push_back(copy.entry);
+    for (const auto& [text, indices] : copy.grasps.affordance_poses) {
+      d.copy_poses += static_cast<long>(indices.size());
+    }
+  }
+  if (options.partial_views > 0) {
+    TriangleMesh mesh_O;
+    if (planned.mesh >= 0) {
+      mesh_O = asset->mesh;
+    } else {  // the surface BuildDatasetObject generated (same category, seed, id)
+      const ProceduralObject object = GenerateProceduralObject(
+          planned.entry.category, DeriveSeed(planned.seed, {1}), planned.entry.id);
+      for (const TriangleMesh& piece : object.AllPieces()) {
+        const int base = static_cast<int>(mesh_O.vertices.size());
+        mesh_O.vertices.insert(mesh_O.vertices.end(), piece.vertices.begin(), piece.vertices.end());
+        for (const Eigen::Vector3i& t : piece.triangles) {
+          mesh_O.triangles.push_back(t + Eigen::Vector3i::Constant(base));
         }
-        if (options.partial_views > 0) {
-          TriangleMesh mesh_O;
-          if (plan[i].mesh >= 0) {
-            mesh_O = meshes[plan[i].mesh].asset.mesh;
-          } else {  // the surface BuildDatasetObject generated (same category, seed, id)
-            const ProceduralObject object = GenerateProceduralObject(
-                plan[i].entry.category, DeriveSeed(plan[i].seed, {1}), plan[i].entry.id);
-            for (const TriangleMesh& piece : object.AllPieces()) {
-              const int base = static_cast<int>(mesh_O.vertices.size());
-              mesh_O.vertices.insert(mesh_O.vertices.end(), piece.vertices.begin(),
-                                     piece.vertices.end());
-              for (const Eigen::Vector3i& t : piece.triangles) {
-                mesh_O.triangles.push_back(t + Eigen::Vector3i::Constant(base));
-              }
-            }
-          }
-          for (int k = 1; k <= options.partial_views; ++k) {
-            const ObjectBuildResult copy = PartialViewCopy(r, mesh_O, plan[i].seed, k);
-            WriteCloudPly(options.out_dir + "/" + copy.entry.cloud_file, copy.cloud);
-            WriteObjectGrasps(options.out_dir + "/" + copy.entry.grasps_file, copy.grasps);
-            d.copies.push_back(copy.entry);
-            ++d.views;
-            for (const auto& [text, indices] : copy.grasps.affordance_poses) {
-              d.copy_poses += indices.size();
-            }
-          }
-        }
-        for (const auto& a : r.cloud.affordances) d.affordances.push_back(a.text);
-        d.trials = r.trials;
-        d.successes = r.successes;
-        d.candidates = static_cast<long>(r.grasps.candidates.size());
-        for (const auto& [text, indices] : r.grasps.affordance_poses) d.poses += indices.size();
-        total_poses += d.poses;
-        bar.SetStatus("poses " + std::to_string(total_poses.load()));
-        bar.Advance();
-      } catch (const InputError& e) {
-        std::lock_guard<std::mutex> lock(error_mutex);
-        if (!failed.exchange(true)) {
-          first_error = e.what();
-          first_error_is_input = true;
-        }
-      } catch (const std::exception& e) {
-        std::lock_guard<std::mutex> lock(error_mutex);
-        if (!failed.exchange(true)) first_error = plan[i].entry.id + ": " + e.what();
       }
     }
-  };
-  std::vector<std::thread> pool;
-  for (int t = 0; t < threads; ++t) pool.emplace_back(worker);
-  for (auto& t : pool) t.join();
-  bar.Finish();
-  if (failed) {
-    if (first_error_is_input) throw InputError(first_error);
-    throw std::runtime_error(first_error);
+    for (int k = 1; k <= options.partial_views; ++k) {
+      const ObjectBuildResult copy = PartialViewCopy(r, mesh_O, planned.seed, k);
+      WriteCloudPly(options.out_dir + "/" + copy.entry.cloud_file, copy.cloud);
+      WriteObjectGrasps(options.out_dir + "/" + copy.entry.grasps_file, copy.grasps);
+      d.copies.push_back(copy.entry);
+      ++d.views;
+      for (const auto& [text, indices] : copy.grasps.affordance_poses) {
+        d.copy_poses += static_cast<long>(indices.size());
+      }
+    }
   }
+  for (const auto& a : r.cloud.affordances) d.affordances.push_back(a.text);
+  d.trials = r.trials;
+  d.successes = r.successes;
+  d.candidates = static_cast<long>(r.grasps.candidates.size());
+  for (const auto& [text, indices] : r.grasps.affordance_poses) {
+    d.poses += static_cast<long>(indices.size());
+  }
+  return d;
+}
 
+DatasetBuildSummary WriteBuildManifest(const DatasetBuildOptions& options,
+                                       const std::vector<PlannedObject>& plan,
+                                       const std::vector<BuiltObjectFiles>& done) {
   DatasetManifest manifest;
   manifest.dir = options.out_dir;
   manifest.seed = options.seed;
@@ -729,6 +694,153 @@ DatasetBuildSummary BuildDataset(const DatasetBuildOptions& options, const Gripp
   }
   WriteDatasetManifest(manifest);
   summary.objects = static_cast<int>(manifest.objects.size());
+  return summary;
+}
+
+namespace {
+
+nlohmann::json EntryJson(const DatasetObjectEntry& e) {
+  const ObjectOrigin& o = e.origin;
+  return {{"id", e.id},
+          {"category", e.category},
+          {"split", e.split},
+          {"cloud_file", e.cloud_file},
+          {"grasps_file", e.grasps_file},
+          {"kind", o.kind},
+          {"generator", o.generator},
+          {"seed", o.seed},
+          {"path", o.path},
+          {"content_hash", o.content_hash},
+          {"hash_algorithm", o.hash_algorithm},
+          {"parts_rule", o.parts_rule},
+          {"defects", o.defects},
+          {"rotated_from", o.rotated_from},
+          {"rotation_xyzw", o.rotation_xyzw},
+          {"view_of", o.view_of},
+          {"view_X_OC", o.view_X_OC},
+          {"view_seen_points", o.view_seen_points}};
+}
+
+DatasetObjectEntry EntryFromJson(const nlohmann::json& j) {
+  DatasetObjectEntry e;
+  e.id = j.at("id");
+  e.category = j.at("category");
+  e.split = j.at("split");
+  e.cloud_file = j.at("cloud_file");
+  e.grasps_file = j.at("grasps_file");
+  ObjectOrigin& o = e.origin;
+  o.kind = j.at("kind");
+  o.generator = j.at("generator");
+  o.seed = j.at("seed");
+  o.path = j.at("path");
+  o.content_hash = j.at("content_hash");
+  o.hash_algorithm = j.at("hash_algorithm");
+  o.parts_rule = j.at("parts_rule");
+  o.defects = j.at("defects");
+  o.rotated_from = j.at("rotated_from");
+  o.rotation_xyzw = j.at("rotation_xyzw");
+  o.view_of = j.at("view_of");
+  o.view_X_OC = j.at("view_X_OC");
+  o.view_seen_points = j.at("view_seen_points");
+  return e;
+}
+
+}  // namespace
+
+std::string BuiltObjectFilesToJson(const BuiltObjectFiles& d) {
+  nlohmann::json copies = nlohmann::json::array();
+  for (const DatasetObjectEntry& c : d.copies) copies.push_back(EntryJson(c));
+  // Doubles are written shortest-round-trip, so the rotations come back bit for bit.
+  return nlohmann::json{
+      {"entry", EntryJson(d.entry)},  {"copies", copies},   {"views", d.views},
+      {"affordances", d.affordances}, {"trials", d.trials}, {"successes", d.successes},
+      {"candidates", d.candidates},   {"poses", d.poses},   {"copy_poses", d.copy_poses}}
+      .dump();
+}
+
+BuiltObjectFiles BuiltObjectFilesFromJson(const std::string& text) {
+  const nlohmann::json j = nlohmann::json::parse(text);
+  BuiltObjectFiles d;
+  d.entry = EntryFromJson(j.at("entry"));
+  for (const nlohmann::json& c : j.at("copies")) d.copies.push_back(EntryFromJson(c));
+  d.affordances = j.at("affordances").get<std::vector<std::string>>();
+  d.trials = j.at("trials");
+  d.successes = j.at("successes");
+  d.candidates = j.at("candidates");
+  d.poses = j.at("poses");
+  d.copy_poses = j.at("copy_poses");
+  d.views = j.at("views");
+  return d;
+}
+
+DatasetBuildSummary BuildDataset(const DatasetBuildOptions& options, const GripperModel& gripper) {
+  CheckDatasetOptions(options);
+  const auto start = std::chrono::steady_clock::now();
+  std::vector<PlannedObject> plan = PlanDataset(options);
+  int threads =
+      options.threads > 0 ? options.threads : static_cast<int>(std::thread::hardware_concurrency());
+  threads = std::max(1, std::min(threads, static_cast<int>(plan.size())));
+
+  // Every mesh is loaded and checked as the runner loads a scenario's `mesh:` entry (units,
+  // hull fit, mass) before anything is written, so a bad mesh leaves no output behind.
+  std::vector<LoadedDatasetMesh> meshes(options.meshes.size());
+  {
+    ProgressBar load_bar("load meshes", meshes.size(), "meshes",
+                         options.progress && !meshes.empty());
+    ParallelFor(
+        meshes.size(), threads, [&](size_t k) { meshes[k] = LoadDatasetMesh(options.meshes[k]); },
+        [&] { load_bar.Advance(); });
+    load_bar.Finish();
+  }
+  std::vector<MeshCheckReport> reports;
+  std::vector<std::string> hashes;
+  for (const LoadedDatasetMesh& m : meshes) {
+    reports.push_back(SummarizeMeshCheck(m.object.check, options));
+    hashes.push_back(m.hash);
+  }
+  ReportMeshChecks(reports);
+  SetMeshHashes(plan, hashes);
+  CreateDirectories(options.out_dir, "--out");
+  CreateDirectories(options.out_dir + "/objects", "--out");
+
+  std::vector<BuiltObjectFiles> done(plan.size());
+  std::atomic<size_t> next{0};
+  std::atomic<bool> failed{false};
+  std::mutex error_mutex;
+  std::string first_error;
+  bool first_error_is_input = false;
+  std::atomic<long> total_poses{0};
+  ProgressBar bar("dataset build", plan.size(), "objects", options.progress);
+  auto worker = [&] {
+    for (size_t i = next++; i < plan.size() && !failed; i = next++) {
+      try {
+        done[i] = BuildAndWriteObject(
+            plan[i], plan[i].mesh >= 0 ? &meshes[plan[i].mesh].object.asset : nullptr, gripper,
+            options);
+        total_poses += done[i].poses;
+        bar.SetStatus("poses " + std::to_string(total_poses.load()));
+        bar.Advance();
+      } catch (const InputError& e) {
+        std::lock_guard<std::mutex> lock(error_mutex);
+        if (!failed.exchange(true)) {
+          first_error = e.what();
+          first_error_is_input = true;
+        }
+      } catch (const std::exception& e) {
+        std::lock_guard<std::mutex> lock(error_mutex);
+        if (!failed.exchange(true)) first_error = plan[i].entry.id + ": " + e.what();
+      }
+    }
+  };
+  std::vector<std::thread> pool;
+  for (int t = 0; t < threads; ++t) pool.emplace_back(worker);
+  for (auto& t : pool) t.join();
+  bar.Finish();
+  if (failed) {
+    if (first_error_is_input) throw InputError(first_error);
+    throw std::runtime_error(first_error);
+  }
+  DatasetBuildSummary summary = WriteBuildManifest(options, plan, done);
   summary.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return summary;
 }
