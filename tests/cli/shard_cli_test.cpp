@@ -263,5 +263,54 @@ TEST_F(ShardCli, AKilledRankIsResumedWithoutRedoingStoredTrials) {
   EXPECT_EQ(Lines(after), Lines(stored) + 2);         // the two missing trials, once
 }
 
+// `mpirun -np 2 affordbench dataset build` writes the folder a single process writes: the same
+// files, byte for byte (clouds, grasps files, manifest), whichever rank built which object.
+// Procedural objects, two meshes (loaded and checked where they are handed out), rotated copies
+// and scan-like defects.
+void WriteBoxObj(const std::string& path, double scale) {
+  std::ofstream out(path);
+  for (int i = 0; i < 8; ++i) {
+    out << "v " << scale * (i & 1 ? 0.015 : -0.015) << " " << scale * (i & 2 ? 0.02 : -0.02) << " "
+        << scale * (i & 4 ? 0.03 : -0.03) << "\n";
+  }
+  out << "f 1 3 4\nf 1 4 2\nf 5 6 8\nf 5 8 7\nf 1 2 6\nf 1 6 5\n"
+      << "f 3 7 8\nf 3 8 4\nf 1 5 7\nf 1 7 3\nf 2 4 8\nf 2 8 6\n";
+}
+
+TEST_F(ShardCli, TwoMpiRanksBuildTheSingleProcessDataset) {
+  SKIP_WITHOUT_MPI();
+  fs::create_directories(dir_ + "/scans");
+  WriteBoxObj(dir_ + "/scans/box_1.obj", 1.0);
+  WriteBoxObj(dir_ + "/scans/box_2.obj", 1.4);
+  const std::string args = " --objects 3 --meshes " + dir_ +
+                           "/scans --candidates 4 --rotations 1 --defects 0.5 --seed 5 "
+                           "--threads 1 --quiet";
+  const Result single = Run("dataset build --out " + dir_ + "/ds1" + args);
+  ASSERT_EQ(single.exit_code, 0) << single.Describe();
+  const Result mpi =
+      RunShell(Mpirun(2) + " dataset build --out " + dir_ + "/ds2" + args, dir_ + "/mpirun");
+  ASSERT_EQ(mpi.exit_code, 0) << mpi.Describe();
+  EXPECT_THAT(mpi.err, HasSubstr("10 objects (2 from meshes, 5 rotated copies, 0 partial views)"));
+  EXPECT_THAT(mpi.err, HasSubstr("MPI: 2 ranks, 1 threads each"));
+  const auto expected = Snapshot(dir_ + "/ds1");
+  EXPECT_EQ(expected.size(), 22u);  // manifest.json, objects/, 10 clouds, 10 grasps files
+  EXPECT_EQ(Snapshot(dir_ + "/ds2"), expected);
+  EXPECT_EQ(Slurp(dir_ + "/ds2/manifest.json"), Slurp(dir_ + "/ds1/manifest.json"));
+
+  // Bad input on the command line, or a mesh that does not load on whichever rank got it: one
+  // message, exit 2 on every rank, nothing written.
+  std::ofstream(dir_ + "/scans/broken_1.obj") << "v 0 0 0\nv 1 0 0\nf 1 2 3\n";
+  for (const auto& [flags, expected_error] : std::vector<std::pair<std::string, std::string> >{
+           {" --objects 1 --meshes " + dir_ + "/nowhere", "nowhere"},
+           {" --objects 1 --meshes " + dir_ + "/scans --candidates 4", "broken_1.obj"}}) {
+    const Result bad = RunShell(Mpirun(2) + " dataset build --out " + dir_ + "/ds3 --quiet" + flags,
+                                dir_ + "/mpirun");
+    EXPECT_EQ(bad.exit_code, 2) << bad.Describe();
+    ASSERT_EQ(bad.ErrorLines().size(), 1u) << bad.err;
+    EXPECT_THAT(bad.ErrorLines()[0], HasSubstr(expected_error));
+    EXPECT_FALSE(fs::exists(dir_ + "/ds3")) << flags;
+  }
+}
+
 }  // namespace
 }  // namespace affordbench
