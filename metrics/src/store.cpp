@@ -979,7 +979,7 @@ int64_t ResultsStore::CopyTrialsFrom(const std::string& from_path, int64_t from_
     sqlite3* db;
     ~Detach() { sqlite3_exec(db, "DETACH DATABASE shard", nullptr, nullptr, nullptr); }
   } detach{db_};
-  bool shard_functions = false, shard_selections = false;
+  bool shard_functions = false, shard_selections = false, only_run = false;
   {
     Stmt version(db_, path_, "PRAGMA shard.user_version");
     if (!version.Step() || version.Int(0) < 4) {
@@ -989,6 +989,11 @@ int64_t ResultsStore::CopyTrialsFrom(const std::string& from_path, int64_t from_
     shard_selections = version.Int(0) >= 7;  // older shards hold raw trials only
     Stmt f(db_, path_, "SELECT 1 FROM shard.sqlite_master WHERE name = 'trial_functions'");
     shard_functions = f.Step();
+    // A shard holds one run (the merge checks it): its rows need no join to be picked by run,
+    // which saves a lookup per contact row (a fifth of the merge's time, bench/merge_bench).
+    Stmt runs(db_, path_, "SELECT count(*) FROM shard.runs WHERE run_id != ?");
+    runs.Bind(1, from_run);
+    only_run = runs.Step() && runs.Int(0) == 0;
   }
   Transaction tx(db_, path_);
   int64_t offset = 0;
@@ -1007,20 +1012,29 @@ int64_t ResultsStore::CopyTrialsFrom(const std::string& from_path, int64_t from_
           "object_rotation_rad, sim_time_s, wall_time_s, steps, ") +
       (shard_selections ? "selection" : "'raw'") + " FROM shard.trials WHERE run_id = ?3";
   const char* kTrials = trials_sql.c_str();
-  const char* kContacts =
+  // The rows of the trials of run ?3 (alias x), by a join unless the shard holds that run only.
+  const std::string of_run =
+      only_run ? std::string(" WHERE ?3 = ?3 AND ?2 = ?2")
+               : std::string(
+                     " JOIN shard.trials t ON t.trial_id = x.trial_id WHERE t.run_id = ?3 "
+                     "AND ?2 = ?2");
+  const std::string contacts_sql =
       "INSERT INTO main.contacts(trial_id, phase, seq, pad, px, py, pz, nx, ny, nz, impulse) "
-      "SELECT c.trial_id + ?1, c.phase, c.seq, c.pad, c.px, c.py, c.pz, c.nx, c.ny, c.nz, "
-      "c.impulse FROM shard.contacts c JOIN shard.trials t ON t.trial_id = c.trial_id WHERE "
-      "t.run_id = ?3 AND ?2 = ?2";
-  const char* kDigests =
-      "INSERT INTO main.trial_digests(trial_id, input_digest, output_digest) SELECT d.trial_id "
-      "+ ?1, d.input_digest, d.output_digest FROM shard.trial_digests d JOIN shard.trials t ON "
-      "t.trial_id = d.trial_id WHERE t.run_id = ?3 AND ?2 = ?2";
-  const char* kFunctions =
+      "SELECT x.trial_id + ?1, x.phase, x.seq, x.pad, x.px, x.py, x.pz, x.nx, x.ny, x.nz, "
+      "x.impulse FROM shard.contacts x" +
+      of_run;
+  const std::string digests_sql =
+      "INSERT INTO main.trial_digests(trial_id, input_digest, output_digest) SELECT x.trial_id "
+      "+ ?1, x.input_digest, x.output_digest FROM shard.trial_digests x" +
+      of_run;
+  const std::string functions_sql =
       "INSERT INTO main.trial_functions(trial_id, function_test, functional_outcome, "
-      "function_clearance_m) SELECT f.trial_id + ?1, f.function_test, f.functional_outcome, "
-      "f.function_clearance_m FROM shard.trial_functions f JOIN shard.trials t ON t.trial_id = "
-      "f.trial_id WHERE t.run_id = ?3 AND ?2 = ?2";
+      "function_clearance_m) SELECT x.trial_id + ?1, x.function_test, x.functional_outcome, "
+      "x.function_clearance_m FROM shard.trial_functions x" +
+      of_run;
+  const char* kContacts = contacts_sql.c_str();
+  const char* kDigests = digests_sql.c_str();
+  const char* kFunctions = functions_sql.c_str();
   int64_t copied = 0;
   for (const char* sql : {kTrials, kContacts, kDigests, kFunctions}) {
     if (sql == kFunctions && !shard_functions) continue;
@@ -1063,10 +1077,14 @@ std::vector<TrialRecord> ResultsStore::LoadTrialDigests(int64_t run_id) const {
 void ResultsStore::SetBulkLoad(bool on) {
   std::lock_guard<std::mutex> lock(mutex_);
   if (read_only_) throw InputError(path_, "", "store was opened read-only");
+  // Bulk: also no CHECK constraints evaluated again (the rows come from stores that checked
+  // them when they were written): a sixth of the merge's time (bench/merge_bench).
   if (on) {
     Exec("PRAGMA journal_mode = OFF");
     Exec("PRAGMA synchronous = OFF");
+    Exec("PRAGMA ignore_check_constraints = ON");
   } else {
+    Exec("PRAGMA ignore_check_constraints = OFF");
     Exec("PRAGMA journal_mode = WAL");
     Exec("PRAGMA synchronous = NORMAL");
   }
