@@ -1,10 +1,15 @@
 // The grasp evaluator (engine.h, EvaluatorConfig), the cloud-collision filter and the evaluator
 // selection of Model::Detect (engine/README.md, "Grasp evaluator").
-#include <algorithm>
-#include <cmath>
-#include <numeric>
+#include <ATen/Parallel.h>
 
-#include "network.h"
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <new>
+#include <numeric>
+#include <thread>
+
+#include "evaluator.h"
 
 namespace affordbench::engine {
 namespace net {
@@ -152,57 +157,280 @@ torch::Tensor Refine(ModelImpl& model, const torch::Tensor& xyz, const torch::Te
 
 }  // namespace
 
-SelectedPoses SelectWithEvaluator(ModelImpl& model, const torch::Tensor& xyz,
-                                  const torch::Tensor& fp, const torch::Tensor& text,
-                                  const torch::Tensor& g_in, const Eigen::Vector3d& centroid,
-                                  const std::vector<Eigen::Vector3f>& points_O, int n,
-                                  const DetectOptions& options) {
-  SelectedPoses out;
-  const int64_t M = g_in.size(0);
-  if (M == 0 || n == 0) return out;
-  // Unit quaternions first: the poses returned are the ones scored and collision-checked.
+// --- the fused evaluator -----------------------------------------------------------------
+
+namespace {
+
+std::vector<float> Floats(const torch::Tensor& t) {
+  const torch::Tensor c = t.to(torch::kFloat).contiguous();
+  return std::vector<float>(c.data_ptr<float>(), c.data_ptr<float>() + c.numel());
+}
+
+fused::Linear FromTorch(const torch::Tensor& w, const torch::Tensor& b) {
+  fused::Linear l;
+  l.out = static_cast<int>(w.size(0));
+  l.in = static_cast<int>(w.size(1));
+  l.w = Floats(w);
+  if (b.defined()) l.b = Floats(b);
+  return l;
+}
+
+// Linear then eval-mode BatchNorm as one Linear: W' = a W, b' = a (b - mean) + beta.
+std::pair<torch::Tensor, torch::Tensor> Folded(const torch::nn::Linear& linear,
+                                               const torch::nn::BatchNorm1d& norm) {
+  const torch::Tensor a =
+      norm->weight / torch::sqrt(norm->running_var + norm->options.eps());
+  return {linear->weight * a.unsqueeze(1), (linear->bias - norm->running_mean) * a + norm->bias};
+}
+
+fused::EvaluatorWeights ExtractWeights(net::GraspEvaluatorImpl& e) {
+  fused::EvaluatorWeights w;
+  w.crop_depth = static_cast<float>(e.crop_depth);
+  w.neighbours = e.neighbours;
+  w.feature_proj = FromTorch(e.feature_proj->weight, e.feature_proj->bias);
+  w.text_proj = FromTorch(e.text_proj->weight, e.text_proj->bias);
+  const net::SharedMlpImpl& pm = *e.point_mlp;
+  const net::SharedMlpImpl& hm = *e.head_mlp;
+  // ReLU after every layer of both MLPs (built with last_relu = true).
+  if (!pm.last_relu || !hm.last_relu) throw std::logic_error("evaluator MLPs end without ReLU");
+  {
+    const auto [W, b] = Folded(pm.linear[0], pm.norm[0]);  // [C0, 3 + Fd]
+    w.point_p = FromTorch(W.slice(1, 0, 3), torch::Tensor());
+    w.point_f = FromTorch(W.slice(1, 3, W.size(1)), b);
+  }
+  for (size_t i = 1; i < pm.linear.size(); ++i) {
+    const auto [W, b] = Folded(pm.linear[i], pm.norm[i]);
+    w.point_rest.push_back(FromTorch(W, b));
+  }
+  {
+    const auto [W, b] = Folded(hm.linear[0], hm.norm[0]);  // [H0, C + Dt']
+    const int64_t C = w.pooled_width();
+    w.head_x = FromTorch(W.slice(1, 0, C), torch::Tensor());
+    w.head_t = FromTorch(W.slice(1, C, W.size(1)), b);
+  }
+  for (size_t i = 1; i < hm.linear.size(); ++i) {
+    const auto [W, b] = Folded(hm.linear[i], hm.norm[i]);
+    w.head_rest.push_back(FromTorch(W, b));
+  }
+  w.out = FromTorch(e.out->weight, e.out->bias);
+  return w;
+}
+
+// Runs task(i) for i in [0, tasks) on up to torch::get_num_threads() plain threads (as the fused
+// sampler: blocking threads, not OpenMP's spinning workers).
+template <typename Task>
+void ParallelTasks(int64_t tasks, Task&& task) {
+  std::atomic<int64_t> next{0};
+  std::atomic<bool> failed{false};
+  auto work = [&] {
+    try {
+      for (int64_t i = next++; i < tasks && !failed; i = next++) task(i);
+    } catch (...) {  // only std::bad_alloc can come out of the kernels
+      failed = true;
+    }
+  };
+  const int64_t threads = std::max<int64_t>(1, std::min<int64_t>(at::get_num_threads(), tasks));
+  std::vector<std::thread> helpers;
+  for (int64_t i = 1; i < threads; ++i) helpers.emplace_back(work);
+  work();
+  for (std::thread& t : helpers) t.join();
+  if (failed) throw std::bad_alloc();
+}
+
+// Candidates of one text per neighbour task.
+constexpr int64_t kNeighbourChunk = 64;
+// Feature rows per EvaluatorPointRows task.
+constexpr int64_t kPointRowChunk = 256;
+
+}  // namespace
+
+FusedEvaluator::FusedEvaluator(ModelImpl& model, const torch::Tensor& xyz,
+                               const torch::Tensor& point_features) {
+  torch::NoGradGuard no_grad;
+  w_ = ExtractWeights(*model.network->evaluator);
+  const torch::Tensor x = xyz.reshape({-1, 3}).to(torch::kFloat).contiguous();
+  cloud_.n = static_cast<int>(x.size(0));
+  cloud_.xyz.assign(x.data_ptr<float>(), x.data_ptr<float>() + x.numel());
+  cloud_.row.assign(cloud_.n, -1);
+  features_ =
+      point_features.reshape({cloud_.n, -1}).to(torch::kFloat).contiguous();
+}
+
+bool FusedEvaluator::Usable(const ModelImpl& model) {
+  return model.network->evaluator && !model.network->evaluator->is_training();
+}
+
+std::vector<int32_t> FusedEvaluator::Neighbours(const torch::Tensor& g_in) const {
+  const torch::Tensor g = g_in.reshape({-1, 7}).to(torch::kFloat).contiguous();
+  const int64_t M = g.size(0), K = std::min(w_.neighbours, cloud_.n);
+  std::vector<int32_t> idx(M * K);
+  fused::EvaluatorNeighbours(w_, cloud_.xyz.data(), cloud_.n, g.data_ptr<float>(),
+                             static_cast<int>(M), idx.data());
+  return idx;
+}
+
+// The first layer's per-point rows of every point in idx not computed yet, appended to cloud_.a
+// in ascending point order.
+void FusedEvaluator::EnsureRows(const std::vector<int32_t>& idx) {
+  std::vector<uint8_t> wanted(cloud_.n, 0);
+  for (int32_t i : idx) wanted[i] = cloud_.row[i] < 0;
+  std::vector<int32_t> fresh;
+  for (int32_t i = 0; i < cloud_.n; ++i) {
+    if (wanted[i]) fresh.push_back(i);
+  }
+  if (fresh.empty()) return;
+  const int64_t P = features_.size(1), C0 = w_.point_width();
+  const int64_t first = static_cast<int64_t>(cloud_.a.size()) / C0;
+  std::vector<float> rows(fresh.size() * P);
+  const float* F = features_.data_ptr<float>();
+  for (size_t r = 0; r < fresh.size(); ++r) {
+    std::copy(F + fresh[r] * P, F + (fresh[r] + 1) * P, rows.begin() + r * P);
+    cloud_.row[fresh[r]] = static_cast<int>(first + r);
+  }
+  cloud_.a.resize((first + fresh.size()) * C0);
+  const int64_t count = static_cast<int64_t>(fresh.size());
+  const int64_t tasks = (count + kPointRowChunk - 1) / kPointRowChunk;
+  ParallelTasks(tasks, [&](int64_t t) {
+    const int64_t begin = t * kPointRowChunk, end = std::min(count, begin + kPointRowChunk);
+    fused::EvaluatorPointRows(w_, rows.data() + begin * P, static_cast<int>(end - begin),
+                              cloud_.a.data() + (first + begin) * C0);
+  });
+}
+
+std::vector<std::vector<float>> FusedEvaluator::Scores(const torch::Tensor& texts,
+                                                       const std::vector<torch::Tensor>& g_in) {
+  torch::NoGradGuard no_grad;
+  const int64_t m = static_cast<int64_t>(g_in.size());
+  const int64_t K = std::min(w_.neighbours, cloud_.n);
+  std::vector<torch::Tensor> g(m);
+  std::vector<int64_t> offset(m + 1, 0);  // first candidate of text j
+  for (int64_t j = 0; j < m; ++j) {
+    g[j] = g_in[j].defined() ? g_in[j].reshape({-1, 7}).to(torch::kFloat).contiguous()
+                             : torch::empty({0, 7});
+    offset[j + 1] = offset[j] + g[j].size(0);
+  }
+  // Neighbours of every candidate (text-independent), then the point rows they need.
+  std::vector<int32_t> idx(offset[m] * K);
+  std::vector<std::pair<int64_t, int64_t>> chunks;  // (text, first candidate)
+  for (int64_t j = 0; j < m; ++j) {
+    for (int64_t first = 0; first < g[j].size(0); first += kNeighbourChunk) {
+      chunks.emplace_back(j, first);
+    }
+  }
+  ParallelTasks(static_cast<int64_t>(chunks.size()), [&](int64_t t) {
+    const auto [j, first] = chunks[t];
+    const int rows = static_cast<int>(std::min(kNeighbourChunk, g[j].size(0) - first));
+    fused::EvaluatorNeighbours(w_, cloud_.xyz.data(), cloud_.n,
+                               g[j].data_ptr<float>() + first * 7, rows,
+                               idx.data() + (offset[j] + first) * K);
+  });
+  EnsureRows(idx);
+  // Per text: the head's constant W_t text_proj(t) + b.
+  std::vector<std::vector<float>> constant(m);
+  const torch::Tensor t_all = texts.reshape({m, -1}).to(torch::kFloat).contiguous();
+  for (int64_t j = 0; j < m; ++j) {
+    const float* t = t_all.data_ptr<float>() + j * t_all.size(1);
+    const fused::Linear& tp = w_.text_proj;
+    std::vector<float> projected(tp.out);
+    for (int o = 0; o < tp.out; ++o) {
+      float s = 0;
+      for (int i = 0; i < tp.in; ++i) s += tp.w[static_cast<size_t>(o) * tp.in + i] * t[i];
+      projected[o] = s + tp.b[o];
+    }
+    const fused::Linear& ht = w_.head_t;
+    constant[j].resize(ht.out);
+    for (int o = 0; o < ht.out; ++o) {
+      float s = 0;
+      for (int i = 0; i < ht.in; ++i) s += ht.w[static_cast<size_t>(o) * ht.in + i] * projected[i];
+      constant[j][o] = s + ht.b[o];
+    }
+  }
+  // Logits per chunk of kEvaluatorChunk candidates, then the sigmoid.
+  std::vector<std::vector<float>> out(m);
+  chunks.clear();
+  for (int64_t j = 0; j < m; ++j) {
+    out[j].resize(g[j].size(0));
+    for (int64_t first = 0; first < g[j].size(0); first += fused::kEvaluatorChunk) {
+      chunks.emplace_back(j, first);
+    }
+  }
+  ParallelTasks(static_cast<int64_t>(chunks.size()), [&](int64_t t) {
+    const auto [j, first] = chunks[t];
+    const int rows = static_cast<int>(std::min<int64_t>(fused::kEvaluatorChunk, g[j].size(0) - first));
+    fused::EvaluatorLogits(w_, cloud_, constant[j].data(), g[j].data_ptr<float>() + first * 7,
+                           idx.data() + (offset[j] + first) * K, rows, out[j].data() + first);
+    for (int r = 0; r < rows; ++r) {
+      float& s = out[j][first + r];
+      s = 1.0f / (1.0f + std::exp(-s));
+    }
+  });
+  return out;
+}
+
+namespace {
+
+// The candidates of one text as scored: unit quaternions (the poses returned are the ones scored
+// and collision-checked), denormalised, filtered, renormalised.
+struct Candidates {
+  torch::Tensor g;  // [M,7] normalised
+  std::vector<Pose7> poses;
+  std::vector<uint8_t> collides;
+};
+
+Candidates Prepare(const ModelImpl& model, const torch::Tensor& g_in,
+                   const Eigen::Vector3d& centroid, const std::vector<Eigen::Vector3f>& points_O,
+                   const DetectOptions& options) {
+  Candidates c;
   torch::Tensor g = g_in.clone();
   g.slice(1, 0, 4).div_(g.slice(1, 0, 4).norm(2, 1, true).clamp_min(1e-12));
   const double scale = model.config.length_scale;
-  std::vector<Pose7> poses = DenormalisePoses(g, centroid, scale);
-  std::vector<uint8_t> collides =
-      GripperCloudCollisions(points_O, poses, options.gripper_boxes_G, options.collision_margin_m);
-  g = NormalisePoses(poses, centroid, scale);
-  torch::Tensor score_t = Scores(model, xyz, fp, text, g).contiguous();
-  std::vector<float> score(score_t.data_ptr<float>(), score_t.data_ptr<float>() + M);
-  for (uint8_t c : collides) out.collision_dropped += c;
-  // Collision-free first, then by score; the draw index breaks ties (deterministic).
+  c.poses = DenormalisePoses(g, centroid, scale);
+  c.collides =
+      GripperCloudCollisions(points_O, c.poses, options.gripper_boxes_G, options.collision_margin_m);
+  c.g = NormalisePoses(c.poses, centroid, scale);
+  return c;
+}
+
+// The best n of scored candidates (collision-free first, then by score; the draw index breaks
+// ties), then the optional refinement: refine(best [n,7]) -> refined [n,7] and rescore(poses
+// [n,7] normalised) -> scores.
+template <typename RefineFn, typename ScoreFn>
+SelectedPoses Finish(const ModelImpl& model, const Candidates& c, const std::vector<float>& score,
+                     const Eigen::Vector3d& centroid,
+                     const std::vector<Eigen::Vector3f>& points_O, int n,
+                     const DetectOptions& options, RefineFn&& refine, ScoreFn&& rescore) {
+  SelectedPoses out;
+  const int64_t M = c.g.size(0);
+  for (uint8_t f : c.collides) out.collision_dropped += f;
   std::vector<int64_t> order(M);
   std::iota(order.begin(), order.end(), 0);
   std::stable_sort(order.begin(), order.end(), [&](int64_t a, int64_t b) {
-    if (collides[a] != collides[b]) return collides[a] < collides[b];
+    if (c.collides[a] != c.collides[b]) return c.collides[a] < c.collides[b];
     return score[a] > score[b];
   });
   order.resize(std::min<int64_t>(n, M));
-  const torch::Tensor picked = torch::tensor(order, torch::kLong);
-  torch::Tensor best = g.index_select(0, picked);
   std::vector<Pose7> best_poses;
   std::vector<float> best_scores;
   std::vector<uint8_t> best_collides;
   for (int64_t i : order) {
-    best_poses.push_back(poses[i]);
+    best_poses.push_back(c.poses[i]);
     best_scores.push_back(score[i]);
-    best_collides.push_back(collides[i]);
+    best_collides.push_back(c.collides[i]);
   }
   if (options.refine_steps > 0) {
     // A refined pose replaces its candidate only if it scores higher and stays collision-free
     // (or the candidate collided anyway).
-    const torch::Tensor refined = Refine(model, xyz, fp, text, best, options.refine_steps);
-    const std::vector<Pose7> refined_poses = DenormalisePoses(refined, centroid, scale);
+    const double scale = model.config.length_scale;
+    const torch::Tensor best = c.g.index_select(0, torch::tensor(order, torch::kLong));
+    const std::vector<Pose7> refined_poses = DenormalisePoses(refine(best), centroid, scale);
     const std::vector<uint8_t> refined_collides = GripperCloudCollisions(
         points_O, refined_poses, options.gripper_boxes_G, options.collision_margin_m);
-    const torch::Tensor refined_score =
-        Scores(model, xyz, fp, text, NormalisePoses(refined_poses, centroid, scale)).contiguous();
+    const std::vector<float> refined_score =
+        rescore(NormalisePoses(refined_poses, centroid, scale));
     for (size_t i = 0; i < best_poses.size(); ++i) {
-      const float s = refined_score.data_ptr<float>()[i];
-      if (s > best_scores[i] && refined_collides[i] <= best_collides[i]) {
+      if (refined_score[i] > best_scores[i] && refined_collides[i] <= best_collides[i]) {
         best_poses[i] = refined_poses[i];
-        best_scores[i] = s;
+        best_scores[i] = refined_score[i];
         best_collides[i] = refined_collides[i];
       }
     }
@@ -210,6 +438,73 @@ SelectedPoses SelectWithEvaluator(ModelImpl& model, const torch::Tensor& xyz,
   out.poses = std::move(best_poses);
   out.scores = std::move(best_scores);
   out.collides = std::move(best_collides);
+  return out;
+}
+
+std::vector<float> ToVector(const torch::Tensor& t) {
+  const torch::Tensor c = t.contiguous();
+  return std::vector<float>(c.data_ptr<float>(), c.data_ptr<float>() + c.numel());
+}
+
+}  // namespace
+
+// The torch module's selection (the reference of the fused one, and its fallback in training
+// mode).
+SelectedPoses SelectWithEvaluator(ModelImpl& model, const torch::Tensor& xyz,
+                                  const torch::Tensor& fp, const torch::Tensor& text,
+                                  const torch::Tensor& g_in, const Eigen::Vector3d& centroid,
+                                  const std::vector<Eigen::Vector3f>& points_O, int n,
+                                  const DetectOptions& options) {
+  if (g_in.size(0) == 0 || n == 0) return {};
+  const Candidates c = Prepare(model, g_in, centroid, points_O, options);
+  return Finish(
+      model, c, ToVector(Scores(model, xyz, fp, text, c.g)), centroid, points_O, n, options,
+      [&](const torch::Tensor& best) {
+        return Refine(model, xyz, fp, text, best, options.refine_steps);
+      },
+      [&](const torch::Tensor& g) { return ToVector(Scores(model, xyz, fp, text, g)); });
+}
+
+std::vector<SelectedPoses> SelectWithEvaluatorFused(
+    ModelImpl& model, const torch::Tensor& xyz, const torch::Tensor& point_features,
+    const torch::Tensor& texts, const std::vector<torch::Tensor>& g,
+    const Eigen::Vector3d& centroid, const std::vector<Eigen::Vector3f>& points_O, int n,
+    const DetectOptions& options) {
+  const int64_t m = texts.size(0);
+  std::vector<SelectedPoses> out(m);
+  torch::Tensor fp;  // the module's projected features: refinement or the training-mode fallback
+  auto projected = [&] {
+    if (!fp.defined()) fp = model.network->evaluator->ProjectFeatures(point_features);
+    return fp;
+  };
+  if (!FusedEvaluator::Usable(model)) {
+    for (int64_t j = 0; j < m; ++j) {
+      out[j] = SelectWithEvaluator(model, xyz, projected(), texts[j], g[j], centroid, points_O, n,
+                                   options);
+    }
+    return out;
+  }
+  if (n == 0) return out;
+  std::vector<Candidates> c(m);
+  std::vector<torch::Tensor> scored(m);
+  for (int64_t j = 0; j < m; ++j) {
+    if (g[j].size(0) == 0) continue;
+    c[j] = Prepare(model, g[j], centroid, points_O, options);
+    scored[j] = c[j].g;
+  }
+  FusedEvaluator fused(model, xyz, point_features);
+  const std::vector<std::vector<float>> score = fused.Scores(texts, scored);
+  for (int64_t j = 0; j < m; ++j) {
+    if (g[j].size(0) == 0) continue;
+    out[j] = Finish(
+        model, c[j], score[j], centroid, points_O, n, options,
+        [&](const torch::Tensor& best) {
+          return Refine(model, xyz, projected(), texts[j], best, options.refine_steps);
+        },
+        [&](const torch::Tensor& poses) {
+          return fused.Scores(texts.slice(0, j, j + 1), {poses})[0];
+        });
+  }
   return out;
 }
 

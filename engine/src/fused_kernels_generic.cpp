@@ -1,7 +1,8 @@
-// The fused denoiser kernels for any x86-64 (SSE2), and the run-time dispatch.
+// The fused denoiser and evaluator kernels for any x86-64 (SSE2), and the run-time dispatch.
 #define FUSED_KERNEL_NAMESPACE generic
 #include <atomic>
 
+#include "fused_evaluator_kernels.inc"
 #include "fused_kernels.inc"
 
 namespace affordbench::engine::fused {
@@ -32,6 +33,18 @@ void EpsilonChunk(const DenoiserWeights& w, const Conditioning& c, int step, con
                   int rows, float* eps) {
   if (HasAvx2Fma()) return avx2::EpsilonChunk(w, c, step, g, rows, eps);
   generic::EpsilonChunk(w, c, step, g, rows, eps);
+}
+
+void EvaluatorPointRows(const EvaluatorWeights& w, const float* features, int rows, float* a) {
+  if (HasAvx2Fma()) return avx2::EvaluatorPointRows(w, features, rows, a);
+  generic::EvaluatorPointRows(w, features, rows, a);
+}
+
+void EvaluatorLogits(const EvaluatorWeights& w, const EvaluatorCloud& cloud,
+                     const float* head_constant, const float* g, const int32_t* idx, int rows,
+                     float* logits) {
+  if (HasAvx2Fma()) return avx2::EvaluatorLogits(w, cloud, head_constant, g, idx, rows, logits);
+  generic::EvaluatorLogits(w, cloud, head_constant, g, idx, rows, logits);
 }
 
 }  // namespace affordbench::engine::fused

@@ -4,6 +4,7 @@
 
 #include "affordbench/core/error.h"
 #include "affordbench/core/random.h"
+#include "evaluator.h"
 #include "network.h"
 
 namespace affordbench::engine {
@@ -429,10 +430,12 @@ Detection Model::Detect(const std::vector<Eigen::Vector3f>& points_O,
       out.poses.push_back(DenormalisePoses(gj, centroid, impl_->config.length_scale));
     }
   } else {
-    const torch::Tensor fp = impl_->network->evaluator->ProjectFeatures(feats.point_features);
+    // All texts at once: the fused evaluator's per-cloud work is shared (evaluator.h).
+    std::vector<SelectedPoses> all_selected =
+        SelectWithEvaluatorFused(*impl_, xyz, feats.point_features, emb.slice(0, 1, 1 + m), g,
+                                 centroid, points_O, options.num_poses, options);
     for (int64_t j = 0; j < m; ++j) {
-      SelectedPoses selected = SelectWithEvaluator(*impl_, xyz, fp, emb[1 + j], g[j], centroid,
-                                                   points_O, options.num_poses, options);
+      SelectedPoses& selected = all_selected[j];
       out.poses.push_back(std::move(selected.poses));
       out.pose_scores.push_back(std::move(selected.scores));
       out.pose_collides.push_back(std::move(selected.collides));

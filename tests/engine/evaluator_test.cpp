@@ -1,5 +1,6 @@
 // The grasp evaluator: the cloud-collision filter, the evaluator selection of Detect, the
-// checkpoint format (version 1 files have no evaluator) and the evaluator training stage.
+// checkpoint format (version 1 files have no evaluator), the evaluator training stage and the
+// fused evaluator against the torch module.
 #include <gtest/gtest.h>
 
 #include <cstring>
@@ -8,6 +9,7 @@
 #include <nlohmann/json.hpp>
 #include <set>
 
+#include "../../engine/src/evaluator.h"
 #include "../../engine/src/network.h"
 #include "affordbench/core/error.h"
 #include "affordbench/core/files.h"
@@ -264,6 +266,152 @@ TEST(EngineTraining, EvaluatorStageTrainsOnlyTheEvaluatorAndResumesExactly) {
     EXPECT_TRUE(torch::equal(resumed.tensors[i].second, after.tensors[i].second))
         << after.tensors[i].first;
   }
+}
+
+// --- the fused evaluator against the module ---------------------------------------------------
+
+// A model whose evaluator has three point layers and two head layers, every weight, bias and
+// BatchNorm statistic random (so the folding is exercised), in eval mode.
+std::shared_ptr<Model> RandomEvaluatorModel() {
+  ModelConfig c = TinyConfig();
+  c.diffusion_steps = 50;
+  c.evaluator = {true, 8, 8, 24, 0.12, {16, 12, 16}, {16, 8}};
+  const auto model = Model::Create(c, Encoder(), 13);
+  torch::NoGradGuard no_grad;
+  torch::manual_seed(17);
+  net::GraspEvaluatorImpl& e = *model->impl().network->evaluator;
+  for (auto& p : e.parameters()) p.copy_(torch::randn(p.sizes()) * 0.4);
+  for (auto& item : e.named_buffers()) {
+    torch::Tensor b = item.value();
+    if (item.key().find("running_mean") != std::string::npos) b.copy_(torch::randn(b.sizes()) * 0.2);
+    if (item.key().find("running_var") != std::string::npos) b.copy_(torch::rand(b.sizes()) + 0.5);
+  }
+  return model;
+}
+
+struct ModuleResult {
+  std::vector<float> scores;
+  std::vector<std::set<int64_t>> neighbours;
+};
+
+// The module's probabilities and neighbour sets (the topk of its forward) for poses g [M,7].
+ModuleResult ModuleScores(ModelImpl& impl, const torch::Tensor& xyz, const torch::Tensor& F,
+                          const torch::Tensor& text, const torch::Tensor& g) {
+  torch::NoGradGuard no_grad;
+  net::GraspEvaluatorImpl& e = *impl.network->evaluator;
+  const int64_t M = g.size(0), N = xyz.size(1), K = std::min<int64_t>(e.neighbours, N);
+  ModuleResult r;
+  const torch::Tensor p =
+      torch::sigmoid(e.forward(xyz, e.ProjectFeatures(F), g.unsqueeze(0),
+                               text.view({1, 1, -1}).expand({1, M, -1})))
+          .view({M})
+          .contiguous();
+  r.scores.assign(p.data_ptr<float>(), p.data_ptr<float>() + M);
+  const torch::Tensor R = net::QuaternionToRotation(g.slice(-1, 0, 4));
+  const torch::Tensor centre = g.slice(-1, 4, 7) + e.crop_depth * R.select(-1, 2);  // [M,3]
+  const torch::Tensor d2 = (centre.unsqueeze(1) - xyz).pow(2).sum(-1);               // [M,N]
+  const torch::Tensor idx =
+      std::get<1>(d2.topk(K, -1, /*largest=*/false, /*sorted=*/true)).contiguous();
+  for (int64_t i = 0; i < M; ++i) {
+    const int64_t* q = idx.data_ptr<int64_t>() + i * K;
+    r.neighbours.emplace_back(q, q + K);
+  }
+  return r;
+}
+
+void ExpectSameScores(const ModuleResult& module, const std::vector<float>& fused) {
+  ASSERT_EQ(module.scores.size(), fused.size());
+  float worst = 0;
+  for (size_t i = 0; i < fused.size(); ++i) {
+    worst = std::max(worst, std::abs(module.scores[i] - fused[i]));
+  }
+  EXPECT_LE(worst, 1e-5f);
+  // Same ranking wherever the module's scores differ by more than the tolerance.
+  for (size_t a = 0; a < fused.size(); ++a) {
+    for (size_t b = 0; b < fused.size(); ++b) {
+      if (module.scores[a] > module.scores[b] + 1e-5f) EXPECT_GT(fused[a], fused[b]) << a << " " << b;
+    }
+  }
+}
+
+TEST(FusedEvaluator, MatchesTheModuleOnARandomModelAndCloud) {
+  const auto model = RandomEvaluatorModel();
+  ModelImpl& impl = model->impl();
+  torch::manual_seed(23);
+  const int64_t N = 300, M = 70;  // 70 poses: four full chunks of 16 and a short one
+  const torch::Tensor xyz = torch::randn({1, N, 3});
+  const torch::Tensor F = torch::randn({1, N, impl.config.point_feature_dim});
+  const torch::Tensor text = torch::randn({impl.config.text_dim});
+  torch::Tensor g = torch::randn({M, 7});
+  g.slice(1, 0, 4).mul_(1.7);  // quaternions need not be unit
+  const ModuleResult module = ModuleScores(impl, xyz, F, text, g);
+
+  torch::set_num_threads(1);
+  FusedEvaluator fused(impl, xyz, F);
+  const std::vector<float> one = fused.Scores(text.view({1, -1}), {g})[0];
+  ExpectSameScores(module, one);
+  // The neighbour sets are the module's topk sets (no ties at the 24th distance here).
+  const std::vector<int32_t> idx = fused.Neighbours(g);
+  ASSERT_EQ(idx.size(), static_cast<size_t>(M * 24));
+  for (int64_t i = 0; i < M; ++i) {
+    const std::set<int64_t> set(idx.begin() + i * 24, idx.begin() + (i + 1) * 24);
+    EXPECT_EQ(set, module.neighbours[i]) << i;
+  }
+  // Independent of the thread count and of a second text in the same call (fresh evaluator).
+  torch::set_num_threads(2);
+  FusedEvaluator fused2(impl, xyz, F);
+  const torch::Tensor other = torch::randn({impl.config.text_dim});
+  const auto both = fused2.Scores(torch::stack({other, text}), {g.slice(0, 0, 20), g});
+  torch::set_num_threads(1);
+  EXPECT_EQ(both[1], one);
+  ExpectSameScores(ModuleScores(impl, xyz, F, other, g.slice(0, 0, 20)), both[0]);
+}
+
+TEST(FusedEvaluator, ACloudWithFewerPointsThanNeighboursUsesThemAll) {
+  const auto model = RandomEvaluatorModel();
+  ModelImpl& impl = model->impl();
+  torch::manual_seed(29);
+  const int64_t N = 10, M = 9;  // neighbours = 24 > N
+  const torch::Tensor xyz = torch::randn({1, N, 3});
+  const torch::Tensor F = torch::randn({1, N, impl.config.point_feature_dim});
+  const torch::Tensor text = torch::randn({impl.config.text_dim});
+  const torch::Tensor g = torch::randn({M, 7});
+  FusedEvaluator fused(impl, xyz, F);
+  ExpectSameScores(ModuleScores(impl, xyz, F, text, g), fused.Scores(text.view({1, -1}), {g})[0]);
+  const std::vector<int32_t> idx = fused.Neighbours(g);
+  ASSERT_EQ(idx.size(), static_cast<size_t>(M * N));
+  for (int64_t i = 0; i < M; ++i) {
+    for (int64_t k = 0; k < N; ++k) EXPECT_EQ(idx[i * N + k], k);
+  }
+}
+
+// Detect's fused selection returns the module's selection (same poses, scores within 1e-5).
+TEST_F(EvaluatorSelection, FusedSelectionMatchesTheModulesSelection) {
+  torch::NoGradGuard no_grad;
+  ModelImpl& impl = model_->impl();
+  const DetectOptions d = Options(Selection::kEvaluator, 8);
+  const Detection det = model_->Detect(sample_.cloud.points, {"grasp"}, d);
+  Eigen::Vector3d centroid;
+  const torch::Tensor xyz = impl.NormalisedCloud(sample_.cloud.points, &centroid);
+  const net::PointNetOutput feats = impl.network->backbone->forward(xyz, {0});
+  const torch::Tensor text = impl.EncodeTexts({"grasp"})[0];
+  const torch::Tensor g = SamplePosesFused(impl, feats.global_feature[0], text.view({1, -1}), 32,
+                                           d.sampler, d.steps, impl.config.guidance,
+                                           {DeriveSeed(d.seed, {HashString("grasp")})})[0];
+  const SelectedPoses module =
+      SelectWithEvaluator(impl, xyz, impl.network->evaluator->ProjectFeatures(feats.point_features),
+                          text, g, centroid, sample_.cloud.points, 8, d);
+  ASSERT_EQ(module.scores.size(), det.pose_scores[0].size());
+  const std::vector<float>& s = module.scores;
+  for (size_t i = 0; i < s.size(); ++i) {
+    EXPECT_NEAR(s[i], det.pose_scores[0][i], 1e-5) << i;
+    // The same pose unless the module's score ties a neighbour's within the tolerance.
+    const bool tie = (i > 0 && std::abs(s[i - 1] - s[i]) <= 1e-5f) ||
+                     (i + 1 < s.size() && std::abs(s[i] - s[i + 1]) <= 1e-5f);
+    if (!tie) EXPECT_EQ(module.poses[i], det.poses[0][i]) << i;
+  }
+  EXPECT_EQ(module.collides, det.pose_collides[0]);
+  EXPECT_EQ(module.collision_dropped, det.collision_dropped[0]);
 }
 
 }  // namespace
