@@ -1,15 +1,16 @@
 // The grasp evaluator (engine.h, EvaluatorConfig), the cloud-collision filter and the evaluator
 // selection of Model::Detect (engine/README.md, "Grasp evaluator").
+#include "evaluator.h"
+
 #include <ATen/Parallel.h>
 
 #include <algorithm>
+#include <array>
 #include <atomic>
 #include <cmath>
 #include <new>
 #include <numeric>
 #include <thread>
-
-#include "evaluator.h"
 
 namespace affordbench::engine {
 namespace net {
@@ -78,7 +79,8 @@ std::vector<uint8_t> GripperCloudCollisions(const std::vector<Eigen::Vector3f>& 
   std::vector<uint8_t> collides(X_OG.size(), 0);
   if (boxes.empty() || points_O.empty()) return collides;
   // Per box: p_B = R_BG (p_G - p_GB), inside iff |p_B| <= half extents (+ margin). A first test
-  // against the boxes' common bounding box in G skips the points far from the gripper.
+  // against the boxes' common bounding box in G skips most points; only the points in the grid
+  // cells that a box's bounding box in O overlaps are tested at all.
   struct Box {
     Eigen::Matrix3f R_BG;
     Eigen::Vector3f p_GB, half;
@@ -95,8 +97,32 @@ std::vector<uint8_t> GripperCloudCollisions(const std::vector<Eigen::Vector3f>& 
     hi = hi.cwiseMax(box.p_GB + extent);
     local.push_back(box);
   }
-  Eigen::Matrix3Xf P(3, points_O.size());
-  for (size_t i = 0; i < points_O.size(); ++i) P.col(i) = points_O[i];
+  // A uniform grid over the cloud (counting sort; up to 16 cells per axis).
+  const int n = static_cast<int>(points_O.size());
+  Eigen::Vector3f c_lo = points_O[0], c_hi = points_O[0];
+  for (const Eigen::Vector3f& p : points_O) {
+    c_lo = c_lo.cwiseMin(p);
+    c_hi = c_hi.cwiseMax(p);
+  }
+  const double cell = std::max(1e-6, static_cast<double>((c_hi - c_lo).maxCoeff()) / 16.0);
+  std::array<int, 3> dims;
+  for (int k = 0; k < 3; ++k) dims[k] = static_cast<int>((c_hi[k] - c_lo[k]) / cell) + 1;
+  auto cell_of = [&](int k, double v) {
+    return std::clamp(static_cast<int>(std::floor((v - c_lo[k]) / cell)), 0, dims[k] - 1);
+  };
+  std::vector<int> start(static_cast<size_t>(dims[0]) * dims[1] * dims[2] + 1, 0), order(n);
+  std::vector<int> cell_index(n);
+  for (int i = 0; i < n; ++i) {
+    cell_index[i] =
+        (cell_of(0, points_O[i].x()) * dims[1] + cell_of(1, points_O[i].y())) * dims[2] +
+        cell_of(2, points_O[i].z());
+    ++start[cell_index[i] + 1];
+  }
+  for (size_t c = 1; c < start.size(); ++c) start[c] += start[c - 1];
+  {
+    std::vector<int> fill(start.begin(), start.end() - 1);
+    for (int i = 0; i < n; ++i) order[fill[cell_index[i]]++] = i;
+  }
   for (size_t c = 0; c < X_OG.size(); ++c) {
     const Pose7& g = X_OG[c];
     const Eigen::Quaternionf q(static_cast<float>(g[3]), static_cast<float>(g[0]),
@@ -104,17 +130,42 @@ std::vector<uint8_t> GripperCloudCollisions(const std::vector<Eigen::Vector3f>& 
     const Eigen::Matrix3f R_GO = q.normalized().toRotationMatrix().transpose();
     const Eigen::Vector3f p_OG(static_cast<float>(g[4]), static_cast<float>(g[5]),
                                static_cast<float>(g[6]));
-    const Eigen::Matrix3Xf P_G = R_GO * (P.colwise() - p_OG);
-    for (Eigen::Index i = 0; i < P_G.cols() && !collides[c]; ++i) {
-      const Eigen::Vector3f p = P_G.col(i);
-      if ((p.array() < lo.array()).any() || (p.array() > hi.array()).any()) continue;
+    const Eigen::Matrix3d R_OG = R_GO.transpose().cast<double>();
+    auto inside = [&](int i) {
+      const Eigen::Vector3f p = R_GO * (points_O[i] - p_OG);
+      if ((p.array() < lo.array()).any() || (p.array() > hi.array()).any()) return false;
       for (const Box& box : local) {
         const Eigen::Vector3f p_B = box.R_BG * (p - box.p_GB);
-        if ((p_B.cwiseAbs().array() <= box.half.array()).all()) {
-          collides[c] = 1;
-          break;
+        if ((p_B.cwiseAbs().array() <= box.half.array()).all()) return true;
+      }
+      return false;
+    };
+    for (const Box& box : local) {
+      // The box's bounding box in O, grown by 0.1 mm against rounding.
+      const Eigen::Vector3d centre = R_OG * box.p_GB.cast<double>() + p_OG.cast<double>();
+      const Eigen::Vector3d extent =
+          (R_OG * box.R_BG.transpose().cast<double>()).cwiseAbs() * box.half.cast<double>() +
+          Eigen::Vector3d::Constant(1e-4);
+      std::array<int, 3> a, b;
+      bool empty = false;
+      for (int k = 0; k < 3; ++k) {
+        if (centre[k] + extent[k] < c_lo[k] || centre[k] - extent[k] > c_hi[k]) empty = true;
+        a[k] = cell_of(k, centre[k] - extent[k]);
+        b[k] = cell_of(k, centre[k] + extent[k]);
+      }
+      if (empty) continue;
+      for (int x = a[0]; x <= b[0] && !collides[c]; ++x) {
+        for (int y = a[1]; y <= b[1] && !collides[c]; ++y) {
+          const int row = (x * dims[1] + y) * dims[2];
+          for (int j = start[row + a[2]]; j < start[row + b[2] + 1]; ++j) {
+            if (inside(order[j])) {
+              collides[c] = 1;
+              break;
+            }
+          }
         }
       }
+      if (collides[c]) break;
     }
   }
   return collides;
@@ -178,8 +229,7 @@ fused::Linear FromTorch(const torch::Tensor& w, const torch::Tensor& b) {
 // Linear then eval-mode BatchNorm as one Linear: W' = a W, b' = a (b - mean) + beta.
 std::pair<torch::Tensor, torch::Tensor> Folded(const torch::nn::Linear& linear,
                                                const torch::nn::BatchNorm1d& norm) {
-  const torch::Tensor a =
-      norm->weight / torch::sqrt(norm->running_var + norm->options.eps());
+  const torch::Tensor a = norm->weight / torch::sqrt(norm->running_var + norm->options.eps());
   return {linear->weight * a.unsqueeze(1), (linear->bias - norm->running_mean) * a + norm->bias};
 }
 
@@ -252,8 +302,7 @@ FusedEvaluator::FusedEvaluator(ModelImpl& model, const torch::Tensor& xyz,
   cloud_.n = static_cast<int>(x.size(0));
   cloud_.xyz.assign(x.data_ptr<float>(), x.data_ptr<float>() + x.numel());
   cloud_.row.assign(cloud_.n, -1);
-  features_ =
-      point_features.reshape({cloud_.n, -1}).to(torch::kFloat).contiguous();
+  features_ = point_features.reshape({cloud_.n, -1}).to(torch::kFloat).contiguous();
 }
 
 bool FusedEvaluator::Usable(const ModelImpl& model) {
@@ -320,9 +369,8 @@ std::vector<std::vector<float>> FusedEvaluator::Scores(const torch::Tensor& text
   ParallelTasks(static_cast<int64_t>(chunks.size()), [&](int64_t t) {
     const auto [j, first] = chunks[t];
     const int rows = static_cast<int>(std::min(kNeighbourChunk, g[j].size(0) - first));
-    fused::EvaluatorNeighbours(w_, cloud_.xyz.data(), cloud_.n,
-                               g[j].data_ptr<float>() + first * 7, rows,
-                               idx.data() + (offset[j] + first) * K);
+    fused::EvaluatorNeighbours(w_, cloud_.xyz.data(), cloud_.n, g[j].data_ptr<float>() + first * 7,
+                               rows, idx.data() + (offset[j] + first) * K);
   });
   EnsureRows(idx);
   // Per text: the head's constant W_t text_proj(t) + b.
@@ -356,7 +404,8 @@ std::vector<std::vector<float>> FusedEvaluator::Scores(const torch::Tensor& text
   }
   ParallelTasks(static_cast<int64_t>(chunks.size()), [&](int64_t t) {
     const auto [j, first] = chunks[t];
-    const int rows = static_cast<int>(std::min<int64_t>(fused::kEvaluatorChunk, g[j].size(0) - first));
+    const int rows =
+        static_cast<int>(std::min<int64_t>(fused::kEvaluatorChunk, g[j].size(0) - first));
     fused::EvaluatorLogits(w_, cloud_, constant[j].data(), g[j].data_ptr<float>() + first * 7,
                            idx.data() + (offset[j] + first) * K, rows, out[j].data() + first);
     for (int r = 0; r < rows; ++r) {
@@ -385,8 +434,8 @@ Candidates Prepare(const ModelImpl& model, const torch::Tensor& g_in,
   g.slice(1, 0, 4).div_(g.slice(1, 0, 4).norm(2, 1, true).clamp_min(1e-12));
   const double scale = model.config.length_scale;
   c.poses = DenormalisePoses(g, centroid, scale);
-  c.collides =
-      GripperCloudCollisions(points_O, c.poses, options.gripper_boxes_G, options.collision_margin_m);
+  c.collides = GripperCloudCollisions(points_O, c.poses, options.gripper_boxes_G,
+                                      options.collision_margin_m);
   c.g = NormalisePoses(c.poses, centroid, scale);
   return c;
 }
@@ -396,9 +445,8 @@ Candidates Prepare(const ModelImpl& model, const torch::Tensor& g_in,
 // [n,7] normalised) -> scores.
 template <typename RefineFn, typename ScoreFn>
 SelectedPoses Finish(const ModelImpl& model, const Candidates& c, const std::vector<float>& score,
-                     const Eigen::Vector3d& centroid,
-                     const std::vector<Eigen::Vector3f>& points_O, int n,
-                     const DetectOptions& options, RefineFn&& refine, ScoreFn&& rescore) {
+                     const Eigen::Vector3d& centroid, const std::vector<Eigen::Vector3f>& points_O,
+                     int n, const DetectOptions& options, RefineFn&& refine, ScoreFn&& rescore) {
   SelectedPoses out;
   const int64_t M = c.g.size(0);
   for (uint8_t f : c.collides) out.collision_dropped += f;
@@ -465,11 +513,13 @@ SelectedPoses SelectWithEvaluator(ModelImpl& model, const torch::Tensor& xyz,
       [&](const torch::Tensor& g) { return ToVector(Scores(model, xyz, fp, text, g)); });
 }
 
-std::vector<SelectedPoses> SelectWithEvaluatorFused(
-    ModelImpl& model, const torch::Tensor& xyz, const torch::Tensor& point_features,
-    const torch::Tensor& texts, const std::vector<torch::Tensor>& g,
-    const Eigen::Vector3d& centroid, const std::vector<Eigen::Vector3f>& points_O, int n,
-    const DetectOptions& options) {
+std::vector<SelectedPoses> SelectWithEvaluatorFused(ModelImpl& model, const torch::Tensor& xyz,
+                                                    const torch::Tensor& point_features,
+                                                    const torch::Tensor& texts,
+                                                    const std::vector<torch::Tensor>& g,
+                                                    const Eigen::Vector3d& centroid,
+                                                    const std::vector<Eigen::Vector3f>& points_O,
+                                                    int n, const DetectOptions& options) {
   const int64_t m = texts.size(0);
   std::vector<SelectedPoses> out(m);
   torch::Tensor fp;  // the module's projected features: refinement or the training-mode fallback

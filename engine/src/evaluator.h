@@ -37,10 +37,12 @@ class FusedEvaluator {
 // SelectWithEvaluator's result per text, scored by the fused evaluator (the module for the
 // refinement's gradients; refined poses rescored fused). Falls back to SelectWithEvaluator when
 // the evaluator is in training mode.
-std::vector<SelectedPoses> SelectWithEvaluatorFused(
-    ModelImpl& model, const torch::Tensor& xyz, const torch::Tensor& point_features,
-    const torch::Tensor& texts, const std::vector<torch::Tensor>& g,
-    const Eigen::Vector3d& centroid, const std::vector<Eigen::Vector3f>& points_O, int n,
-    const DetectOptions& options);
+std::vector<SelectedPoses> SelectWithEvaluatorFused(ModelImpl& model, const torch::Tensor& xyz,
+                                                    const torch::Tensor& point_features,
+                                                    const torch::Tensor& texts,
+                                                    const std::vector<torch::Tensor>& g,
+                                                    const Eigen::Vector3d& centroid,
+                                                    const std::vector<Eigen::Vector3f>& points_O,
+                                                    int n, const DetectOptions& options);
 
 }  // namespace affordbench::engine

@@ -2,12 +2,12 @@
 // only (no FMA contraction): the crop centre and the squared distances round exactly as the
 // element-wise float operations of GraspEvaluatorImpl::forward, so the neighbour sets agree
 // with torch's topk except where the K-th and (K+1)-th distances are within one rounding.
+#include "fused_evaluator.h"
+
 #include <algorithm>
 #include <cmath>
 #include <numeric>
 #include <utility>
-
-#include "fused_evaluator.h"
 
 namespace affordbench::engine::fused {
 

@@ -46,9 +46,9 @@ struct EvaluatorWeights {
 // point layer 0 (W_f fp + b).
 struct EvaluatorCloud {
   int n = 0;
-  std::vector<float> xyz;   // [n, 3]
-  std::vector<int> row;     // [n]: row of `a` for a used point, -1 otherwise
-  std::vector<float> a;     // [used, C0]
+  std::vector<float> xyz;  // [n, 3]
+  std::vector<int> row;    // [n]: row of `a` for a used point, -1 otherwise
+  std::vector<float> a;    // [used, C0]
 };
 
 // Neighbours of `rows` candidates g [rows, 7] (normalised, q x y z w, need not be unit):

@@ -73,7 +73,7 @@ void EvaluatorLogits(const EvaluatorWeights& w, const EvaluatorCloud& cloud,
     x /= qn, y /= qn, z /= qn, qw /= qn;
     Eigen::Matrix3f R;  // R_OG, as QuaternionToRotation
     R << 1 - 2 * (y * y + z * z), 2 * (x * y - z * qw), 2 * (x * z + y * qw),  //
-        2 * (x * y + z * qw), 1 - 2 * (x * x + z * z), 2 * (y * z - x * qw),  //
+        2 * (x * y + z * qw), 1 - 2 * (x * x + z * z), 2 * (y * z - x * qw),   //
         2 * (x * z - y * qw), 2 * (y * z + x * qw), 1 - 2 * (x * x + y * y);
     // W_p p_G = W_p R_OG^T (p_O - p_OG): M = W_p R_OG^T [C0, 3].
     const Eigen::Matrix<float, Eigen::Dynamic, 3, Eigen::RowMajor> M = Wp * R.transpose();

@@ -416,10 +416,10 @@ Detection Model::Detect(const std::vector<Eigen::Vector3f>& points_O,
                          options.sampler, options.steps, w, seeds);
   } else {
     for (int64_t j = 0; j < m; ++j) {
-      g[j] = draws == 0 ? torch::empty({0, 7})
-                        : SamplePoses(*impl_, feats.global_feature[0], emb[1 + j], draws,
-                                      options.sampler, options.steps, w,
-                                      DeriveSeed(options.seed, {HashString(texts[j])}));
+      g[j] = draws == 0
+                 ? torch::empty({0, 7})
+                 : SamplePoses(*impl_, feats.global_feature[0], emb[1 + j], draws, options.sampler,
+                               options.steps, w, DeriveSeed(options.seed, {HashString(texts[j])}));
     }
   }
   out.timing.sampling = MsSince(t0);

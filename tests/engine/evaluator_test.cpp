@@ -1,6 +1,8 @@
 // The grasp evaluator: the cloud-collision filter, the evaluator selection of Detect, the
 // checkpoint format (version 1 files have no evaluator), the evaluator training stage and the
 // fused evaluator against the torch module.
+#include "../../engine/src/evaluator.h"
+
 #include <gtest/gtest.h>
 
 #include <cstring>
@@ -9,10 +11,10 @@
 #include <nlohmann/json.hpp>
 #include <set>
 
-#include "../../engine/src/evaluator.h"
 #include "../../engine/src/network.h"
 #include "affordbench/core/error.h"
 #include "affordbench/core/files.h"
+#include "affordbench/core/random.h"
 #include "affordbench/engine/engine.h"
 #include "engine_fixtures.h"
 
@@ -60,6 +62,51 @@ TEST(GripperCloudCollisions, FindsPointsInsideTheBoxesInTheGrippersFrame) {
   // No boxes: nothing collides.
   EXPECT_EQ(GripperCloudCollisions({{0.f, 0.f, 0.1f}}, {identity}, {}, 0.0),
             (std::vector<uint8_t>{0}));
+}
+
+// The filter (a grid over the cloud, points tested only in the cells a box overlaps) agrees with
+// testing every point against every box, on a random cloud and random poses around it.
+TEST(GripperCloudCollisions, AgreesWithTestingEveryPoint) {
+  Rng rng(3);
+  std::vector<Eigen::Vector3f> cloud;
+  for (int i = 0; i < 600; ++i) {
+    cloud.emplace_back(static_cast<float>(rng.Uniform(-0.05, 0.05)),
+                       static_cast<float>(rng.Uniform(-0.03, 0.03)),
+                       static_cast<float>(rng.Uniform(0.0, 0.15)));
+  }
+  GripperBoxG turned = Box({0.01, 0, 0.08}, {0.01, 0.02, 0.05});
+  turned.X_GB.linear() =
+      Eigen::AngleAxisd(0.4, Eigen::Vector3d(1, 2, 3).normalized()).toRotationMatrix();
+  const std::vector<GripperBoxG> boxes = {Box({0, 0, 0.02}, {0.08, 0.02, 0.03}),
+                                          Box({0.045, 0, 0.1}, {0.01, 0.02, 0.05}), turned};
+  std::vector<Pose7> poses;
+  for (int i = 0; i < 300; ++i) {
+    Eigen::Quaterniond q(rng.Uniform(-1, 1), rng.Uniform(-1, 1), rng.Uniform(-1, 1),
+                         rng.Uniform(-1, 1));
+    q.normalize();
+    poses.push_back({q.x(), q.y(), q.z(), q.w(), rng.Uniform(-0.15, 0.15), rng.Uniform(-0.15, 0.15),
+                     rng.Uniform(-0.1, 0.25)});
+  }
+  const double margin = 0.002;
+  std::vector<uint8_t> expected;
+  for (const Pose7& g : poses) {
+    const Eigen::Quaterniond q(g[3], g[0], g[1], g[2]);
+    const Eigen::Isometry3d X_GO = (Eigen::Translation3d(g[4], g[5], g[6]) * q).inverse();
+    bool hit = false;
+    for (const Eigen::Vector3f& p : cloud) {
+      for (const GripperBoxG& b : boxes) {
+        const Eigen::Vector3d p_B = b.X_GB.inverse() * (X_GO * p.cast<double>());
+        hit = hit || (p_B.cwiseAbs().array() <= (0.5 * b.size_m.array() + margin)).all();
+      }
+    }
+    expected.push_back(hit);
+  }
+  const std::vector<uint8_t> got = GripperCloudCollisions(cloud, poses, boxes, margin);
+  int hits = 0;
+  for (uint8_t h : expected) hits += h;
+  EXPECT_GT(hits, 30);
+  EXPECT_LT(hits, 270);
+  EXPECT_EQ(got, expected);
 }
 
 class EvaluatorSelection : public ::testing::Test {
@@ -283,7 +330,8 @@ std::shared_ptr<Model> RandomEvaluatorModel() {
   for (auto& p : e.parameters()) p.copy_(torch::randn(p.sizes()) * 0.4);
   for (auto& item : e.named_buffers()) {
     torch::Tensor b = item.value();
-    if (item.key().find("running_mean") != std::string::npos) b.copy_(torch::randn(b.sizes()) * 0.2);
+    if (item.key().find("running_mean") != std::string::npos)
+      b.copy_(torch::randn(b.sizes()) * 0.2);
     if (item.key().find("running_var") != std::string::npos) b.copy_(torch::rand(b.sizes()) + 0.5);
   }
   return model;
@@ -301,15 +349,14 @@ ModuleResult ModuleScores(ModelImpl& impl, const torch::Tensor& xyz, const torch
   net::GraspEvaluatorImpl& e = *impl.network->evaluator;
   const int64_t M = g.size(0), N = xyz.size(1), K = std::min<int64_t>(e.neighbours, N);
   ModuleResult r;
-  const torch::Tensor p =
-      torch::sigmoid(e.forward(xyz, e.ProjectFeatures(F), g.unsqueeze(0),
-                               text.view({1, 1, -1}).expand({1, M, -1})))
-          .view({M})
-          .contiguous();
+  const torch::Tensor p = torch::sigmoid(e.forward(xyz, e.ProjectFeatures(F), g.unsqueeze(0),
+                                                   text.view({1, 1, -1}).expand({1, M, -1})))
+                              .view({M})
+                              .contiguous();
   r.scores.assign(p.data_ptr<float>(), p.data_ptr<float>() + M);
   const torch::Tensor R = net::QuaternionToRotation(g.slice(-1, 0, 4));
   const torch::Tensor centre = g.slice(-1, 4, 7) + e.crop_depth * R.select(-1, 2);  // [M,3]
-  const torch::Tensor d2 = (centre.unsqueeze(1) - xyz).pow(2).sum(-1);               // [M,N]
+  const torch::Tensor d2 = (centre.unsqueeze(1) - xyz).pow(2).sum(-1);              // [M,N]
   const torch::Tensor idx =
       std::get<1>(d2.topk(K, -1, /*largest=*/false, /*sorted=*/true)).contiguous();
   for (int64_t i = 0; i < M; ++i) {
@@ -329,7 +376,9 @@ void ExpectSameScores(const ModuleResult& module, const std::vector<float>& fuse
   // Same ranking wherever the module's scores differ by more than the tolerance.
   for (size_t a = 0; a < fused.size(); ++a) {
     for (size_t b = 0; b < fused.size(); ++b) {
-      if (module.scores[a] > module.scores[b] + 1e-5f) EXPECT_GT(fused[a], fused[b]) << a << " " << b;
+      if (module.scores[a] > module.scores[b] + 1e-5f) {
+        EXPECT_GT(fused[a], fused[b]) << a << " " << b;
+      }
     }
   }
 }
@@ -395,9 +444,9 @@ TEST_F(EvaluatorSelection, FusedSelectionMatchesTheModulesSelection) {
   const torch::Tensor xyz = impl.NormalisedCloud(sample_.cloud.points, &centroid);
   const net::PointNetOutput feats = impl.network->backbone->forward(xyz, {0});
   const torch::Tensor text = impl.EncodeTexts({"grasp"})[0];
-  const torch::Tensor g = SamplePosesFused(impl, feats.global_feature[0], text.view({1, -1}), 32,
-                                           d.sampler, d.steps, impl.config.guidance,
-                                           {DeriveSeed(d.seed, {HashString("grasp")})})[0];
+  const torch::Tensor g =
+      SamplePosesFused(impl, feats.global_feature[0], text.view({1, -1}), 32, d.sampler, d.steps,
+                       impl.config.guidance, {DeriveSeed(d.seed, {HashString("grasp")})})[0];
   const SelectedPoses module =
       SelectWithEvaluator(impl, xyz, impl.network->evaluator->ProjectFeatures(feats.point_features),
                           text, g, centroid, sample_.cloud.points, 8, d);
@@ -408,7 +457,9 @@ TEST_F(EvaluatorSelection, FusedSelectionMatchesTheModulesSelection) {
     // The same pose unless the module's score ties a neighbour's within the tolerance.
     const bool tie = (i > 0 && std::abs(s[i - 1] - s[i]) <= 1e-5f) ||
                      (i + 1 < s.size() && std::abs(s[i] - s[i + 1]) <= 1e-5f);
-    if (!tie) EXPECT_EQ(module.poses[i], det.poses[0][i]) << i;
+    if (!tie) {
+      EXPECT_EQ(module.poses[i], det.poses[0][i]) << i;
+    }
   }
   EXPECT_EQ(module.collides, det.pose_collides[0]);
   EXPECT_EQ(module.collision_dropped, det.collision_dropped[0]);
