@@ -4,6 +4,7 @@
 
 #include "affordbench/core/error.h"
 #include "affordbench/core/random.h"
+#include "evaluator.h"
 #include "network.h"
 
 namespace affordbench::engine {
@@ -415,10 +416,10 @@ Detection Model::Detect(const std::vector<Eigen::Vector3f>& points_O,
                          options.sampler, options.steps, w, seeds);
   } else {
     for (int64_t j = 0; j < m; ++j) {
-      g[j] = draws == 0 ? torch::empty({0, 7})
-                        : SamplePoses(*impl_, feats.global_feature[0], emb[1 + j], draws,
-                                      options.sampler, options.steps, w,
-                                      DeriveSeed(options.seed, {HashString(texts[j])}));
+      g[j] = draws == 0
+                 ? torch::empty({0, 7})
+                 : SamplePoses(*impl_, feats.global_feature[0], emb[1 + j], draws, options.sampler,
+                               options.steps, w, DeriveSeed(options.seed, {HashString(texts[j])}));
     }
   }
   out.timing.sampling = MsSince(t0);
@@ -429,10 +430,12 @@ Detection Model::Detect(const std::vector<Eigen::Vector3f>& points_O,
       out.poses.push_back(DenormalisePoses(gj, centroid, impl_->config.length_scale));
     }
   } else {
-    const torch::Tensor fp = impl_->network->evaluator->ProjectFeatures(feats.point_features);
+    // All texts at once: the fused evaluator's per-cloud work is shared (evaluator.h).
+    std::vector<SelectedPoses> all_selected =
+        SelectWithEvaluatorFused(*impl_, xyz, feats.point_features, emb.slice(0, 1, 1 + m), g,
+                                 centroid, points_O, options.num_poses, options);
     for (int64_t j = 0; j < m; ++j) {
-      SelectedPoses selected = SelectWithEvaluator(*impl_, xyz, fp, emb[1 + j], g[j], centroid,
-                                                   points_O, options.num_poses, options);
+      SelectedPoses& selected = all_selected[j];
       out.poses.push_back(std::move(selected.poses));
       out.pose_scores.push_back(std::move(selected.scores));
       out.pose_collides.push_back(std::move(selected.collides));
