@@ -1,6 +1,7 @@
 // Specs of the public engine API: text encoder, checkpoints, training and evaluation.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -301,6 +302,47 @@ TEST_F(EngineCheckpoint, HostileHeadersAreRefusedBeforeTheyAreUsed) {
   EXPECT_NE(
       with_header(first_shape, first_shape + "4294967296,4294967296,4294967296,").find("bad shape"),
       std::string::npos);
+}
+
+// Both shipped checkpoints (assets/models/README.md) load, carry a grasp evaluator and give
+// finite, unit-quaternion poses on a box, with the evaluator selection, for a seen and an unseen
+// phrasing.
+TEST(ShippedCheckpoints, LoadWithAnEvaluatorAndDetectOnABox) {
+  const DatasetSample box = testing::MakeBoxSample(0, 2048, 5);
+  for (const char* name : {"3dapnet-default.abck", "3dapnet-scans.abck"}) {
+    SCOPED_TRACE(name);
+    const auto model = Model::Load(std::string(AFFORDBENCH_SOURCE_DIR) + "/assets/models/" + name);
+    ASSERT_TRUE(model->has_evaluator());
+    DetectOptions options;
+    options.num_poses = 4;
+    options.sampler = Sampler::kFast;
+    options.select = Selection::kEvaluator;
+    options.oversample = 2;
+    const Detection d = model->Detect(box.cloud.points, {"grasp", "hold the handle"}, options);
+    ASSERT_EQ(d.poses.size(), 2u);
+    for (size_t t = 0; t < d.poses.size(); ++t) {
+      ASSERT_EQ(d.poses[t].size(), 4u);
+      ASSERT_EQ(d.pose_scores[t].size(), 4u);
+      EXPECT_EQ(d.candidates[t], 8);
+      for (size_t k = 0; k < d.poses[t].size(); ++k) {
+        const Pose7& g = d.poses[t][k];
+        double norm2 = 0;
+        for (int i = 0; i < 7; ++i) EXPECT_TRUE(std::isfinite(g[i]));
+        for (int i = 0; i < 4; ++i) norm2 += g[i] * g[i];
+        EXPECT_NEAR(norm2, 1.0, 1e-6);
+        // The selection returns the best first, scores in [0, 1].
+        EXPECT_GE(d.pose_scores[t][k], 0.0f);
+        EXPECT_LE(d.pose_scores[t][k], 1.0f);
+        if (k > 0 && d.pose_collides[t][k] == d.pose_collides[t][k - 1]) {
+          EXPECT_LE(d.pose_scores[t][k], d.pose_scores[t][k - 1]);
+        }
+      }
+      // Within 30 cm of the box: the poses are about the object, not anywhere.
+      for (const Pose7& g : d.poses[t]) {
+        EXPECT_LT(std::hypot(g[4], g[5], g[6] - 0.1), 0.3);
+      }
+    }
+  }
 }
 
 }  // namespace
