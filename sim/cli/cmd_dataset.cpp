@@ -48,8 +48,13 @@ void PrintStatsText(const DatasetStats& s, const std::string& dir) {
   for (const auto& [kind, n] : s.origin_objects) {
     std::printf(" %s %d", kind.empty() ? "unrecorded" : kind.c_str(), n);
   }
-  std::printf("\n\n  %-12s %7s %10s %7s %9s %8s %7s  %s\n", "category", "objects", "candidates",
-              "trials", "successes", "success%", "poses", "poses per affordance");
+  if (!s.shape_objects.empty()) {
+    std::printf("\n  procedural shape families:");
+    for (const auto& [family, n] : s.shape_objects) std::printf(" %s %d", family.c_str(), n);
+  }
+  std::printf("\n\n  %-12s %7s %10s %7s %9s %8s %7s %11s  %s\n", "category", "objects",
+              "candidates", "trials", "successes", "success%", "poses", "size cm",
+              "poses per affordance");
   for (const auto& [category, c] : s.by_category) {
     std::string per;
     for (const auto& [text, n] : c.poses_by_affordance) {
@@ -58,11 +63,15 @@ void PrintStatsText(const DatasetStats& s, const std::string& dir) {
                     c.objects ? static_cast<double>(n) / c.objects : 0.0);
       per += buf;
     }
-    std::printf("  %-12s %7d %10ld %7ld %9ld %7.1f%% %7ld  %s\n", category.c_str(), c.objects,
+    char size[32];
+    std::snprintf(size, sizeof(size), "%.1f-%.1f", 100.0 * c.extent_min_m, 100.0 * c.extent_max_m);
+    std::printf("  %-12s %7d %10ld %7ld %9ld %7.1f%% %7ld %11s  %s\n", category.c_str(), c.objects,
                 c.candidates, c.trials, c.successes,
-                c.trials ? 100.0 * c.successes / c.trials : 0.0, c.poses, per.c_str());
+                c.trials ? 100.0 * c.successes / c.trials : 0.0, c.poses, size, per.c_str());
   }
-  std::printf("\n  (success%% = successes / trials; poses per affordance = mean per object)\n");
+  std::printf(
+      "\n  (success%% = successes / trials; size = smallest-largest longest side of the clouds' "
+      "bounds; poses per affordance = mean per object)\n");
 }
 
 nlohmann::json StatsJson(const DatasetStats& s) {
@@ -77,6 +86,7 @@ nlohmann::json StatsJson(const DatasetStats& s) {
   nlohmann::json origins = nlohmann::json::object();
   for (const auto& [kind, n] : s.origin_objects) origins[kind.empty() ? "unrecorded" : kind] = n;
   j["origins"] = std::move(origins);
+  j["shape_families"] = s.shape_objects;
   j["rotated_copies"] = s.rotated_copies;
   j["partial_views"] = s.partial_views;
   nlohmann::json categories = nlohmann::json::object();
@@ -89,7 +99,11 @@ nlohmann::json StatsJson(const DatasetStats& s) {
         {"success_rate", c.trials ? static_cast<double>(c.successes) / c.trials : 0.0},
         {"poses", c.poses},
         {"outcomes", c.outcomes},
-        {"poses_by_affordance", c.poses_by_affordance}};
+        {"poses_by_affordance", c.poses_by_affordance},
+        {"extent_m",
+         {{"min", c.extent_min_m},
+          {"max", c.extent_max_m},
+          {"mean", c.sized ? c.extent_sum_m / c.sized : 0.0}}}};
   }
   j["by_category"] = std::move(categories);
   nlohmann::json per = nlohmann::json::object();
@@ -117,6 +131,7 @@ void AddDatasetCommands(CLI::App& app, int& exit_code) {
     DatasetBuildOptions options;
     std::string protocol_file;
     std::string meshes, mesh_scale = "m", mesh_up = "z";
+    std::string shapes = "v1";
     bool no_part_labels = false;
     bool quiet = false;
   };
@@ -176,6 +191,12 @@ void AddDatasetCommands(CLI::App& app, int& exit_code) {
                    "flagged `perturbed`")
       ->check(CLI::Range(0, 100000))
       ->capture_default_str();
+  build
+      ->add_option("--shapes", build_args->shapes,
+                   "Procedural shape family: v1 (the original generator) or v2 (more sub-shapes "
+                   "per category, sizes across 5-30 cm); recorded as each object's "
+                   "origin.generator")
+      ->capture_default_str();
   build->add_flag("--no-part-labels", build_args->no_part_labels,
                   "do not label mesh objects' parts by the geometric rules (grasp only)");
   build
@@ -200,6 +221,7 @@ void AddDatasetCommands(CLI::App& app, int& exit_code) {
       DatasetBuildOptions options = build_args->options;
       options.progress = !build_args->quiet;
       options.part_labels = !build_args->no_part_labels;
+      options.shapes = ParseShapeFamily(build_args->shapes, "--shapes", "");
       if (!build_args->protocol_file.empty()) {
         options.protocol = LoadProtocolFile(build_args->protocol_file);
       }

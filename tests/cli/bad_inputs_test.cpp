@@ -631,6 +631,12 @@ std::vector<Case> Catalogue() {
                     "\nobjects:\n  - generated: {category: mug, count: many}\nqueries: [grasp]\n");
     return Run(s, c.OutWithStore(), s, "count");
   });
+  add("run_BadGeneratedShapes", [](CaseDir& c) {
+    const std::string s = c.Write(
+        "s.yaml", "name: other\nmodel: " + c.world.model +
+                      "\nobjects:\n  - generated: {category: mug, shapes: v3}\nqueries: [grasp]\n");
+    return Run(s, c.OutWithStore(), s, "objects[0].generated.shapes: expected v1 or v2, got 'v3'");
+  });
   add("run_MissingModelFile", [](CaseDir& c) {
     const std::string s = c.Scenario("s.yaml", "", c.Path("nope.abck"));
     return Run(s, c.OutWithStore(), s, "nope.abck");

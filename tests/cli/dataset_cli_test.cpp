@@ -47,6 +47,9 @@ TEST_F(DatasetCli, BadArgumentsExitTwo) {
   EXPECT_EQ(Run("dataset build --out " + Path("d") + " --protocol " + Path("none.yaml")).exit_code,
             2);
   EXPECT_EQ(Run("dataset build --out " + Path("d") + " --bogus").exit_code, 2);
+  const Result shapes = Run("dataset build --out " + Path("d") + " --objects 1 --shapes v3");
+  EXPECT_EQ(shapes.exit_code, 2);
+  EXPECT_THAT(shapes.err, HasSubstr("--shapes: expected v1 or v2, got 'v3'"));
   EXPECT_EQ(Run("dataset stats").exit_code, 2);
   EXPECT_FALSE(fs::exists(Path("d") + "/manifest.json"));
 }

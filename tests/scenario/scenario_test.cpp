@@ -94,6 +94,7 @@ TEST(Scenario, MinimalScenarioGetsDocumentedDefaults) {
   ASSERT_EQ(s.objects.size(), 1u);
   EXPECT_EQ(s.objects[0].generated.category, "mug");
   EXPECT_EQ(s.objects[0].generated.count, 2);
+  EXPECT_EQ(s.objects[0].generated.shapes, "v1");
   ASSERT_EQ(s.queries.size(), 1u);
   EXPECT_EQ(s.queries[0].ground_truth, "grasp");
   EXPECT_EQ(s.protocol.name, "shake-v2");
@@ -148,6 +149,24 @@ TEST(Scenario, MeshUnitsUpAxisMassAndStrict) {
   const std::string up = ErrorOf(mesh(", up: w"));
   EXPECT_NE(up.find("objects[0].mesh.up"), std::string::npos) << up;
   EXPECT_NE(ErrorOf(mesh(", mass_kg: -1")).find("mass_kg"), std::string::npos);
+}
+
+TEST(Scenario, GeneratedShapesIsV1OrV2AndABadValueNamesTheKey) {
+  const Scenario s = ParseScenario(
+      "objects:\n  - generated: {category: mug, seed: 3}\n"
+      "  - generated: {category: bowl, count: 2, seed: 3, shapes: v2}\nqueries: [grasp]\n",
+      "s.yaml", AFFORDBENCH_SOURCE_DIR);
+  ASSERT_EQ(s.objects.size(), 2u);
+  EXPECT_EQ(s.objects[0].generated.shapes, "v1");
+  EXPECT_EQ(s.objects[1].generated.shapes, "v2");
+  EXPECT_EQ(s.objects[1].generated.count, 2);
+  for (const std::string bad : {"v3", "V2", "[v2]"}) {
+    const std::string e = ErrorOf("objects:\n  - generated: {category: mug, shapes: " + bad +
+                                  "}\nqueries: [grasp]\n");
+    EXPECT_NE(e.find("s.yaml:2"), std::string::npos) << e;
+    EXPECT_NE(e.find("objects[0].generated.shapes"), std::string::npos) << e;
+    EXPECT_NE(e.find("expected v1 or v2"), std::string::npos) << e;
+  }
 }
 
 TEST(Scenario, UnknownKeyIsNamedWithLineAndPath) {

@@ -102,7 +102,10 @@ std::vector<ObjectJob> PlanObjectJobs(const Scenario& scenario) {
       const GeneratedObjectsSpec& g = spec.generated;
       for (int i = 0; i < g.count; ++i) {
         char id[160];
-        std::snprintf(id, sizeof(id), "%s_s%llu_%02d", g.category.c_str(),
+        // v2 instances carry the family in their id, so that a v1 and a v2 block of one
+        // category and seed do not collide (v1 ids are as before shape families).
+        std::snprintf(id, sizeof(id), "%s%s_s%llu_%02d", g.category.c_str(),
+                      g.shapes == "v1" ? "" : ("_" + g.shapes).c_str(),
                       static_cast<unsigned long long>(g.seed), i);
         if (!ids.insert(id).second) {
           throw InputError(spec.where, "generated",
@@ -152,8 +155,12 @@ std::vector<RunObject> MaterializeObjects(const Scenario& scenario, int threads,
     object.where = spec.where + " (" + job.id + ")";
     if (spec.kind == ObjectSpec::Kind::kGenerated) {
       object.category = spec.generated.category;
-      object.source = "generated " + spec.generated.category;
-      object.procedural = GenerateProceduralObject(spec.generated.category, job.seed, job.id);
+      const ShapeFamily shapes =
+          ParseShapeFamily(spec.generated.shapes, spec.where, "generated.shapes");
+      object.source = "generated " + spec.generated.category +
+                      (shapes == ShapeFamily::kV1 ? "" : std::string(" (shapes v2)"));
+      object.procedural =
+          GenerateProceduralObject(spec.generated.category, job.seed, job.id, shapes);
       const auto start = std::chrono::steady_clock::now();
       object.asset =
           ObjectFromParts(job.id, object.procedural->AllPieces(), kProceduralDensity_kg_m3, false);

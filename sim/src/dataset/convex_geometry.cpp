@@ -79,6 +79,18 @@ TriangleMesh ExtrudedPolygon(const std::vector<Eigen::Vector2d>& polygon, double
   return mesh;
 }
 
+TriangleMesh TaperedPolygon(const std::vector<Eigen::Vector2d>& polygon, double s0, double s1,
+                            double z0, double z1, const Eigen::Isometry3d& X) {
+  std::vector<Eigen::Vector3d> bottom, top;
+  for (const auto& p : polygon) {
+    bottom.emplace_back(s0 * p.x(), s0 * p.y(), z0);
+    top.emplace_back(s1 * p.x(), s1 * p.y(), z1);
+  }
+  TriangleMesh mesh = Loft(bottom, top);
+  Transform(mesh, X);
+  return mesh;
+}
+
 TriangleMesh Box(const Eigen::Vector3d& h, const Eigen::Isometry3d& X) {
   return ExtrudedPolygon({{-h.x(), -h.y()}, {h.x(), -h.y()}, {h.x(), h.y()}, {-h.x(), h.y()}},
                          -h.z(), h.z(), X);

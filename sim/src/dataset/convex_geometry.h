@@ -20,6 +20,11 @@ TriangleMesh Frustum(double r0, double r1, double z0, double z1, int segments,
 // Convex polygon (local x, y; either winding) extruded along local z from z0 to z1.
 TriangleMesh ExtrudedPolygon(const std::vector<Eigen::Vector2d>& polygon, double z0, double z1,
                              const Eigen::Isometry3d& X = Eigen::Isometry3d::Identity());
+// Convex polygon (local x, y; either winding) scaled by s0 at z0 and by s1 at z1 about the local
+// origin (a homothetic loft, so the piece stays convex), placed by X.
+TriangleMesh TaperedPolygon(const std::vector<Eigen::Vector2d>& polygon, double s0, double s1,
+                            double z0, double z1,
+                            const Eigen::Isometry3d& X = Eigen::Isometry3d::Identity());
 // Axis-aligned box (half extents) placed by X.
 TriangleMesh Box(const Eigen::Vector3d& half_extents,
                  const Eigen::Isometry3d& X = Eigen::Isometry3d::Identity());

@@ -252,7 +252,7 @@ std::vector<PlannedObject> PlanDataset(const DatasetBuildOptions& options) {
     SetObjectFiles(p.entry);
     p.seed = DeriveSeed(options.seed, {static_cast<uint64_t>(i)});
     p.entry.origin.kind = "procedural";
-    p.entry.origin.generator = "procedural/" + p.entry.category;
+    p.entry.origin.generator = ProceduralGeneratorName(p.entry.category, options.shapes);
     p.entry.origin.seed = DeriveSeed(p.seed, {1});  // BuildDatasetObject's generator seed
     if (heldout.count(p.entry.category)) {
       p.entry.split = "heldout_category";
@@ -438,7 +438,7 @@ ObjectBuildResult BuildDatasetObject(const PlannedObject& planned, const Gripper
   ObjectBuildResult result;
   result.entry = planned.entry;
   const ProceduralObject object = GenerateProceduralObject(
-      planned.entry.category, DeriveSeed(planned.seed, {1}), planned.entry.id);
+      planned.entry.category, DeriveSeed(planned.seed, {1}), planned.entry.id, options.shapes);
   const ObjectSolid solid(object);
   const SurfaceSamples dense = SampleSurface(solid, static_cast<size_t>(options.dense_samples),
                                              DeriveSeed(planned.seed, {2}));
@@ -628,7 +628,7 @@ BuiltObjectFiles BuildAndWriteObject(const PlannedObject& planned, const ObjectA
       mesh_O = asset->mesh;
     } else {  // the surface BuildDatasetObject generated (same category, seed, id)
       const ProceduralObject object = GenerateProceduralObject(
-          planned.entry.category, DeriveSeed(planned.seed, {1}), planned.entry.id);
+          planned.entry.category, DeriveSeed(planned.seed, {1}), planned.entry.id, options.shapes);
       for (const TriangleMesh& piece : object.AllPieces()) {
         const int base = static_cast<int>(mesh_O.vertices.size());
         mesh_O.vertices.insert(mesh_O.vertices.end(), piece.vertices.begin(), piece.vertices.end());
@@ -854,9 +854,22 @@ DatasetStats ComputeDatasetStats(const DatasetManifest& manifest) {
   for (const auto& entry : manifest.objects) {
     ++stats.split_objects[entry.split];
     ++stats.origin_objects[entry.origin.kind];
+    const bool copy = !entry.origin.rotated_from.empty() || !entry.origin.view_of.empty();
+    if (entry.origin.kind == "procedural" && !copy) {
+      ++stats.shape_objects[ShapeFamilyName(ShapeFamilyOfGenerator(entry.origin.generator))];
+    }
     CategoryStats& c = stats.by_category[entry.category];
     ++c.objects;
     const LabelledCloud cloud = ReadCloudPly(manifest.dir + "/" + entry.cloud_file);
+    if (!copy && cloud.size() > 0) {
+      Eigen::AlignedBox3f bounds;
+      for (const Eigen::Vector3f& p : cloud.points) bounds.extend(p);
+      const double extent = bounds.sizes().maxCoeff();
+      c.extent_min_m = c.sized ? std::min(c.extent_min_m, extent) : extent;
+      c.extent_max_m = c.sized ? std::max(c.extent_max_m, extent) : extent;
+      c.extent_sum_m += extent;
+      ++c.sized;
+    }
     if (static_cast<int>(cloud.size()) != manifest.points_per_cloud) {
       throw InputError(manifest.dir + "/" + entry.cloud_file, "element vertex",
                        "has " + std::to_string(cloud.size()) + " points; the manifest says " +

@@ -12,6 +12,7 @@
 #include "affordbench/core/error.h"
 #include "affordbench/core/random.h"
 #include "convex_geometry.h"
+#include "procedural_v2.h"
 
 namespace affordbench {
 
@@ -414,15 +415,36 @@ std::vector<AffordanceSpec> CategoryAffordances(const std::string& category) {
   return FindCategory(category).affordances;
 }
 
+const char* ShapeFamilyName(ShapeFamily shapes) { return shapes == ShapeFamily::kV2 ? "v2" : "v1"; }
+
+ShapeFamily ParseShapeFamily(const std::string& text, const std::string& where,
+                             const std::string& key) {
+  if (text == "v1") return ShapeFamily::kV1;
+  if (text == "v2") return ShapeFamily::kV2;
+  throw InputError(where, key, "expected v1 or v2, got '" + text + "'");
+}
+
+std::string ProceduralGeneratorName(const std::string& category, ShapeFamily shapes) {
+  return (shapes == ShapeFamily::kV2 ? "procedural-v2/" : "procedural/") + category;
+}
+
+ShapeFamily ShapeFamilyOfGenerator(const std::string& generator) {
+  return generator.rfind("procedural-v2/", 0) == 0 ? ShapeFamily::kV2 : ShapeFamily::kV1;
+}
+
 ProceduralObject GenerateProceduralObject(const std::string& category, uint64_t seed,
-                                          const std::string& id) {
+                                          const std::string& id, ShapeFamily shapes) {
   const Category& spec = FindCategory(category);
   ProceduralObject object;
   object.id = id;
   object.category = category;
   object.seed = seed;
   Rng rng(seed);
-  spec.make(object, rng);
+  if (shapes == ShapeFamily::kV2) {
+    dataset_internal::MakeProceduralV2(category, object, rng);
+  } else {
+    spec.make(object, rng);
+  }
   object.affordances = spec.affordances;
   // Canonical frame: centred on the bounding box (z up is how the generators build).
   Eigen::AlignedBox3d bounds;

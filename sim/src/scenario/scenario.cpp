@@ -257,6 +257,14 @@ class Parser {
         spec.generated.count = static_cast<int>(g.Integer("count", 1, 1, 100000));
         spec.generated.seed =
             static_cast<uint64_t>(g.Integer("seed", 0, 0, std::numeric_limits<int64_t>::max()));
+        // Taken whether given or not, so that an unknown key's message lists it.
+        if (const YAML::Node shapes = g.Take("shapes")) {
+          if (!shapes.IsScalar() || (shapes.Scalar() != "v1" && shapes.Scalar() != "v2")) {
+            g.Fail(shapes, path + ".generated.shapes",
+                   "expected v1 or v2, got " + StrictMap::Describe(shapes));
+          }
+          spec.generated.shapes = shapes.Scalar();
+        }
         g.Finish();
       } else {
         spec.kind = ObjectSpec::Kind::kMesh;

@@ -66,7 +66,10 @@ LabelledCloud MeshObjectCloud(const std::string& id, const std::string& category
 
 struct DatasetBuildOptions {
   std::string out_dir;
-  int objects = 330;              // procedural objects (0 with meshes: meshes only)
+  int objects = 330;  // procedural objects (0 with meshes: meshes only)
+  // --shapes: the procedural generator's shape family (procedural.h; README, "Shape families"),
+  // recorded as each object's origin.generator ("procedural/<c>" for v1, "procedural-v2/<c>").
+  ShapeFamily shapes = kDefaultShapeFamily;
   std::vector<MeshInput> meshes;  // --meshes: built beside the procedural objects, split train
   bool strict_meshes = false;     // a mesh's plausibility warning is an error
   bool part_labels = true;        // label mesh objects' parts by the geometric rules
@@ -204,11 +207,16 @@ struct CategoryStats {
   long poses = 0;
   std::map<std::string, long> outcomes;             // outcome -> count (incl. precheck_collision)
   std::map<std::string, long> poses_by_affordance;  // text -> poses summed over objects
+  // The longest side of each object's cloud bounds (rotated and partial-view copies not
+  // counted), metres: smallest, largest and sum over `sized` objects.
+  int sized = 0;
+  double extent_min_m = 0.0, extent_max_m = 0.0, extent_sum_m = 0.0;
 };
 
 struct DatasetStats {
   int objects = 0;
   std::map<std::string, int> origin_objects;  // origin kind ("" for version 1/2) -> objects
+  std::map<std::string, int> shape_objects;   // procedural objects per shape family ("v1", "v2")
   int rotated_copies = 0;  // objects that are rotated copies (their candidates not counted)
   int partial_views = 0;   // objects that are partial-view copies (neither counted)
   int categories = 0;

@@ -18,6 +18,7 @@ struct GeneratedObjectsSpec {
   std::string category;
   int count = 1;
   uint64_t seed = 0;
+  std::string shapes = "v1";  // the generator's shape family (procedural.h): "v1" or "v2"
 };
 
 /// A user mesh. O is the mesh's own frame after `scale`. `labels` optionally names a labelled
