@@ -12,6 +12,8 @@
 #include <numeric>
 #include <thread>
 
+#include "fused_from_torch.h"
+
 namespace affordbench::engine {
 namespace net {
 
@@ -211,20 +213,6 @@ torch::Tensor Refine(ModelImpl& model, const torch::Tensor& xyz, const torch::Te
 // --- the fused evaluator -----------------------------------------------------------------
 
 namespace {
-
-std::vector<float> Floats(const torch::Tensor& t) {
-  const torch::Tensor c = t.to(torch::kFloat).contiguous();
-  return std::vector<float>(c.data_ptr<float>(), c.data_ptr<float>() + c.numel());
-}
-
-fused::Linear FromTorch(const torch::Tensor& w, const torch::Tensor& b) {
-  fused::Linear l;
-  l.out = static_cast<int>(w.size(0));
-  l.in = static_cast<int>(w.size(1));
-  l.w = Floats(w);
-  if (b.defined()) l.b = Floats(b);
-  return l;
-}
 
 // Linear then eval-mode BatchNorm as one Linear: W' = a W, b' = a (b - mean) + beta.
 std::pair<torch::Tensor, torch::Tensor> Folded(const torch::nn::Linear& linear,

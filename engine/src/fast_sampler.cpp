@@ -10,24 +10,11 @@
 
 #include "affordbench/core/error.h"
 #include "fused_denoiser.h"
+#include "fused_from_torch.h"
 #include "network.h"
 
 namespace affordbench::engine {
 namespace {
-
-std::vector<float> Floats(const torch::Tensor& t) {
-  const torch::Tensor c = t.to(torch::kFloat).contiguous();
-  return std::vector<float>(c.data_ptr<float>(), c.data_ptr<float>() + c.numel());
-}
-
-fused::Linear FromTorch(const torch::Tensor& w, const torch::Tensor& b) {
-  fused::Linear l;
-  l.out = static_cast<int>(w.size(0));
-  l.in = static_cast<int>(w.size(1));
-  l.w = Floats(w);
-  if (b.defined()) l.b = Floats(b);
-  return l;
-}
 
 const net::Mlp2& InfluenceNet(const net::DenoiserImpl& d, int j) {
   return j % 2 == 0 ? d.cloud_influence[j / 2] : d.text_influence[j / 2];
