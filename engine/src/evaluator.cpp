@@ -13,6 +13,7 @@
 #include <thread>
 
 #include "fused_from_torch.h"
+#include "fused_threads.h"
 
 namespace affordbench::engine {
 namespace net {
@@ -252,27 +253,6 @@ fused::EvaluatorWeights ExtractWeights(net::GraspEvaluatorImpl& e) {
   }
   w.out = FromTorch(e.out->weight, e.out->bias);
   return w;
-}
-
-// Runs task(i) for i in [0, tasks) on up to torch::get_num_threads() plain threads (as the fused
-// sampler: blocking threads, not OpenMP's spinning workers).
-template <typename Task>
-void ParallelTasks(int64_t tasks, Task&& task) {
-  std::atomic<int64_t> next{0};
-  std::atomic<bool> failed{false};
-  auto work = [&] {
-    try {
-      for (int64_t i = next++; i < tasks && !failed; i = next++) task(i);
-    } catch (...) {  // only std::bad_alloc can come out of the kernels
-      failed = true;
-    }
-  };
-  const int64_t threads = std::max<int64_t>(1, std::min<int64_t>(at::get_num_threads(), tasks));
-  std::vector<std::thread> helpers;
-  for (int64_t i = 1; i < threads; ++i) helpers.emplace_back(work);
-  work();
-  for (std::thread& t : helpers) t.join();
-  if (failed) throw std::bad_alloc();
 }
 
 // Candidates of one text per neighbour task.

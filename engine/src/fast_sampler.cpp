@@ -11,6 +11,7 @@
 #include "affordbench/core/error.h"
 #include "fused_denoiser.h"
 #include "fused_from_torch.h"
+#include "fused_threads.h"
 #include "network.h"
 
 namespace affordbench::engine {
@@ -153,25 +154,11 @@ std::vector<torch::Tensor> SamplePosesFused(const ModelImpl& model, const torch:
   // spinning workers made 2 threads slower than 1 (engine/README.md, "Performance").
   const int64_t chunks = (n + fused::kChunkRows - 1) / fused::kChunkRows;
   const int64_t tasks = m * chunks;
-  std::atomic<int64_t> next{0};
-  std::atomic<bool> failed{false};
-  auto work = [&] {
-    try {
-      for (int64_t task = next++; task < tasks && !failed; task = next++) {
-        const int64_t j = task / chunks, first = (task % chunks) * fused::kChunkRows;
-        const int rows = static_cast<int>(std::min<int64_t>(fused::kChunkRows, n - first));
-        fused::SampleChunk(weights, cond[j], solver, out[j].data_ptr<float>() + first * 7, rows);
-      }
-    } catch (...) {  // only std::bad_alloc can come out of the kernels
-      failed = true;
-    }
-  };
-  const int64_t threads = std::max<int64_t>(1, std::min<int64_t>(at::get_num_threads(), tasks));
-  std::vector<std::thread> helpers;
-  for (int64_t i = 1; i < threads; ++i) helpers.emplace_back(work);
-  work();
-  for (std::thread& t : helpers) t.join();
-  if (failed) throw std::bad_alloc();
+  ParallelTasks(tasks, [&](int64_t task) {
+    const int64_t j = task / chunks, first = (task % chunks) * fused::kChunkRows;
+    const int rows = static_cast<int>(std::min<int64_t>(fused::kChunkRows, n - first));
+    fused::SampleChunk(weights, cond[j], solver, out[j].data_ptr<float>() + first * 7, rows);
+  });
   return out;
 }
 
