@@ -2,12 +2,14 @@
 // PointNet++ / affordance head / pose sampling, for the fast path (DPM-Solver++ 2M, 10 steps, the
 // fused denoiser), DDIM (50 steps) and DDPM (1000 steps), at 1 and 2 LibTorch threads; the fused
 // denoiser alone under DDIM 50 (sampling only); a run's per-object detection (8 texts x 16
-// poses, 1 thread); and training throughput (pairs/s) of the light configuration. Counters:
-// milliseconds per part, the process's peak RSS so far (MB; the benchmarks run in the order
-// listed, the fast path first) and the 1-minute load average after each benchmark (the machine
-// is shared: compare ratios within one run). "Time" is wall time, "CPU" the process's CPU time
-// (all threads; on a loaded machine wall ~ CPU / the share of the cores it got). Medians of the
-// repetitions:
+// poses, 1 thread; with the evaluator selection, its pool by default or drawn as the raw draws);
+// a dev-scan run's (2 texts x 32 poses; ENGINE_BENCH_CLOUD=FILE.ply detects on that cloud
+// instead of the box, e.g. a scan's from `dataset build --meshes`); and training throughput
+// (pairs/s) of the light configuration. Counters: milliseconds per part, the process's peak RSS so
+// far (MB; the benchmarks run in the order listed, the fast path first) and the 1-minute load
+// average after each benchmark (the machine is shared: compare ratios within one run). "Time" is
+// wall time, "CPU" the process's CPU time (all threads; on a loaded machine wall ~ CPU / the share
+// of the cores it got). Medians of the repetitions:
 //
 //   engine_detect_bench --benchmark_report_aggregates_only=true
 //       --benchmark_filter='Detect|Fused'        (one line; skips the training benchmarks)
@@ -26,6 +28,7 @@
 #include "../engine/src/fused_denoiser.h"
 #include "../engine/src/network.h"
 #include "../tests/engine/engine_fixtures.h"
+#include "affordbench/core/cloud.h"
 #include "affordbench/core/files.h"
 #include "affordbench/engine/engine.h"
 #include "affordbench/sim/gripper.h"
@@ -81,10 +84,18 @@ std::vector<GripperBoxG> OpenGripperBoxes() {
   return boxes;
 }
 
+// ENGINE_BENCH_CLOUD (a .ply, e.g. a dataset object's cloud) or else a 2048-point box.
+std::vector<Eigen::Vector3f> BenchCloud() {
+  const char* path = std::getenv("ENGINE_BENCH_CLOUD");
+  if (path && *path) return ReadCloudPly(path).points;
+  return testing::MakeBoxSample(0, 2048, 1).cloud.points;
+}
+
 // threads: 0 = SetThreads() (ENGINE_BENCH_THREADS or 2). oversample 0: the raw selection, else
-// the evaluator selection with that oversampling (needs a checkpoint with an evaluator).
+// the evaluator selection with that oversampling (needs a checkpoint with an evaluator), its
+// pool drawn as the raw selection's draws (full_pool: same steps and guidance) or by default.
 void Detect(benchmark::State& state, const std::string& which, Sampler sampler, int steps,
-            int texts = 1, int poses = 2000, int oversample = 0) {
+            int texts = 1, int poses = 2000, int oversample = 0, bool full_pool = false) {
   const int threads = static_cast<int>(state.range(0));
   if (threads > 0) {
     torch::set_num_threads(threads);
@@ -92,7 +103,7 @@ void Detect(benchmark::State& state, const std::string& which, Sampler sampler, 
     SetThreads();
   }
   const auto model = BenchModel(which);
-  const auto cloud = testing::MakeBoxSample(0, 2048, 1).cloud.points;
+  const auto cloud = BenchCloud();
   DetectOptions o;
   o.num_poses = poses;
   o.sampler = sampler;
@@ -105,6 +116,10 @@ void Detect(benchmark::State& state, const std::string& which, Sampler sampler, 
     o.select = Selection::kEvaluator;
     o.oversample = oversample;
     o.gripper_boxes_G = OpenGripperBoxes();
+    if (full_pool) {
+      o.pool_steps = steps;
+      o.pool_guidance = -1;
+    }
   }
   DetectTiming sum;
   int64_t n = 0;
@@ -154,6 +169,19 @@ void BM_DetectRunObjectFast10Evaluator4(benchmark::State& s) {
 void BM_DetectRunObjectFast10Evaluator2(benchmark::State& s) {
   Detect(s, "default", Sampler::kFast, 10, 8, 16, 2);
 }
+// The dev-scan scenario's detection of one object: 2 texts x 32 poses (set ENGINE_BENCH_CLOUD
+// to a scan's cloud), raw and x4.
+void BM_DetectScanObjectFast10(benchmark::State& s) {
+  Detect(s, "default", Sampler::kFast, 10, 2, 32);
+}
+void BM_DetectScanObjectFast10Evaluator4(benchmark::State& s) {
+  Detect(s, "default", Sampler::kFast, 10, 2, 32, 4);
+}
+// x4 with the pool drawn as the raw draws (10 steps, guided): the evaluator path before
+// pool_steps / pool_guidance.
+void BM_DetectRunObjectFast10Evaluator4FullPool(benchmark::State& s) {
+  Detect(s, "default", Sampler::kFast, 10, 8, 16, 4, true);
+}
 BENCHMARK(BM_DetectFast10)
     ->Arg(1)
     ->Arg(2)
@@ -193,6 +221,27 @@ BENCHMARK(BM_DetectRunObjectFast10Evaluator4)
     ->Iterations(5)
     ->Repetitions(3);
 BENCHMARK(BM_DetectRunObjectFast10Evaluator2)
+    ->Arg(1)
+    ->Unit(benchmark::kMillisecond)
+    ->MeasureProcessCPUTime()
+    ->UseRealTime()
+    ->Iterations(5)
+    ->Repetitions(3);
+BENCHMARK(BM_DetectScanObjectFast10)
+    ->Arg(1)
+    ->Unit(benchmark::kMillisecond)
+    ->MeasureProcessCPUTime()
+    ->UseRealTime()
+    ->Iterations(5)
+    ->Repetitions(3);
+BENCHMARK(BM_DetectScanObjectFast10Evaluator4)
+    ->Arg(1)
+    ->Unit(benchmark::kMillisecond)
+    ->MeasureProcessCPUTime()
+    ->UseRealTime()
+    ->Iterations(5)
+    ->Repetitions(3);
+BENCHMARK(BM_DetectRunObjectFast10Evaluator4FullPool)
     ->Arg(1)
     ->Unit(benchmark::kMillisecond)
     ->MeasureProcessCPUTime()

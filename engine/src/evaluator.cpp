@@ -269,6 +269,7 @@ FusedEvaluator::FusedEvaluator(ModelImpl& model, const torch::Tensor& xyz,
   const torch::Tensor x = xyz.reshape({-1, 3}).to(torch::kFloat).contiguous();
   cloud_.n = static_cast<int>(x.size(0));
   cloud_.xyz.assign(x.data_ptr<float>(), x.data_ptr<float>() + x.numel());
+  cloud_.grid = fused::BuildPointGrid(cloud_.xyz.data(), cloud_.n);
   cloud_.row.assign(cloud_.n, -1);
   features_ = point_features.reshape({cloud_.n, -1}).to(torch::kFloat).contiguous();
 }
@@ -282,7 +283,7 @@ std::vector<int32_t> FusedEvaluator::Neighbours(const torch::Tensor& g_in) const
   const int64_t M = g.size(0), K = std::min(w_.neighbours, cloud_.n);
   std::vector<int32_t> idx(M * K);
   fused::EvaluatorNeighbours(w_, cloud_.xyz.data(), cloud_.n, g.data_ptr<float>(),
-                             static_cast<int>(M), idx.data());
+                             static_cast<int>(M), idx.data(), &cloud_.grid);
   return idx;
 }
 
@@ -338,7 +339,7 @@ std::vector<std::vector<float>> FusedEvaluator::Scores(const torch::Tensor& text
     const auto [j, first] = chunks[t];
     const int rows = static_cast<int>(std::min(kNeighbourChunk, g[j].size(0) - first));
     fused::EvaluatorNeighbours(w_, cloud_.xyz.data(), cloud_.n, g[j].data_ptr<float>() + first * 7,
-                               rows, idx.data() + (offset[j] + first) * K);
+                               rows, idx.data() + (offset[j] + first) * K, &cloud_.grid);
   });
   EnsureRows(idx);
   // Per text: the head's constant W_t text_proj(t) + b.
@@ -505,17 +506,34 @@ std::vector<SelectedPoses> SelectWithEvaluatorFused(ModelImpl& model, const torc
   if (n == 0) return out;
   std::vector<Candidates> c(m);
   std::vector<torch::Tensor> scored(m);
+  // Finish takes the collision-free candidates first: when at least n are free, a colliding
+  // one is never returned, so only the free ones are scored (the same selection, for less).
+  std::vector<std::vector<int64_t>> scored_rows(m);
   for (int64_t j = 0; j < m; ++j) {
     if (g[j].size(0) == 0) continue;
     c[j] = Prepare(model, g[j], centroid, points_O, options);
-    scored[j] = c[j].g;
+    std::vector<int64_t>& rows = scored_rows[j];
+    for (int64_t i = 0; i < c[j].g.size(0); ++i) {
+      if (!c[j].collides[i]) rows.push_back(i);
+    }
+    if (static_cast<int64_t>(rows.size()) >= n) {
+      scored[j] = c[j].g.index_select(0, torch::tensor(rows, torch::kLong));
+    } else {
+      rows.resize(c[j].g.size(0));
+      std::iota(rows.begin(), rows.end(), 0);
+      scored[j] = c[j].g;
+    }
   }
   FusedEvaluator fused(model, xyz, point_features);
-  const std::vector<std::vector<float>> score = fused.Scores(texts, scored);
+  const std::vector<std::vector<float>> scored_score = fused.Scores(texts, scored);
   for (int64_t j = 0; j < m; ++j) {
     if (g[j].size(0) == 0) continue;
+    std::vector<float> score(c[j].g.size(0), 0.0f);  // 0: a colliding candidate not scored
+    for (size_t r = 0; r < scored_rows[j].size(); ++r) {
+      score[scored_rows[j][r]] = scored_score[j][r];
+    }
     out[j] = Finish(
-        model, c[j], score[j], centroid, points_O, n, options,
+        model, c[j], score, centroid, points_O, n, options,
         [&](const torch::Tensor& best) {
           return Refine(model, xyz, projected(), texts[j], best, options.refine_steps);
         },

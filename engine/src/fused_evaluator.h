@@ -15,6 +15,7 @@
 // chunks are fixed ranges of candidates, so scores do not depend on the thread count.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <vector>
 
@@ -42,11 +43,24 @@ struct EvaluatorWeights {
   int pooled_width() const { return point_rest.empty() ? point_p.out : point_rest.back().out; }
 };
 
+// A uniform grid over a cloud's points (a counting sort by cell), so that a crop's neighbour
+// search visits the cells around its centre instead of every point.
+struct PointGrid {
+  std::array<float, 3> lo{};  // the cloud's lower corner
+  float cell = 1;             // cell edge (normalised units)
+  std::array<int, 3> dims{1, 1, 1};
+  std::vector<int32_t> start;  // [cells + 1]: first entry of each cell in `order`
+  std::vector<int32_t> order;  // [n]: point indices, by cell, ascending within a cell
+};
+// `cells_per_axis` along the cloud's longest side (the others proportionally, at least 1).
+PointGrid BuildPointGrid(const float* xyz, int n, int cells_per_axis = 12);
+
 // One cloud: normalised points and, for the points used by some crop, the per-point part of
 // point layer 0 (W_f fp + b).
 struct EvaluatorCloud {
   int n = 0;
   std::vector<float> xyz;  // [n, 3]
+  PointGrid grid;          // of xyz
   std::vector<int> row;    // [n]: row of `a` for a used point, -1 otherwise
   std::vector<float> a;    // [used, C0]
 };
@@ -56,8 +70,10 @@ struct EvaluatorCloud {
 // p_OG + crop_depth * z_G, in ascending index order. Distances tie to the lower index (the
 // max-pool makes the order within the set irrelevant; only the set at a tie on the K-th
 // distance is a choice). Not dispatched: compiled without FMA (fused_evaluator.cpp).
+// With a grid (of xyz), the cells are visited in rings around the centre's cell until the K-th
+// distance is below the distance to every cell not visited: the same sets as without (tested).
 void EvaluatorNeighbours(const EvaluatorWeights& w, const float* xyz, int n, const float* g,
-                         int rows, int32_t* idx);
+                         int rows, int32_t* idx, const PointGrid* grid = nullptr);
 // a [rows, C0] = W_f (F W_proj^T + b_proj) + b for feature rows F [rows, point_feature_dim].
 void EvaluatorPointRows(const EvaluatorWeights& w, const float* features, int rows, float* a);
 // logits [rows] of candidates g [rows, 7] with neighbours idx [rows, K] (EvaluatorNeighbours) and

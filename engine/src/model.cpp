@@ -366,6 +366,15 @@ Detection Model::Detect(const std::vector<Eigen::Vector3f>& points_O,
     }
     if (options.oversample < 1) throw InputError("", "--oversample", "expected >= 1");
     if (options.refine_steps < 0) throw InputError("", "--refine-steps", "expected >= 0");
+    if (options.pool_steps < 0 || options.pool_steps > impl_->config.diffusion_steps) {
+      throw InputError("", "--pool-steps",
+                       "expected 1.." + std::to_string(impl_->config.diffusion_steps) +
+                           " sampling steps (0: 60 % of --steps), got " +
+                           std::to_string(options.pool_steps));
+    }
+    if (!std::isfinite(options.pool_guidance)) {
+      throw InputError("", "--pool-guidance", "expected a finite number (< 0: --guidance)");
+    }
   }
   Detection out;
   out.texts = texts;
@@ -403,9 +412,13 @@ Detection Model::Detect(const std::vector<Eigen::Vector3f>& points_O,
   out.timing.affordance = MsSince(t0);
 
   t0 = Clock::now();
-  const double w = options.guidance < 0 ? impl_->config.guidance : options.guidance;
   const bool evaluate = options.select == Selection::kEvaluator;
-  // The evaluator selection draws oversample x as many; the raw selection returns the draws.
+  const double raw_w = options.guidance < 0 ? impl_->config.guidance : options.guidance;
+  // The evaluator selection draws oversample x as many, with its own steps and guidance; the raw
+  // selection returns the draws.
+  const double w = evaluate && options.pool_guidance >= 0 ? options.pool_guidance : raw_w;
+  const int steps = evaluate ? PoolSamplerSteps(options.sampler, options.steps, options.pool_steps)
+                             : options.steps;
   const int draws = evaluate ? options.num_poses * options.oversample : options.num_poses;
   std::vector<torch::Tensor> g(m);  // normalised draws per text
   if (options.sampler == Sampler::kFast && draws > 0) {
@@ -413,13 +426,13 @@ Detection Model::Detect(const std::vector<Eigen::Vector3f>& points_O,
     for (const std::string& text : texts)
       seeds.push_back(DeriveSeed(options.seed, {HashString(text)}));
     g = SamplePosesFused(*impl_, feats.global_feature[0], emb.slice(0, 1, 1 + m), draws,
-                         options.sampler, options.steps, w, seeds);
+                         options.sampler, steps, w, seeds);
   } else {
     for (int64_t j = 0; j < m; ++j) {
       g[j] = draws == 0
                  ? torch::empty({0, 7})
                  : SamplePoses(*impl_, feats.global_feature[0], emb[1 + j], draws, options.sampler,
-                               options.steps, w, DeriveSeed(options.seed, {HashString(texts[j])}));
+                               steps, w, DeriveSeed(options.seed, {HashString(texts[j])}));
     }
   }
   out.timing.sampling = MsSince(t0);

@@ -80,6 +80,12 @@ const char* SamplerName(Sampler sampler) {
 
 int DefaultSamplerSteps(Sampler sampler) { return sampler == Sampler::kFast ? 10 : 50; }
 
+int PoolSamplerSteps(Sampler sampler, int steps, int pool_steps) {
+  if (pool_steps > 0) return pool_steps;
+  const int s = steps > 0 ? steps : DefaultSamplerSteps(sampler);
+  return (3 * s + 4) / 5;  // 60 %, rounded up
+}
+
 Selection ParseSelection(const std::string& name) {
   if (name == "raw") return Selection::kRaw;
   if (name == "evaluator") return Selection::kEvaluator;

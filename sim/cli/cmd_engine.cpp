@@ -1,5 +1,6 @@
 // `affordbench train | detect | evaluate`: the 3DAPNet engine on the command line.
 #include <CLI/CLI.hpp>
+#include <cmath>
 #include <cstdio>
 #include <nlohmann/json.hpp>
 #include <optional>
@@ -199,8 +200,9 @@ void AddTrain(CLI::App& app, int& exit_code) {
     t.evaluator_val_every = o->evaluator_val_every;
     if (t.evaluator_steps < 0 || t.evaluator_objects < 1 || t.evaluator_rows < 1 ||
         t.evaluator_rotations < 1 || t.evaluator_val_every < 1) {
-      throw InputError("", "--evaluator-*",
-                       "expected evaluator steps >= 0 and objects, rows, rotations, val-every >= 1");
+      throw InputError(
+          "", "--evaluator-*",
+          "expected evaluator steps >= 0 and objects, rows, rotations, val-every >= 1");
     }
     if (t.pose_batch < 1 || t.pose_rotations < 1 || t.pose_val_every < 1 || t.pose_steps < 0) {
       throw InputError("", "--pose-*",
@@ -234,9 +236,9 @@ void AddDetect(CLI::App& app, int& exit_code) {
   struct Options {
     std::string model, cloud, out, sampler = "fast", select = "raw";
     std::vector<std::string> texts;
-    int poses = 2000, threads = 2, oversample = 4, refine_steps = 0;
+    int poses = 2000, threads = 2, oversample = 4, refine_steps = 0, pool_steps = 0;
     std::optional<int> steps;
-    double guidance = -1;
+    double guidance = -1, pool_guidance = 0;
     uint64_t seed = 0;
   };
   auto o = std::make_shared<Options>();
@@ -267,6 +269,12 @@ void AddDetect(CLI::App& app, int& exit_code) {
   cmd->add_option("--refine-steps", o->refine_steps,
                   "evaluator: gradient-ascent steps on the evaluator's score (>= 0)")
       ->capture_default_str();
+  cmd->add_option("--pool-steps", o->pool_steps,
+                  "evaluator: steps of the oversampled draws (0: 60 % of --steps, rounded up)")
+      ->capture_default_str();
+  cmd->add_option("--pool-guidance", o->pool_guidance,
+                  "evaluator: guidance w of the oversampled draws (< 0: --guidance)")
+      ->capture_default_str();
   cmd->add_option("--threads", o->threads, "LibTorch intra-op threads")->capture_default_str();
   cmd->add_option("--out", o->out, "output JSON")->required();
   cmd->callback([o, &exit_code] {
@@ -285,6 +293,14 @@ void AddDetect(CLI::App& app, int& exit_code) {
       throw InputError("", "--refine-steps",
                        "expected >= 0 steps, got " + std::to_string(o->refine_steps));
     }
+    if (o->pool_steps < 0) {
+      throw InputError(
+          "", "--pool-steps",
+          "expected >= 0 steps (0: 60 % of --steps), got " + std::to_string(o->pool_steps));
+    }
+    if (!std::isfinite(o->pool_guidance)) {
+      throw InputError("", "--pool-guidance", "expected a finite number (< 0: --guidance)");
+    }
     engine::SetNumThreads(o->threads);
     const std::string model_path = ModelPathOrDefault(o->model);
     const auto model = engine::Model::Load(model_path);
@@ -298,6 +314,8 @@ void AddDetect(CLI::App& app, int& exit_code) {
     d.select = selection;
     d.oversample = o->oversample;
     d.refine_steps = o->refine_steps;
+    d.pool_steps = o->pool_steps;
+    d.pool_guidance = o->pool_guidance;
     if (selection == engine::Selection::kEvaluator) {
       // The open 2F-85's collision boxes, for the engine's cloud-collision filter.
       const auto gripper = GripperModel::Load(GripperModel::DefaultUrdfPath());
@@ -346,6 +364,13 @@ void AddDetect(CLI::App& app, int& exit_code) {
     if (selection == engine::Selection::kEvaluator) {
       j["selection"]["oversample"] = o->oversample;
       j["selection"]["refine_steps"] = o->refine_steps;
+      j["selection"]["pool_steps"] =
+          d.sampler == engine::Sampler::kDdpm
+              ? model->config().diffusion_steps
+              : engine::PoolSamplerSteps(d.sampler, d.steps, d.pool_steps);
+      j["selection"]["pool_guidance"] =
+          d.pool_guidance >= 0 ? d.pool_guidance
+                               : (d.guidance < 0 ? model->config().guidance : d.guidance);
       j["selection"]["collision_boxes"] = d.gripper_boxes_G.size();
     }
     j["pose_format"] = "X_OG as [qx,qy,qz,qw,tx,ty,tz], quaternion scalar-last, qw >= 0, metres";
@@ -462,13 +487,13 @@ void AddEvaluate(CLI::App& app, int& exit_code) {
                           {"mcr", PercentJson(p.mcr)},
                           {"iou_per_affordance", iou_per_affordance}};
       const engine::EvaluatorMetrics& ev = m.evaluator;
-      j["evaluator"] = ev.available ? nlohmann::json{{"rows", ev.rows},
-                                                     {"positives", ev.positives},
-                                                     {"accuracy", 100.0 * ev.accuracy},
-                                                     {"average_precision",
-                                                      100.0 * ev.average_precision},
-                                                     {"base_rate", 100.0 * ev.base_rate}}
-                                    : nlohmann::json(nullptr);
+      j["evaluator"] = ev.available
+                           ? nlohmann::json{{"rows", ev.rows},
+                                            {"positives", ev.positives},
+                                            {"accuracy", 100.0 * ev.accuracy},
+                                            {"average_precision", 100.0 * ev.average_precision},
+                                            {"base_rate", 100.0 * ev.base_rate}}
+                           : nlohmann::json(nullptr);
       std::printf("%s\n", j.dump(2).c_str());
     } else {
       std::printf("split %s (%s phrasings), %d pairs, %d poses each (%s)\n", o->split.c_str(),
@@ -484,10 +509,11 @@ void AddEvaluate(CLI::App& app, int& exit_code) {
       }
       const engine::EvaluatorMetrics& ev = m.evaluator;
       if (ev.available) {
-        std::printf("  grasp evaluator on the split's candidates: AP %.1f %% (random ranking %.1f "
-                    "%%), accuracy %.1f %% at 0.5, %ld rows, %ld positive\n",
-                    100.0 * ev.average_precision, 100.0 * ev.base_rate, 100.0 * ev.accuracy,
-                    ev.rows, ev.positives);
+        std::printf(
+            "  grasp evaluator on the split's candidates: AP %.1f %% (random ranking %.1f "
+            "%%), accuracy %.1f %% at 0.5, %ld rows, %ld positive\n",
+            100.0 * ev.average_precision, 100.0 * ev.base_rate, 100.0 * ev.accuracy, ev.rows,
+            ev.positives);
       } else {
         std::printf("  grasp evaluator: %s\n", model->has_evaluator()
                                                    ? "n/a (the split has no candidates)"

@@ -525,6 +525,12 @@ std::vector<Case> Catalogue() {
     inv.args.insert(inv.args.end(), {"--select", "evaluator", "--oversample", "0"});
     return inv;
   });
+  add("detect_NegativePoolSteps", [](CaseDir& c) {
+    Invocation inv = Detect(c, c.world.model, c.world.cloud, "grasp", c.Path("o.json"),
+                            "--pool-steps", "expected >= 0 steps (0: 60 % of --steps), got -2");
+    inv.args.insert(inv.args.end(), {"--select", "evaluator", "--pool-steps", "-2"});
+    return inv;
+  });
   add("detect_NegativeRefineSteps", [](CaseDir& c) {
     Invocation inv = Detect(c, c.world.model, c.world.cloud, "grasp", c.Path("o.json"),
                             "--refine-steps", "expected >= 0 steps, got -1");

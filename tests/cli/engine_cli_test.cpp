@@ -254,6 +254,8 @@ TEST_F(EngineCli, DetectSelectRawIsTheDefaultAndEvaluatorAddsScoresAndCollisionF
     EXPECT_EQ(j["selection"]["name"], "evaluator");
     EXPECT_EQ(j["selection"]["oversample"], 3);
     EXPECT_EQ(j["selection"]["refine_steps"], 1);
+    EXPECT_EQ(j["selection"]["pool_steps"], 6);  // 60 % of the fast sampler's 10
+    EXPECT_EQ(j["selection"]["pool_guidance"], 0.0);
     EXPECT_GT(j["selection"]["collision_boxes"].get<int>(), 0);
     ASSERT_EQ(j["poses"].size(), 2u);
     for (const json& p : j["poses"]) {
@@ -271,7 +273,8 @@ TEST_F(EngineCli, DetectSelectRawIsTheDefaultAndEvaluatorAddsScoresAndCollisionF
   }
   const Result help = Run({"detect", "--help"});
   EXPECT_EQ(help.exit_code, 0);
-  for (const char* flag : {"--select", "--oversample", "--refine-steps"}) {
+  for (const char* flag :
+       {"--select", "--oversample", "--refine-steps", "--pool-steps", "--pool-guidance"}) {
     EXPECT_THAT(help.out, HasSubstr(flag)) << flag;
   }
 }

@@ -9,6 +9,7 @@
 #include <filesystem>
 #include <map>
 #include <nlohmann/json.hpp>
+#include <random>
 #include <set>
 
 #include "../../engine/src/network.h"
@@ -132,17 +133,66 @@ class EvaluatorSelection : public ::testing::Test {
   DatasetSample sample_;
 };
 
+// The evaluator's candidates are the draws of a raw detection with the same seed and the pool's
+// steps and guidance: by default 60 % of the steps (fast: 6) unguided; pool_guidance < 0 and
+// pool_steps = steps give the raw selection's own draws.
+TEST_F(EvaluatorSelection, DrawsThePoolWithItsOwnStepsAndGuidance) {
+  EXPECT_EQ(PoolSamplerSteps(Sampler::kFast, 0, 0), 6);
+  EXPECT_EQ(PoolSamplerSteps(Sampler::kDdim, 0, 0), 30);
+  EXPECT_EQ(PoolSamplerSteps(Sampler::kFast, 5, 0), 3);
+  EXPECT_EQ(PoolSamplerSteps(Sampler::kFast, 10, 4), 4);
+  // oversample 1 without a filter: the pool is the returned set, in score order.
+  auto pool_as_set = [&](const DetectOptions& evaluator) {
+    DetectOptions d = evaluator;
+    d.oversample = 1;
+    d.gripper_boxes_G.clear();
+    std::vector<Pose7> poses = model_->Detect(sample_.cloud.points, {"grasp"}, d).poses[0];
+    std::sort(poses.begin(), poses.end());
+    return poses;
+  };
+  auto raw_as_set = [&](int steps, double guidance) {
+    DetectOptions d = Options(Selection::kRaw, 8);
+    d.steps = steps;
+    d.guidance = guidance;
+    std::vector<Pose7> poses = model_->Detect(sample_.cloud.points, {"grasp"}, d).poses[0];
+    std::sort(poses.begin(), poses.end());
+    return poses;
+  };
+  // The same poses up to the selection's quaternion renormalisation (last bits).
+  auto same = [](const std::vector<Pose7>& a, const std::vector<Pose7>& b) {
+    if (a.size() != b.size()) return false;
+    for (size_t i = 0; i < a.size(); ++i) {
+      for (int k = 0; k < 7; ++k) {
+        if (std::abs(a[i][k] - b[i][k]) > 1e-5) return false;
+      }
+    }
+    return true;
+  };
+  DetectOptions e = Options(Selection::kEvaluator, 8);
+  const std::vector<Pose7> by_default = pool_as_set(e);
+  EXPECT_TRUE(same(by_default, raw_as_set(6, 0.0)));
+  EXPECT_FALSE(same(by_default, raw_as_set(0, -1)));
+  e.pool_steps = 10;
+  e.pool_guidance = -1;
+  EXPECT_TRUE(same(pool_as_set(e), raw_as_set(0, -1)));
+  e.pool_guidance = 0.7;
+  EXPECT_TRUE(same(pool_as_set(e), raw_as_set(10, 0.7)));
+  EXPECT_FALSE(same(pool_as_set(e), raw_as_set(10, 0.0)));
+}
+
 TEST_F(EvaluatorSelection, ReturnsTheBestCollisionFreeDrawsOfTheOversampledSet) {
   ASSERT_TRUE(model_->has_evaluator());
-  const Detection raw =
-      model_->Detect(sample_.cloud.points, {"grasp"}, Options(Selection::kRaw, 32));
-  const Detection best =
-      model_->Detect(sample_.cloud.points, {"grasp"}, Options(Selection::kEvaluator, 8));
+  const DetectOptions evaluator = Options(Selection::kEvaluator, 8);
+  DetectOptions pool = Options(Selection::kRaw, 32);  // the pool's draws (test above)
+  pool.steps = PoolSamplerSteps(pool.sampler, pool.steps, evaluator.pool_steps);
+  pool.guidance = evaluator.pool_guidance;
+  const Detection raw = model_->Detect(sample_.cloud.points, {"grasp"}, pool);
+  const Detection best = model_->Detect(sample_.cloud.points, {"grasp"}, evaluator);
   ASSERT_EQ(best.poses[0].size(), 8u);
   ASSERT_EQ(best.pose_scores[0].size(), 8u);
   ASSERT_EQ(best.candidates, std::vector<int>{32});
   EXPECT_TRUE(raw.pose_scores.empty());
-  // The 32 candidates are the raw selection's 32 draws (same seed): every returned pose is one.
+  // The 32 candidates are the pool's 32 draws (same seed): every returned pose is one.
   for (const Pose7& pose : best.poses[0]) {
     bool found = false;
     for (const Pose7& draw : raw.poses[0]) {
@@ -196,6 +246,14 @@ TEST_F(EvaluatorSelection, BadSelectionOptionsAreInputErrors) {
   EXPECT_THROW(model_->Detect(sample_.cloud.points, {"grasp"}, d), InputError);
   d.oversample = 2;
   d.refine_steps = -1;
+  EXPECT_THROW(model_->Detect(sample_.cloud.points, {"grasp"}, d), InputError);
+  d.refine_steps = 0;
+  d.pool_steps = -1;
+  EXPECT_THROW(model_->Detect(sample_.cloud.points, {"grasp"}, d), InputError);
+  d.pool_steps = 51;  // T = 50
+  EXPECT_THROW(model_->Detect(sample_.cloud.points, {"grasp"}, d), InputError);
+  d.pool_steps = 0;
+  d.pool_guidance = std::nan("");
   EXPECT_THROW(model_->Detect(sample_.cloud.points, {"grasp"}, d), InputError);
   EXPECT_EQ(ParseSelection("raw"), Selection::kRaw);
   EXPECT_EQ(ParseSelection("evaluator"), Selection::kEvaluator);
@@ -434,6 +492,44 @@ TEST(FusedEvaluator, ACloudWithFewerPointsThanNeighboursUsesThemAll) {
   }
 }
 
+// The grid search returns the scan's neighbour sets, ties included: a cloud on a sphere's cap
+// with every point repeated (equal distances at the K-th place), on a thin sheet (one cell
+// thick) and in one cell; centres inside, on and far outside the cloud.
+TEST(FusedEvaluator, GridNeighboursEqualTheScansIncludingTiesAndFarCentres) {
+  fused::EvaluatorWeights w;
+  w.neighbours = 24;
+  w.crop_depth = 0.3f;
+  std::mt19937 rng(31);
+  std::normal_distribution<float> normal;
+  std::uniform_real_distribution<float> uniform(-1, 1);
+  std::vector<std::vector<float>> clouds(3);
+  for (int i = 0; i < 400; ++i) {  // cap, each point twice
+    float x = normal(rng), y = normal(rng), z = std::abs(normal(rng));
+    const float r = std::sqrt(x * x + y * y + z * z);
+    for (int copy = 0; copy < 2; ++copy) clouds[0].insert(clouds[0].end(), {x / r, y / r, z / r});
+  }
+  for (int i = 0; i < 500; ++i) clouds[1].insert(clouds[1].end(), {uniform(rng), uniform(rng), 0});
+  for (int i = 0; i < 60; ++i) clouds[2].insert(clouds[2].end(), {1e-7f * i, 0, 0});
+  for (const std::vector<float>& xyz : clouds) {
+    const int n = static_cast<int>(xyz.size() / 3), K = std::min(w.neighbours, n);
+    std::vector<float> g;
+    for (int r = 0; r < 300; ++r) {
+      const float spread = r < 100 ? 0.5f : r < 200 ? 2.0f : 40.0f;
+      g.insert(g.end(), {normal(rng), normal(rng), normal(rng), normal(rng), spread * normal(rng),
+                         spread * normal(rng), spread * normal(rng)});
+    }
+    g.insert(g.end(), {0, 0, 0, 1, xyz[0], xyz[1], xyz[2] - w.crop_depth});  // centre on a point
+    const int rows = static_cast<int>(g.size() / 7);
+    std::vector<int32_t> scan(static_cast<size_t>(rows) * K), grid(scan.size());
+    fused::EvaluatorNeighbours(w, xyz.data(), n, g.data(), rows, scan.data());
+    for (int cells : {1, 5, 12, 40}) {
+      const fused::PointGrid point_grid = fused::BuildPointGrid(xyz.data(), n, cells);
+      fused::EvaluatorNeighbours(w, xyz.data(), n, g.data(), rows, grid.data(), &point_grid);
+      EXPECT_EQ(grid, scan) << n << " points, " << cells << " cells";
+    }
+  }
+}
+
 // Detect's fused selection returns the module's selection (same poses, scores within 1e-5).
 TEST_F(EvaluatorSelection, FusedSelectionMatchesTheModulesSelection) {
   torch::NoGradGuard no_grad;
@@ -445,8 +541,9 @@ TEST_F(EvaluatorSelection, FusedSelectionMatchesTheModulesSelection) {
   const net::PointNetOutput feats = impl.network->backbone->forward(xyz, {0});
   const torch::Tensor text = impl.EncodeTexts({"grasp"})[0];
   const torch::Tensor g =
-      SamplePosesFused(impl, feats.global_feature[0], text.view({1, -1}), 32, d.sampler, d.steps,
-                       impl.config.guidance, {DeriveSeed(d.seed, {HashString("grasp")})})[0];
+      SamplePosesFused(impl, feats.global_feature[0], text.view({1, -1}), 32, d.sampler,
+                       PoolSamplerSteps(d.sampler, d.steps, d.pool_steps), d.pool_guidance,
+                       {DeriveSeed(d.seed, {HashString("grasp")})})[0];
   const SelectedPoses module =
       SelectWithEvaluator(impl, xyz, impl.network->evaluator->ProjectFeatures(feats.point_features),
                           text, g, centroid, sample_.cloud.points, 8, d);

@@ -58,6 +58,14 @@ TEST(Scenario, SamplerSelectIsOneNameOrAListWithOversampleAndRefineSteps) {
   const SamplerSpec tuned = parse("{select: evaluator, oversample: 8, refine_steps: 3}");
   EXPECT_EQ(tuned.oversample, 8);
   EXPECT_EQ(tuned.refine_steps, 3);
+  // The evaluator's pool: 60 % of the steps (rounded up) and unguided unless given.
+  EXPECT_EQ(defaults.pool_steps, 6);
+  EXPECT_EQ(defaults.pool_guidance, 0.0);
+  EXPECT_EQ(parse("{name: ddim}").pool_steps, 30);
+  EXPECT_EQ(parse("{name: fast, steps: 20}").pool_steps, 12);
+  const SamplerSpec pool = parse("{select: evaluator, pool_steps: 10, pool_guidance: 0.2}");
+  EXPECT_EQ(pool.pool_steps, 10);
+  EXPECT_EQ(pool.pool_guidance, 0.2);
   const std::string head = "objects: [{generated: {category: mug}}]\nqueries: [grasp]\nsampler: ";
   const std::string unknown = ErrorOf(head + "{select: best}\n");
   EXPECT_NE(unknown.find("s.yaml:3"), std::string::npos) << unknown;
@@ -78,6 +86,11 @@ TEST(Scenario, SamplerSelectIsOneNameOrAListWithOversampleAndRefineSteps) {
             std::string::npos);
   EXPECT_NE(ErrorOf(head + "{refine_steps: -1}\n")
                 .find("sampler.refine_steps: expected an integer in [0, 1000], got -1"),
+            std::string::npos);
+  EXPECT_NE(ErrorOf(head + "{pool_steps: 0}\n")
+                .find("sampler.pool_steps: expected an integer in [1, 1000], got 0"),
+            std::string::npos);
+  EXPECT_NE(ErrorOf(head + "{pool_guidance: -1}\n").find("sampler.pool_guidance"),
             std::string::npos);
 }
 

@@ -53,6 +53,8 @@ Detections DetectAffordances(const engine::Model& model, const Scenario& scenari
       if (detect.select == engine::Selection::kEvaluator) {
         detect.oversample = scenario.sampler.oversample;
         detect.refine_steps = scenario.sampler.refine_steps;
+        detect.pool_steps = scenario.sampler.pool_steps;
+        detect.pool_guidance = scenario.sampler.pool_guidance;
         detect.gripper_boxes_G = boxes_G;
       }
       const CalibrationTime calibration = RunMatmulCalibration();  // same thread, same load

@@ -57,6 +57,8 @@ metrics::RunInfo MakeRunInfo(const Scenario& scenario, const std::string& scenar
     j["select"] = info.selections;
     j["oversample"] = scenario.sampler.oversample;
     j["refine_steps"] = scenario.sampler.refine_steps;
+    j["pool_steps"] = scenario.sampler.pool_steps;
+    j["pool_guidance"] = scenario.sampler.pool_guidance;
     info.seeds_json = j.dump();
   }
   info.bullet_version = std::to_string(btGetVersion());

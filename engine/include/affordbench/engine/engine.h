@@ -101,6 +101,9 @@ Sampler ParseSampler(const std::string& name);  // "ddpm" | "ddim" | "fast"; Inp
 const char* SamplerName(Sampler sampler);       // the inverse of ParseSampler
 // Steps taken when DetectOptions::steps is 0: DDIM 50, fast 10 (DDPM always takes T).
 int DefaultSamplerSteps(Sampler sampler);
+// The evaluator selection's steps for the oversampled draws: pool_steps, or when 0 60 % of the
+// raw selection's steps (steps, or DefaultSamplerSteps when 0), rounded up: fast 6, DDIM 30.
+int PoolSamplerSteps(Sampler sampler, int steps, int pool_steps);
 
 // How Detect picks the poses it returns (engine/README.md, "Grasp evaluator"). kRaw: the
 // sampler's first num_poses draws, the paper's method. kEvaluator: num_poses x oversample draws,
@@ -129,6 +132,12 @@ struct DetectOptions {
   Selection select = Selection::kRaw;
   int oversample = 4;    // kEvaluator: candidates drawn per returned pose, >= 1 ("--oversample")
   int refine_steps = 0;  // kEvaluator: gradient-ascent steps on the score, >= 0 ("--refine-steps")
+  // kEvaluator: the oversampled draws' steps and guidance. The evaluator picks among them, so
+  // they need less polish than the raw selection's draws (engine/README.md, "Grasp evaluator").
+  // pool_steps 0 = 60 % of the steps, rounded up ("--pool-steps"; DDPM always takes T);
+  // pool_guidance < 0 = `guidance` ("--pool-guidance"). Unguided draws are text-conditioned.
+  int pool_steps = 0;
+  double pool_guidance = 0.0;
   // kEvaluator: the cloud-collision filter's boxes (empty: no filter). A candidate is dropped if
   // a cloud point lies inside a box grown by collision_margin_m; if fewer than num_poses remain,
   // the best-scored dropped ones fill up (flagged in Detection::pose_collides).

@@ -85,6 +85,10 @@ struct SamplerSpec {
   std::vector<std::string> select = {"raw"};
   int oversample = 4;    // evaluator: candidates drawn per returned pose (>= 1)
   int refine_steps = 0;  // evaluator: gradient-ascent steps on the evaluator's score (>= 0)
+  /// evaluator: the oversampled draws' steps (default 60 % of `steps`, rounded up) and
+  /// guidance (default 0: text-conditioned, unguided). The raw selection keeps steps/guidance.
+  int pool_steps = (3 * kFastSamplerDefaultSteps + 4) / 5;
+  double pool_guidance = 0.0;
 };
 
 /// A parsed, validated scenario file: everything a run needs to be reproduced.
