@@ -49,8 +49,8 @@ void NearestByScan(const std::array<float, 3>& c, const float* xyz, int n, int K
 // The same K smallest (d2, index) pairs, visiting the grid's cells in rings (Chebyshev distance
 // R = 0, 1, ...) around the centre's cell, clamped into the grid. After ring R every point not
 // visited lies beyond one of the visited block's faces that has cells behind it, so at least
-// `bound` from the centre; once the K-th smallest pair's distance is below the bound (with a
-// margin for rounding) no other point can enter or tie.
+// `bound` from the centre; once K visited points lie strictly inside the bound (less a margin
+// for rounding), the K smallest pairs are among them and no other point can enter or tie.
 void NearestByGrid(const std::array<float, 3>& c, const float* xyz, const PointGrid& grid, int K,
                    std::vector<std::pair<float, int32_t>>& found, int32_t* out) {
   std::array<int, 3> origin;
