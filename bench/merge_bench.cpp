@@ -2,9 +2,17 @@
 // one run, each object with one map of 2048 points and its trials, every trial with 26 contacts
 // (13 per phase: the mean of a real run's trials, scenarios/scaling.yaml). The figure for the
 // README's cluster estimate is the time per merged trial (`per_trial_us`).
+//
+// The streaming merge of `mpirun` (metrics/merge.h StreamMerge) on the same shards:
+// BM_PackObjects is a rank's cost of packing each finished object (ResultsStore::ExportObjects,
+// per trial), BM_StreamMerge rank 0's CPU per streamed trial (`add_cpu_us_per_trial`: AddPack,
+// one object's pack at a time) and the tail after the last object (`finish_ms`: Finish, the
+// shards' checks, the digest and the rename), the part that is left after the run.
 #include <benchmark/benchmark.h>
+#include <time.h>
 #include <unistd.h>
 
+#include <chrono>
 #include <filesystem>
 #include <string>
 
@@ -97,6 +105,84 @@ void BM_MergeShards(benchmark::State& state) {
   fs::remove_all(dir);
 }
 BENCHMARK(BM_MergeShards)->Arg(1024)->Arg(8192)->Unit(benchmark::kMillisecond)->Iterations(2);
+
+double ThreadCpuSeconds() {
+  timespec t{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
+  return static_cast<double>(t.tv_sec) + 1e-9 * static_cast<double>(t.tv_nsec);
+}
+
+// Each shard's objects packed as its rank packs them (one object at a time).
+std::vector<std::string> PackAll(const std::vector<std::string>& shards, int per_shard) {
+  std::vector<std::string> packs;
+  for (int k = 0; k < static_cast<int>(shards.size()); ++k) {
+    ResultsStore store(shards[k]);
+    const int64_t run = store.FindRun("").id;
+    for (int o = 0; o < per_shard / kPosesPerObject; ++o) {
+      packs.push_back(
+          store.ExportObjects(run, {"obj_" + std::to_string(k) + "_" + std::to_string(o)}));
+    }
+  }
+  return packs;
+}
+
+std::vector<std::string> WriteShards(const std::string& dir, int per_shard) {
+  fs::create_directories(dir);
+  std::vector<std::string> shards;
+  for (int k = 0; k < kShards; ++k) {
+    shards.push_back(dir + "/s" + std::to_string(k) + ".sqlite");
+    WriteShard(shards.back(), k, per_shard);
+  }
+  return shards;
+}
+
+void BM_PackObjects(benchmark::State& state) {
+  const int per_shard = static_cast<int>(state.range(0));
+  const std::string dir = "/tmp/affordbench-pack-bench-" + std::to_string(getpid());
+  const std::vector<std::string> shards = WriteShards(dir, per_shard);
+  double bytes = 0;
+  for (auto _ : state) {
+    const std::vector<std::string> packs = PackAll(shards, per_shard);
+    bytes = 0;
+    for (const std::string& p : packs) bytes += static_cast<double>(p.size());
+  }
+  const double trials = static_cast<double>(per_shard) * kShards;
+  state.counters["per_trial_us"] =
+      benchmark::Counter(trials * state.iterations() * 1e-6,
+                         benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+  state.counters["pack_kB_per_object"] = bytes / 1e3 / (trials / kPosesPerObject);
+  fs::remove_all(dir);
+}
+BENCHMARK(BM_PackObjects)->Arg(8192)->Unit(benchmark::kMillisecond)->Iterations(2);
+
+void BM_StreamMerge(benchmark::State& state) {
+  const int per_shard = static_cast<int>(state.range(0));
+  const std::string dir = "/tmp/affordbench-stream-bench-" + std::to_string(getpid());
+  const std::vector<std::string> shards = WriteShards(dir, per_shard);
+  const std::vector<std::string> packs = PackAll(shards, per_shard);
+  double add_cpu = 0, finish_wall = 0, finish_cpu = 0;
+  for (auto _ : state) {
+    fs::remove(dir + "/out.sqlite");
+    StreamMerge merge(dir + "/out.sqlite", dir);
+    const double cpu0 = ThreadCpuSeconds();
+    for (const std::string& p : packs) merge.AddPack(p);
+    const double cpu1 = ThreadCpuSeconds();
+    const auto wall1 = std::chrono::steady_clock::now();
+    const MergeResult r = merge.Finish(shards);
+    finish_wall += std::chrono::duration<double>(std::chrono::steady_clock::now() - wall1).count();
+    finish_cpu += ThreadCpuSeconds() - cpu1;
+    add_cpu += cpu1 - cpu0;
+    benchmark::DoNotOptimize(r.trials);
+  }
+  const double trials = static_cast<double>(per_shard) * kShards;
+  const double n = static_cast<double>(state.iterations());
+  state.counters["trials"] = trials;
+  state.counters["add_cpu_us_per_trial"] = 1e6 * add_cpu / n / trials;
+  state.counters["finish_ms"] = 1e3 * finish_wall / n;
+  state.counters["finish_cpu_us_per_trial"] = 1e6 * finish_cpu / n / trials;
+  fs::remove_all(dir);
+}
+BENCHMARK(BM_StreamMerge)->Arg(1024)->Arg(8192)->Unit(benchmark::kMillisecond)->Iterations(2);
 
 }  // namespace
 }  // namespace affordbench::metrics

@@ -4,6 +4,7 @@
 
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <optional>
@@ -132,17 +133,24 @@ std::string MergedPerformance(const std::vector<Shard>& shards) {
   return merged.dump();
 }
 
-}  // namespace
-
-MergeResult MergeShardStores(const std::vector<std::string>& shard_paths,
-                             const std::string& out_path, const MergeOptions& options) {
-  if (shard_paths.empty()) throw InputError("merge", "", "no shards given");
+// The shards, checked: everything MergeShardStores refuses is refused here, before anything is
+// written. `owner`: each finished object's shard path.
+struct CheckedShards {
   std::vector<Shard> shards;
+  std::map<std::string, std::string> owner;
+  int64_t objects = 0;
+};
+
+CheckedShards CheckShards(const std::vector<std::string>& shard_paths, const std::string& out_path,
+                          const MergeOptions& options) {
+  if (shard_paths.empty()) throw InputError("merge", "", "no shards given");
+  CheckedShards checked;
+  std::vector<Shard>& shards = checked.shards;
   for (const std::string& path : shard_paths) shards.push_back(OpenShard(path));
   const Shard& first = shards[0];
   std::map<int, std::string> by_index;
-  std::map<std::string, std::string> owner;  // object id -> shard path
-  int64_t objects = 0;
+  std::map<std::string, std::string>& owner = checked.owner;  // object id -> shard path
+  int64_t& objects = checked.objects;
   for (const Shard& s : shards) {
     if (&s != &first) CheckSameRun(first, s);
     const auto [it, fresh] = by_index.insert({s.info.index, s.path});
@@ -189,68 +197,218 @@ MergeResult MergeShardStores(const std::vector<std::string>& shard_paths,
                      "already exists; merge writes a new store (remove it or choose another "
                      "--out)");
   }
+  return checked;
+}
 
+// Copies run `src_run` of the store `src` (at `src_path`: a shard, or a pack) into run `run_id`
+// of `out`: every object's rows, or only those of `only`. The maps and clouds copied are
+// appended to `maps` and `clouds` (the digest's). Returns the trials copied.
+int64_t CopyObjects(ResultsStore& out, int64_t run_id, const ResultsStore& src,
+                    const std::string& src_path, int64_t src_run, const std::set<std::string>* only,
+                    std::vector<AffordanceMapRecord>& maps,
+                    std::vector<ObjectCloudRecord>& clouds) {
+  auto take = [only](const std::string& id) { return !only || only->count(id) > 0; };
+  for (const ObjectCheckRecord& c : src.LoadObjectChecks(src_run)) {
+    if (take(c.object_id)) out.PutObjectCheck(run_id, c);
+  }
+  for (const auto& [id, hash] : src.LoadObjectAssetHashes(src_run)) {
+    if (take(id)) out.PutObjectAssetHash(run_id, id, hash);
+  }
+  for (ObjectCloudRecord& c : src.LoadObjectClouds(src_run)) {
+    if (!take(c.object_id)) continue;
+    out.PutObjectCloud(run_id, c);
+    clouds.push_back(std::move(c));
+  }
+  for (AffordanceMapRecord& m : src.LoadAffordanceMaps(src_run)) {
+    if (!take(m.object_id)) continue;
+    out.PutAffordanceMap(run_id, m);
+    maps.push_back(std::move(m));
+  }
+  for (const DetectionTimeRecord& d : src.LoadDetectionTimes(src_run)) {
+    if (take(d.object_id)) out.PutDetectionTime(run_id, d);
+  }
+  for (const ObjectViewRecord& v : src.LoadObjectViews(src_run)) {
+    if (take(v.object_id)) out.PutObjectView(run_id, v);  // partial views (store v8)
+  }
+  // By SQL, source to store (the merge's cost is the trials').
+  return out.CopyTrialsFrom(src_path, src_run, run_id, only);
+}
+
+// The merged run's digest and replay record (the merge's last writes).
+void FinishRun(ResultsStore& out, int64_t run_id, const std::vector<Shard>& shards,
+               std::vector<AffordanceMapRecord> maps, std::vector<ObjectCloudRecord> clouds,
+               MergeResult& result) {
+  // The digest needs only each trial's key and digests (~100 B a trial).
+  std::vector<TrialRecord> all_trials = out.LoadTrialDigests(run_id);
+  result.trials = static_cast<int64_t>(all_trials.size());
+  result.run_digest = RunDigest(std::move(all_trials), std::move(maps), std::move(clouds));
+  const Shard& first = shards[0];
+  if (first.replay) {
+    RunReplayInfo replay = *first.replay;
+    replay.run_digest = result.run_digest;
+    replay.performance_json = result.performance_json = MergedPerformance(shards);
+    out.PutRunReplay(run_id, replay);
+  }
+}
+
+std::string PartialPath(const std::string& out_path) {
+  return out_path + ".partial-" + std::to_string(getpid());
+}
+
+void RemoveStore(const std::string& path) {
+  std::error_code error;
+  for (const char* suffix : {"", "-wal", "-shm"}) fs::remove(path + suffix, error);
+}
+
+// Closes `out` (its WAL checkpointed into the file) and renames `partial` into place.
+void Publish(std::unique_ptr<ResultsStore>& out, const std::string& partial,
+             const std::string& out_path) {
+  out->SetBulkLoad(false);  // the store's own journal mode again
+  out.reset();              // closed: the WAL is checkpointed into the file
+  for (const char* suffix : {"-wal", "-shm"}) fs::remove(out_path + suffix);  // a replaced store's
+  fs::rename(partial, out_path);
+}
+
+}  // namespace
+
+MergeResult MergeShardStores(const std::vector<std::string>& shard_paths,
+                             const std::string& out_path, const MergeOptions& options) {
+  const CheckedShards checked = CheckShards(shard_paths, out_path, options);
+  const std::vector<Shard>& shards = checked.shards;
+  const Shard& first = shards[0];
   const fs::path out_dir = fs::path(out_path).parent_path();
   if (!out_dir.empty()) fs::create_directories(out_dir);
-  const std::string partial = out_path + ".partial-" + std::to_string(getpid());
-  for (const char* suffix : {"", "-wal", "-shm"}) fs::remove(partial + suffix);
+  const std::string partial = PartialPath(out_path);
+  RemoveStore(partial);
   MergeResult result;
   result.out_path = out_path;
   result.run_name = first.run.info.name;
   result.shards = static_cast<int>(shards.size());
-  result.objects = objects;
+  result.objects = checked.objects;
   try {
-    {
-      ResultsStore out(partial);
-      out.SetBulkLoad(true);  // a new private file: renamed into place only when complete
-      RunInfo info = first.run.info;
-      const int64_t run_id = out.OpenRun(info);
-      std::vector<AffordanceMapRecord> all_maps;
-      std::vector<ObjectCloudRecord> all_clouds;
-      for (const Shard& s : shards) {
-        for (const ObjectCheckRecord& c : s.store->LoadObjectChecks(s.run.id)) {
-          out.PutObjectCheck(run_id, c);
-        }
-        for (const auto& [id, hash] : s.store->LoadObjectAssetHashes(s.run.id)) {
-          out.PutObjectAssetHash(run_id, id, hash);
-        }
-        for (ObjectCloudRecord& c : s.store->LoadObjectClouds(s.run.id)) {
-          out.PutObjectCloud(run_id, c);
-          all_clouds.push_back(std::move(c));
-        }
-        for (AffordanceMapRecord& m : s.store->LoadAffordanceMaps(s.run.id)) {
-          out.PutAffordanceMap(run_id, m);
-          all_maps.push_back(std::move(m));
-        }
-        for (const DetectionTimeRecord& d : s.store->LoadDetectionTimes(s.run.id)) {
-          out.PutDetectionTime(run_id, d);
-        }
-        for (const ObjectViewRecord& v : s.store->LoadObjectViews(s.run.id)) {
-          out.PutObjectView(run_id, v);  // partial views (store v8)
-        }
-        // By SQL, shard to store (the merge's cost is the trials').
-        out.CopyTrialsFrom(s.path, s.run.id, run_id);
-      }
-      // The digest needs only each trial's key and digests (~100 B a trial).
-      std::vector<TrialRecord> all_trials = out.LoadTrialDigests(run_id);
-      result.trials = static_cast<int64_t>(all_trials.size());
-      result.run_digest =
-          RunDigest(std::move(all_trials), std::move(all_maps), std::move(all_clouds));
-      if (first.replay) {
-        RunReplayInfo replay = *first.replay;
-        replay.run_digest = result.run_digest;
-        replay.performance_json = result.performance_json = MergedPerformance(shards);
-        out.PutRunReplay(run_id, replay);
-      }
-      out.SetBulkLoad(false);  // the store's own journal mode again
-    }                          // closed: the WAL is checkpointed into the file
-    for (const char* suffix : {"-wal", "-shm"})
-      fs::remove(out_path + suffix);  // a replaced store's
-    fs::rename(partial, out_path);
+    auto out = std::make_unique<ResultsStore>(partial);
+    out->SetBulkLoad(true);  // a new private file: renamed into place only when complete
+    const int64_t run_id = out->OpenRun(first.run.info);
+    std::vector<AffordanceMapRecord> maps;
+    std::vector<ObjectCloudRecord> clouds;
+    for (const Shard& s : shards) {
+      CopyObjects(*out, run_id, *s.store, s.path, s.run.id, nullptr, maps, clouds);
+    }
+    FinishRun(*out, run_id, shards, std::move(maps), std::move(clouds), result);
+    Publish(out, partial, out_path);
   } catch (...) {
-    for (const char* suffix : {"", "-wal", "-shm"}) fs::remove(partial + suffix);
+    RemoveStore(partial);
     throw;
   }
+  return result;
+}
+
+StreamMerge::StreamMerge(std::string out_path, std::string scratch_dir)
+    : out_path_(std::move(out_path)),
+      scratch_path_(std::move(scratch_dir) + "/affordbench-pack-" + std::to_string(getpid()) +
+                    ".sqlite"),
+      partial_(PartialPath(out_path_)) {}
+
+StreamMerge::~StreamMerge() {
+  out_.reset();
+  if (!finished_) RemoveStore(partial_);
+  RemoveStore(scratch_path_);
+}
+
+void StreamMerge::Open(const RunInfo& info) {
+  const fs::path out_dir = fs::path(out_path_).parent_path();
+  if (!out_dir.empty()) fs::create_directories(out_dir);
+  RemoveStore(partial_);
+  out_ = std::make_unique<ResultsStore>(partial_);
+  out_->SetBulkLoad(true);  // a new private file: renamed into place only when complete
+  run_id_ = out_->OpenRun(info);
+  run_name_ = info.name;
+}
+
+void StreamMerge::AddPack(const std::string& pack) {
+  if (finished_) throw InputError(out_path_, "", "the streaming merge is already finished");
+  RemoveStore(scratch_path_);
+  {
+    std::ofstream file(scratch_path_, std::ios::binary | std::ios::trunc);
+    file.write(pack.data(), static_cast<std::streamsize>(pack.size()));
+    if (!file) throw InputError(scratch_path_, "", "cannot write a received object pack");
+  }
+  struct Scratch {
+    const std::string& path;
+    ~Scratch() { RemoveStore(path); }
+  } scratch{scratch_path_};
+  ResultsStore src(scratch_path_, ResultsStore::Mode::kReadOnly);
+  const std::vector<StoredRun> runs = src.Runs();
+  if (runs.size() != 1) {
+    throw InputError(scratch_path_, "runs", "an object pack holds exactly one run");
+  }
+  const StoredRun& run = runs[0];
+  if (!out_) {
+    Open(run.info);
+  } else if (run.info.name != run_name_) {
+    throw InputError(scratch_path_, "runs.name",
+                     "an object pack of run '" + run.info.name + "', not '" + run_name_ + "'");
+  }
+  const std::map<std::string, int64_t> done = src.LoadShardObjectsDone(run.id);
+  for (const auto& [id, trials] : done) {
+    if (streamed_.count(id)) {
+      throw InputError(out_path_, "shard_objects." + id, "object arrived twice while streaming");
+    }
+  }
+  trials_ += CopyObjects(*out_, run_id_, src, scratch_path_, run.id, nullptr, maps_, clouds_);
+  for (const auto& [id, trials] : done) streamed_[id] = trials;
+}
+
+MergeResult StreamMerge::Finish(const std::vector<std::string>& shard_paths,
+                                const MergeOptions& options) {
+  if (finished_) throw InputError(out_path_, "", "the streaming merge is already finished");
+  const CheckedShards checked = CheckShards(shard_paths, out_path_, options);
+  const std::vector<Shard>& shards = checked.shards;
+  const Shard& first = shards[0];
+  std::map<std::string, const Shard*> by_path;
+  for (const Shard& s : shards) by_path[s.path] = &s;
+  // Every streamed object is a finished object of exactly one shard, with its trials.
+  std::map<std::string, int64_t> streamed_of_shard;  // shard path -> objects streamed
+  for (const auto& [id, trials] : streamed_) {
+    const auto owner = checked.owner.find(id);
+    if (owner == checked.owner.end()) {
+      throw InputError(out_path_, "shard_objects." + id,
+                       "object merged while the run went, but no shard has it finished");
+    }
+    const Shard& s = *by_path.at(owner->second);
+    if (s.done.at(id) != trials) {
+      throw InputError(s.path, "shard_objects." + id,
+                       "object has " + std::to_string(s.done.at(id)) +
+                           " trials here, but arrived with " + std::to_string(trials));
+    }
+    ++streamed_of_shard[s.path];
+  }
+  if (!out_) Open(first.run.info);
+  MergeResult result;
+  result.out_path = out_path_;
+  result.run_name = first.run.info.name;
+  result.shards = static_cast<int>(shards.size());
+  result.objects = checked.objects;
+  int64_t at_end = 0;
+  for (const Shard& s : shards) {  // what did not arrive: objects stored before a --resume
+    if (!streamed_of_shard.count(s.path)) {
+      CopyObjects(*out_, run_id_, *s.store, s.path, s.run.id, nullptr, maps_, clouds_);
+      at_end += static_cast<int64_t>(s.done.size());
+      continue;
+    }
+    std::set<std::string> missing;
+    for (const auto& [id, trials] : s.done) {
+      if (!streamed_.count(id)) missing.insert(id);
+    }
+    if (missing.empty()) continue;
+    CopyObjects(*out_, run_id_, *s.store, s.path, s.run.id, &missing, maps_, clouds_);
+    at_end += static_cast<int64_t>(missing.size());
+  }
+  out_->UpdateRunRow(run_id_, first.run.info);  // the first shard's row, as MergeShardStores
+  FinishRun(*out_, run_id_, shards, std::move(maps_), std::move(clouds_), result);
+  Publish(out_, partial_, out_path_);
+  finished_ = true;
+  copied_at_end_ = at_end;
   return result;
 }
 

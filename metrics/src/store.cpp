@@ -966,8 +966,8 @@ int64_t ResultsStore::InsertTrials(const std::vector<TrialRecord>& trials) {
   return inserted;
 }
 
-int64_t ResultsStore::CopyTrialsFrom(const std::string& from_path, int64_t from_run,
-                                     int64_t run_id) {
+int64_t ResultsStore::CopyTrialsFrom(const std::string& from_path, int64_t from_run, int64_t run_id,
+                                     const std::set<std::string>* only_objects) {
   std::lock_guard<std::mutex> lock(mutex_);
   if (read_only_) throw InputError(path_, "", "store was opened read-only");
   {
@@ -993,8 +993,27 @@ int64_t ResultsStore::CopyTrialsFrom(const std::string& from_path, int64_t from_
     // which saves a lookup per contact row (a fifth of the merge's time, bench/merge_bench).
     Stmt runs(db_, path_, "SELECT count(*) FROM shard.runs WHERE run_id != ?");
     runs.Bind(1, from_run);
-    only_run = runs.Step() && runs.Int(0) == 0;
+    only_run = runs.Step() && runs.Int(0) == 0 && !only_objects;
   }
+  struct DropFilter {
+    sqlite3* db;
+    bool on;
+    ~DropFilter() {
+      if (on) sqlite3_exec(db, "DROP TABLE IF EXISTS temp.copy_objects", nullptr, nullptr, nullptr);
+    }
+  } drop_filter{db_, only_objects != nullptr};
+  if (only_objects) {
+    Exec("DROP TABLE IF EXISTS temp.copy_objects");
+    Exec("CREATE TEMP TABLE copy_objects(object_id TEXT PRIMARY KEY)");
+    Stmt add(db_, path_, "INSERT INTO temp.copy_objects(object_id) VALUES (?)");
+    for (const std::string& id : *only_objects) {
+      add.Reset();
+      add.Bind(1, id);
+      add.Step();
+    }
+  }
+  const std::string object_filter =
+      only_objects ? " AND object_id IN (SELECT object_id FROM temp.copy_objects)" : "";
   Transaction tx(db_, path_);
   int64_t offset = 0;
   {
@@ -1010,14 +1029,18 @@ int64_t ResultsStore::CopyTrialsFrom(const std::string& from_path, int64_t from_
           "affordance, kind, pose_index, qx, qy, qz, qw, tx, ty, tz, outcome, "
           "spawn_penetration_m, opening_after_close_m, object_translation_m, "
           "object_rotation_rad, sim_time_s, wall_time_s, steps, ") +
-      (shard_selections ? "selection" : "'raw'") + " FROM shard.trials WHERE run_id = ?3";
+      (shard_selections ? "selection" : "'raw'") + " FROM shard.trials WHERE run_id = ?3" +
+      object_filter;
   const char* kTrials = trials_sql.c_str();
   // The rows of the trials of run ?3 (alias x), by a join unless the shard holds that run only.
   const std::string of_run =
       only_run ? std::string(" WHERE ?3 = ?3 AND ?2 = ?2")
                : std::string(
                      " JOIN shard.trials t ON t.trial_id = x.trial_id WHERE t.run_id = ?3 "
-                     "AND ?2 = ?2");
+                     "AND ?2 = ?2" +
+                     (only_objects ? std::string(" AND t.object_id IN (SELECT object_id FROM "
+                                                 "temp.copy_objects)")
+                                   : std::string()));
   const std::string contacts_sql =
       "INSERT INTO main.contacts(trial_id, phase, seq, pad, px, py, pz, nx, ny, nz, impulse) "
       "SELECT x.trial_id + ?1, x.phase, x.seq, x.pad, x.px, x.py, x.pz, x.nx, x.ny, x.nz, "
@@ -1049,6 +1072,90 @@ int64_t ResultsStore::CopyTrialsFrom(const std::string& from_path, int64_t from_
   }
   tx.Commit();
   return copied;
+}
+
+std::string ResultsStore::ExportObjects(int64_t run_id,
+                                        const std::vector<std::string>& object_ids) const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  Exec("ATTACH DATABASE ':memory:' AS pack");
+  struct Detach {
+    sqlite3* db;
+    ~Detach() { sqlite3_exec(db, "DETACH DATABASE pack", nullptr, nullptr, nullptr); }
+  } detach{db_};
+  // This store's own schema (its tables as they are, so every column copies by position).
+  std::vector<std::pair<std::string, std::string>> tables;  // name, CREATE TABLE text
+  {
+    Stmt s(db_, path_,
+           "SELECT name, sql FROM main.sqlite_master WHERE type = 'table' AND sql IS NOT NULL "
+           "AND name NOT LIKE 'sqlite_%' ORDER BY rowid");
+    while (s.Step()) tables.emplace_back(s.Text(0), s.Text(1));
+  }
+  const std::string kCreate = "CREATE TABLE ";
+  std::set<std::string> names;
+  for (const auto& [name, sql] : tables) {
+    if (sql.compare(0, kCreate.size(), kCreate) != 0) {
+      throw InputError(path_, name, "unexpected table definition: " + sql);
+    }
+    Exec((kCreate + "pack." + sql.substr(kCreate.size())).c_str());
+    names.insert(name);
+  }
+  {
+    Stmt v(db_, path_, "PRAGMA main.user_version");
+    const int64_t version = v.Step() ? v.Int(0) : 0;
+    Exec(("PRAGMA pack.user_version = " + std::to_string(version)).c_str());
+  }
+  auto copy = [&](const std::string& sql, const std::string* object_id) {
+    Stmt s(db_, path_, sql.c_str());
+    s.Bind(1, run_id);
+    if (object_id) s.Bind(2, *object_id);
+    if (s.StepRaw() != SQLITE_DONE) {
+      throw InputError(path_, "export", std::string("cannot pack objects: ") + sqlite3_errmsg(db_));
+    }
+  };
+  for (const char* table : {"runs", "run_selections"}) {
+    if (names.count(table)) {
+      copy(std::string("INSERT INTO pack.") + table + " SELECT * FROM main." + table +
+               " WHERE run_id = ?1",
+           nullptr);
+    }
+  }
+  for (const std::string& id : object_ids) {
+    for (const char* table :
+         {"object_checks", "objects", "affordance_maps", "trials", "object_assets", "shard_objects",
+          "object_detections", "object_views", "object_view_labels"}) {
+      if (!names.count(table)) continue;
+      copy(std::string("INSERT INTO pack.") + table + " SELECT * FROM main." + table +
+               " WHERE run_id = ?1 AND object_id = ?2",
+           &id);
+    }
+    for (const char* table : {"contacts", "trial_digests", "trial_functions"}) {
+      if (!names.count(table)) continue;
+      copy(std::string("INSERT INTO pack.") + table + " SELECT x.* FROM main." + table +
+               " x JOIN main.trials t ON t.trial_id = x.trial_id WHERE t.run_id = ?1 AND "
+               "t.object_id = ?2",
+           &id);
+    }
+  }
+  sqlite3_int64 bytes = 0;
+  unsigned char* image = sqlite3_serialize(db_, "pack", &bytes, 0);
+  if (!image) throw InputError(path_, "export", "cannot serialize the packed objects");
+  std::string blob(reinterpret_cast<const char*>(image), static_cast<size_t>(bytes));
+  sqlite3_free(image);
+  return blob;
+}
+
+void ResultsStore::UpdateRunRow(int64_t run_id, const RunInfo& info) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (read_only_) throw InputError(path_, "", "store was opened read-only");
+  Stmt s(db_, path_,
+         "UPDATE runs SET name = ?, scenario = ?, scenario_hash = ?, checkpoint_hash = ?, "
+         "protocol = ?, seed = ?, seeds_json = ?, bullet_version = ?, binary_version = ?, "
+         "created_utc = ? WHERE run_id = ?");
+  s.Bind(1, info.name).Bind(2, info.scenario).Bind(3, info.scenario_hash);
+  s.Bind(4, info.checkpoint_hash).Bind(5, info.protocol).Bind(6, static_cast<int64_t>(info.seed));
+  s.Bind(7, info.seeds_json).Bind(8, info.bullet_version).Bind(9, info.binary_version);
+  s.Bind(10, info.created_utc).Bind(11, run_id);
+  s.Step();
 }
 
 std::vector<TrialRecord> ResultsStore::LoadTrialDigests(int64_t run_id) const {

@@ -30,13 +30,15 @@ std::string StoreOf(const std::string& path) {
 
 }  // namespace
 
-void MergeAndReport(const std::vector<std::string>& stores, const std::string& out_dir,
-                    bool replace, bool report) {
+double MergeAndReport(const std::vector<std::string>& stores, const std::string& out_dir,
+                      bool replace, bool report, metrics::StreamMerge* stream) {
   const auto start = std::chrono::steady_clock::now();
   metrics::MergeOptions options;
   options.replace = replace;
   const std::string out_store = out_dir + "/results.sqlite";
-  const metrics::MergeResult merged = metrics::MergeShardStores(stores, out_store, options);
+  const metrics::MergeResult merged = stream
+                                          ? stream->Finish(stores, options)
+                                          : metrics::MergeShardStores(stores, out_store, options);
   const double merge_s =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   runner::RunSummary summary;
@@ -63,6 +65,7 @@ void MergeAndReport(const std::vector<std::string>& stores, const std::string& o
   std::printf("merged %d shards of run '%s': %lld objects, %lld trials in %.2f s (merge %.2f s)\n",
               merged.shards, merged.run_name.c_str(), static_cast<long long>(merged.objects),
               static_cast<long long>(merged.trials), summary.wall_s, merge_s);
+  return merge_s;
 }
 
 void AddMergeCommand(CLI::App& app, int& exit_code) {

@@ -25,6 +25,7 @@ struct RunArgs {
   int threads = -1;
   bool resume = false;
   bool no_report = false;
+  bool merge_at_end = false;
   bool quiet = false;
   std::optional<std::string> shard;  // K/N (run only)
 };
@@ -136,6 +137,9 @@ void AddRunCommands(CLI::App& app, int& exit_code) {
                   "into a shard store, default DIR = <scenario out>/shards/K-of-N; join the N "
                   "shards with `affordbench merge`. Under mpirun (MPI) the ranks share the work "
                   "dynamically instead");
+  run->add_flag("--merge-at-end", run_args->merge_at_end,
+                "under mpirun: merge the shards after the run instead of while it goes (the "
+                "streaming merge, README \"Running on a cluster\"); for comparison");
   run->callback([run_args, &exit_code] {
     const RunArgs& args = *run_args;
     const int launched = MpiLaunchSize();
@@ -153,8 +157,8 @@ void AddRunCommands(CLI::App& app, int& exit_code) {
                              " processes would each run the whole scenario. Rebuild after "
                              "scripts/setup.sh, or use run --shard K/N and merge");
       }
-      exit_code = RunMpiJob(
-          {args.scenario, args.out, args.threads, args.resume, args.no_report, args.quiet});
+      exit_code = RunMpiJob({args.scenario, args.out, args.threads, args.resume, args.no_report,
+                             args.quiet, args.merge_at_end});
       return;
     }
     const runner::RunSummary summary = Execute(args);

@@ -15,6 +15,10 @@ namespace CLI {
 class App;
 }
 
+namespace affordbench::metrics {
+class StreamMerge;
+}
+
 namespace affordbench::cli {
 
 void AddTrialCommands(CLI::App& app, int& exit_code);  // trial, bench-trial
@@ -46,8 +50,10 @@ void AddCrosscheckCommand(CLI::App& app, int& exit_code);  // crosscheck (cmd_cr
 void AddMergeCommand(CLI::App& app, int& exit_code);       // merge (cmd_merge.cpp)
 // Merges shard stores into OUT/results.sqlite (metrics/merge.h), prints the per-affordance table
 // and (with `report`) writes OUT/report/. `replace`: an existing OUT/results.sqlite is replaced.
-void MergeAndReport(const std::vector<std::string>& stores, const std::string& out_dir,
-                    bool replace, bool report);
+// With `stream` (the MPI job's streaming merge, metrics/merge.h), its Finish instead of
+// MergeShardStores. Returns the seconds until OUT/results.sqlite was in place (before the report).
+double MergeAndReport(const std::vector<std::string>& stores, const std::string& out_dir,
+                      bool replace, bool report, metrics::StreamMerge* stream = nullptr);
 
 // `affordbench run` under mpirun (mpi_run.cpp, the only MPI code): rank 0 plans the objects and
 // hands them out one at a time, every rank runs its objects into DIR/shards/rank-K.sqlite, rank 0
@@ -59,12 +65,13 @@ struct MpiRunRequest {
   bool resume = false;
   bool no_report = false;
   bool quiet = false;
+  bool merge_at_end = false;  // no streaming merge: the shards merged after the run (as before)
 };
 // How many processes mpirun started, from its environment (0 when not started by mpirun), and
 // whether this binary was built with MPI.
 int MpiLaunchSize();
 bool MpiBuilt();
-int RunMpiJob(const MpiRunRequest& request);  // the exit code
-void AddViewCommand(CLI::App& app, int& exit_code);        // view (cmd_view.cpp)
+int RunMpiJob(const MpiRunRequest& request);         // the exit code
+void AddViewCommand(CLI::App& app, int& exit_code);  // view (cmd_view.cpp)
 
 }  // namespace affordbench::cli

@@ -2,8 +2,14 @@
 // cluster"). Rank 0 plans the scenario's objects and hands them out one at a time, on request
 // (real scans differ 10x in cost); every rank, rank 0 included, runs the objects it gets through
 // the runner's stages into its own shard store DIR/shards/rank-K.sqlite (marked as MPI shard K
-// of N, each object marked done when its last trial is stored); when every rank has finished,
-// rank 0 merges the shards into DIR/results.sqlite (metrics/merge.h) and writes the report. On
+// of N, each object marked done when its last trial is stored) and, as it finishes each object,
+// packs that object's rows (ResultsStore::ExportObjects, an SQLite image) and sends them to rank
+// 0, whose merger thread copies them at once into the partial DIR/results.sqlite (the streaming
+// merge, metrics/merge.h StreamMerge); when every rank has finished, rank 0 copies what did not
+// arrive (objects stored before a --resume) from the shards, checks them as `merge` does, writes
+// the digest, renames the output into place and writes the report. Rank 0 never reads a shard
+// another rank is still writing (SQLite's WAL is unsafe over a network file system): only packs
+// until every rank has finished. `--merge-at-end` merges everything after the run instead. On
 // one machine the merged run equals a single-process run for any N (same run digest): every
 // object is built, detected and trialled exactly as in the whole run (its seeds derive from its
 // id).
@@ -16,9 +22,11 @@
 // job. `--resume` with the same N re-opens every shard: finished objects are not handed out
 // again, an object a rank had started goes back to that rank (its stored maps and trials are
 // kept, only the missing trials run), the rest are handed out as before.
+#include <time.h>
 #include <unistd.h>
 
 #include <chrono>
+#include <condition_variable>
 #include <cstdio>
 #include <cstdlib>
 #include <deque>
@@ -32,6 +40,7 @@
 #include <vector>
 
 #include "affordbench/core/error.h"
+#include "affordbench/metrics/merge.h"
 #include "affordbench/metrics/store.h"
 #include "affordbench/runner/runner.h"
 #include "affordbench/sim/scenario.h"
@@ -67,6 +76,85 @@ namespace {
 namespace fs = std::filesystem;
 
 using mpi::WorkQueue;
+
+double ThreadCpuSeconds() {
+  timespec t{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
+  return static_cast<double>(t.tv_sec) + 1e-9 * static_cast<double>(t.tv_nsec);
+}
+
+double SecondsSince(std::chrono::steady_clock::time_point start) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
+
+// Rank 0's streaming merge: object packs queue up (from the dispatcher: the other ranks'
+// objects; from rank 0's runner: its own) and one thread copies each into the partial output as
+// it comes (no MPI here). The first error stops the merging (later packs are dropped); the job
+// then reports it and exits 2, the partial output removed.
+class Merger {
+ public:
+  Merger(const std::string& out_path, const std::string& scratch_dir)
+      : merge_(out_path, scratch_dir), thread_([this] { Loop(); }) {}
+  ~Merger() { Drain(); }
+  void Add(std::string pack) {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      queue_.push_back(std::move(pack));
+    }
+    wake_.notify_one();
+  }
+  // Waits until every pack added so far is merged, and stops the thread.
+  void Drain() {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      closing_ = true;
+    }
+    wake_.notify_one();
+    if (thread_.joinable()) thread_.join();
+  }
+  int64_t MergedObjects() {  // so far
+    std::lock_guard<std::mutex> lock(mutex_);
+    return merged_objects_;
+  }
+  // After Drain:
+  metrics::StreamMerge& merge() { return merge_; }
+  const std::string& error() const { return error_; }
+  double cpu_s() const { return cpu_s_; }  // the merger thread's CPU time in AddPack
+
+ private:
+  void Loop() {
+    for (;;) {
+      std::string pack;
+      {
+        std::unique_lock<std::mutex> lock(mutex_);
+        wake_.wait(lock, [this] { return closing_ || !queue_.empty(); });
+        if (queue_.empty()) return;
+        pack = std::move(queue_.front());
+        queue_.pop_front();
+      }
+      if (!error_.empty()) continue;
+      const double cpu = ThreadCpuSeconds();
+      try {
+        merge_.AddPack(pack);
+      } catch (const std::exception& e) {
+        error_ = e.what();
+      }
+      cpu_s_ += ThreadCpuSeconds() - cpu;
+      std::lock_guard<std::mutex> lock(mutex_);
+      merged_objects_ = merge_.objects();
+    }
+  }
+
+  metrics::StreamMerge merge_;
+  std::mutex mutex_;
+  std::condition_variable wake_;
+  std::deque<std::string> queue_;
+  bool closing_ = false;
+  int64_t merged_objects_ = 0;
+  std::string error_;
+  double cpu_s_ = 0;
+  std::thread thread_;  // last: starts once the rest is constructed
+};
 
 std::string ShardPath(const std::string& out_dir, int rank) {
   return out_dir + "/shards/rank-" + std::to_string(rank) + ".sqlite";
@@ -178,35 +266,89 @@ int RunMpiJob(const MpiRunRequest& request) {
   shard.count = size;
   shard.plan_objects = static_cast<int64_t>(runner::PlanObjectIds(scenario).size());
   options.shard = shard;
+  std::unique_ptr<Merger> merger;  // rank 0, streaming (outlives the dispatcher that feeds it)
   std::unique_ptr<mpi::Dispatcher> dispatcher;
   mpi::WorkClient client;
-  if (rank == 0) {
-    options.next_object = [&queue] { return queue.Next(0); };
-    dispatcher = std::make_unique<mpi::Dispatcher>(queue, size);
-  } else {
-    options.next_object = [&client] { return client.Next(); };
-  }
+  const bool stream = !request.merge_at_end;
+  int64_t packs = 0;
+  double pack_cpu_s = 0;  // this rank's CPU time packing its objects
+  auto pack = [&](const metrics::ResultsStore& store, int64_t run_id,
+                  const std::vector<std::string>& ids) {
+    const double cpu = ThreadCpuSeconds();
+    std::string bytes = store.ExportObjects(run_id, ids);
+    pack_cpu_s += ThreadCpuSeconds() - cpu;
+    ++packs;
+    if (rank == 0) {
+      merger->Add(std::move(bytes));
+    } else {
+      client.SendObject(bytes);
+    }
+  };
+  if (stream) options.on_objects_done = pack;
   try {
+    if (rank == 0) {
+      options.next_object = [&queue] { return queue.Next(0); };
+      if (stream) {
+        merger = std::make_unique<Merger>(out_dir + "/results.sqlite",
+                                          fs::temp_directory_path().string());
+        dispatcher = std::make_unique<mpi::Dispatcher>(
+            queue, size, mpi::Dispatcher::ResultFn{},
+            [&merger](int, const std::string& bytes) { merger->Add(bytes); });
+      } else {
+        dispatcher = std::make_unique<mpi::Dispatcher>(queue, size);
+      }
+    } else {
+      options.next_object = [&client] { return client.Next(); };
+    }
     fs::create_directories(out_dir + "/shards");
     const runner::RunSummary summary = runner::RunScenario(scenario, options);
     if (rank != 0) {
+      if (stream && !request.quiet && packs > 0) {
+        std::printf("rank %d: %ld objects packed for the streaming merge (%.1f ms CPU each)\n",
+                    rank, static_cast<long>(packs), 1e3 * pack_cpu_s / packs);
+      }
       client.Finish();
       const int exit_code = client.WaitExitCode();
       MPI_Finalize();
       return exit_code;
     }
-    dispatcher->Join();
+    dispatcher->Join();  // every other rank has finished: the merge's tail starts here
+    const auto tail_start = std::chrono::steady_clock::now();
+    const int64_t merged_before_end = merger ? merger->MergedObjects() : 0;
     if (!request.quiet) {
       std::printf("rank 0: %ld objects, %ld trials run now (%.1f trials/s)\n", summary.objects,
                   summary.trials_run_now, summary.trials_per_s);
     }
-    // 3. Rank 0 merges every rank's shard and writes the report.
+    // 3. Rank 0 merges what is left (every rank's shard without streaming) and writes the report.
     std::vector<std::string> stores;
     for (int r = 0; r < size; ++r) stores.push_back(ShardPath(out_dir, r));
     int exit_code = kExitOk;
     try {
-      MergeAndReport(stores, out_dir, /*replace=*/true, !request.no_report && scenario.report);
+      if (merger) {
+        merger->Drain();
+        if (!merger->error().empty()) {
+          throw InputError(out_dir + "/results.sqlite", "", "streaming merge: " + merger->error());
+        }
+      }
+      const double drain_s = SecondsSince(tail_start);
+      const double finish_s =
+          MergeAndReport(stores, out_dir, /*replace=*/true, !request.no_report && scenario.report,
+                         merger ? &merger->merge() : nullptr);
       std::printf("MPI job: %d ranks, shards in %s/shards/\n", size, out_dir.c_str());
+      if (merger) {
+        const metrics::StreamMerge& m = merger->merge();
+        std::printf(
+            "streaming merge: %ld objects (%ld trials) merged while the run went (%ld before the "
+            "last rank finished), %ld copied from the shards at the end; rank 0 merge CPU %.1f "
+            "us per streamed trial\n",
+            static_cast<long>(m.objects()), static_cast<long>(m.trials()),
+            static_cast<long>(merged_before_end), static_cast<long>(m.copied_at_end()),
+            m.trials() > 0 ? 1e6 * merger->cpu_s() / static_cast<double>(m.trials()) : 0.0);
+      }
+      std::printf(
+          "merge tail: %.3f s from the last rank's end to results.sqlite in place (%.3f s "
+          "draining the streamed objects)\n",
+          drain_s + finish_s, drain_s);
     } catch (const InputError& e) {
       std::fprintf(stderr, "affordbench: error: %s\n", e.what());
       exit_code = kExitBadInput;

@@ -29,6 +29,7 @@ constexpr int kTagItem = 2;      // 0 -> worker: an item (int), or -1: no more
 constexpr int kTagFinished = 3;  // worker -> 0: this rank is done with the phase (empty)
 constexpr int kTagExit = 4;      // 0 -> worker: the job's exit code (int)
 constexpr int kTagResult = 5;    // worker -> 0: what an item gave (text)
+constexpr int kTagObject = 6;    // worker -> 0: a finished object's rows (`run`: an object pack)
 
 // Waits for a message with `tag` from `source` without spinning (MPI's blocking receive
 // busy-polls, which would take a core from the ranks still working).
@@ -114,13 +115,15 @@ struct WorkQueue {
 };
 
 // Rank 0's answering thread for one phase: hands out items from `queue` as the other ranks ask,
-// passes each result text to `on_result(source rank, text)` (on this thread), and ends when all
-// `size - 1` other ranks have finished.
+// passes each result text to `on_result(source rank, text)` and each object pack to
+// `on_object(source rank, bytes)` (both on this thread), and ends when all `size - 1` other ranks
+// have finished. A rank's messages arrive in the order it sent them (MPI's non-overtaking rule),
+// so its packs all arrive before its kTagFinished.
 class Dispatcher {
  public:
   using ResultFn = std::function<void(int source, const std::string& text)>;
-  Dispatcher(WorkQueue& queue, int size, ResultFn on_result = {})
-      : thread_([&queue, size, on_result = std::move(on_result)] {
+  Dispatcher(WorkQueue& queue, int size, ResultFn on_result = {}, ResultFn on_object = {})
+      : thread_([&queue, size, on_result = std::move(on_result), on_object = std::move(on_object)] {
           int finished = 0;
           std::string text;
           while (finished < size - 1) {
@@ -143,6 +146,8 @@ class Dispatcher {
               MPI_Send(&item, 1, MPI_INT, status.MPI_SOURCE, kTagItem, MPI_COMM_WORLD);
             } else if (status.MPI_TAG == kTagResult && on_result) {
               on_result(status.MPI_SOURCE, text);
+            } else if (status.MPI_TAG == kTagObject && on_object) {
+              on_object(status.MPI_SOURCE, text);
             }
           }
         }) {}
@@ -166,10 +171,9 @@ class WorkClient {
     MPI_Recv(&item, 1, MPI_INT, 0, kTagItem, MPI_COMM_WORLD, MPI_STATUS_IGNORE);
     return item;
   }
-  void SendResult(const std::string& text) {
-    std::lock_guard<std::mutex> lock(mutex_);
-    MPI_Send(text.data(), static_cast<int>(text.size()), MPI_CHAR, 0, kTagResult, MPI_COMM_WORLD);
-  }
+  void SendResult(const std::string& text) { Send(text, kTagResult); }
+  // A finished object's pack (blocks until rank 0's dispatcher has taken it, for large packs).
+  void SendObject(const std::string& bytes) { Send(bytes, kTagObject); }
   // This rank is done with the phase (once, after all its threads are).
   void Finish() {
     std::lock_guard<std::mutex> lock(mutex_);
@@ -185,6 +189,10 @@ class WorkClient {
   }
 
  private:
+  void Send(const std::string& bytes, int tag) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    MPI_Send(bytes.data(), static_cast<int>(bytes.size()), MPI_CHAR, 0, tag, MPI_COMM_WORLD);
+  }
   std::mutex mutex_;
 };
 

@@ -205,6 +205,10 @@ TEST_F(ShardCli, TwoMpiRanksEqualASingleRun) {
       Mpirun(2) + " run " + dir_ + "/three.yaml --out " + dir_ + "/mpi --quiet", dir_ + "/mpirun");
   ASSERT_EQ(r.exit_code, 0) << r.Describe();
   EXPECT_THAT(r.out, HasSubstr("merged 2 shards of run 'three': 3 objects, 18 trials"));
+  // The streaming merge: every object reached rank 0 while the job ran (none was read from a
+  // shard at the end), and the store is still the single-process run's.
+  EXPECT_THAT(r.out, HasSubstr("streaming merge: 3 objects (18 trials) merged while the run went"));
+  EXPECT_THAT(r.out, HasSubstr("0 copied from the shards at the end"));
   const std::string store = dir_ + "/mpi/results.sqlite";
   EXPECT_EQ(Query(store, "SELECT run_digest FROM run_replay"), single_digest_);
   EXPECT_EQ(Trials(store), single_trials_);
@@ -224,6 +228,25 @@ TEST_F(ShardCli, TwoMpiRanksEqualASingleRun) {
   EXPECT_EQ(again.exit_code, 2) << again.Describe();
   EXPECT_THAT(again.err, HasSubstr("pass --resume"));
   EXPECT_EQ(FileChecksum(store), before);
+  // Nothing but the store, its report and the shards (no partial output, no pack left).
+  for (const auto& entry : fs::directory_iterator(dir_ + "/mpi")) {
+    EXPECT_THAT(entry.path().filename().string(),
+                ::testing::AnyOf("results.sqlite", "report", "shards"));
+  }
+}
+
+// The merge after the run (--merge-at-end, the job as it was before streaming) gives the same.
+TEST_F(ShardCli, TwoMpiRanksMergingAtTheEndEqualASingleRun) {
+  SKIP_WITHOUT_MPI();
+  const Result r = RunShell(
+      Mpirun(2) + " run " + dir_ + "/three.yaml --out " + dir_ + "/mpiend --merge-at-end --quiet",
+      dir_ + "/mpirun");
+  ASSERT_EQ(r.exit_code, 0) << r.Describe();
+  EXPECT_THAT(r.out, HasSubstr("merged 2 shards of run 'three': 3 objects, 18 trials"));
+  EXPECT_THAT(r.out, ::testing::Not(HasSubstr("streaming merge")));
+  const std::string store = dir_ + "/mpiend/results.sqlite";
+  EXPECT_EQ(Query(store, "SELECT run_digest FROM run_replay"), single_digest_);
+  EXPECT_EQ(Trials(store), single_trials_);
 }
 
 // A rank killed in the middle of an object (as tests/soak/ does with SIGKILL; here the store is
@@ -256,6 +279,9 @@ TEST_F(ShardCli, AKilledRankIsResumedWithoutRedoingStoredTrials) {
   EXPECT_THAT(three.err, HasSubstr("resume it with mpirun -np 2"));
   const Result resumed = RunShell(job + " --resume", dir_ + "/mpirun");
   ASSERT_EQ(resumed.exit_code, 0) << resumed.Describe();
+  // The object finished now streamed; the two finished before the kill came from the shards.
+  EXPECT_THAT(resumed.out, HasSubstr("streaming merge: 1 objects"));
+  EXPECT_THAT(resumed.out, HasSubstr("2 copied from the shards at the end"));
   EXPECT_EQ(Query(out + "/results.sqlite", "SELECT run_digest FROM run_replay"), single_digest_);
   EXPECT_EQ(Trials(out + "/results.sqlite"), single_trials_);
   const std::string after = Query(shard, "SELECT trial_id, wall_time_s FROM trials ORDER BY 1");

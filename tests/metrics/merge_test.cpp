@@ -249,5 +249,144 @@ TEST(Merge, InsertTrialsSkipsStoredKeysInOneTransaction) {
   EXPECT_EQ(store.LoadTrials(run)[2].contacts_after_close.size(), 3u);
 }
 
+// What an MPI rank sends rank 0 when it has finished `id` (on the shard's own connection).
+std::string PackOf(const std::string& shard, const std::string& id) {
+  ResultsStore store(shard);
+  return store.ExportObjects(store.FindRun("").id, {id});
+}
+
+// Every row a merged store holds of its run, trial ids aside (they follow arrival order).
+std::string ContentOf(const std::string& path) {
+  ResultsStore store(path, ResultsStore::Mode::kReadOnly);
+  const StoredRun run = store.FindRun("");
+  std::string text = run.info.name + "|" + run.info.created_utc + "|" + run.info.scenario_hash;
+  for (const TrialRecord& t : store.LoadTrials(run.id)) {
+    text += "|" + t.key.object_id + "/" + std::to_string(t.key.pose_index) + ":" + t.input_digest +
+            ":" + t.output_digest + ":" + std::to_string(t.contacts_final.size());
+  }
+  for (const ObjectCheckRecord& c : store.LoadObjectChecks(run.id)) text += "|" + c.object_id;
+  for (const auto& [id, hash] : store.LoadObjectAssetHashes(run.id)) text += "|" + id + hash;
+  const std::optional<RunReplayInfo> replay = store.LoadRunReplay(run.id);
+  if (replay) text += "|" + replay->run_digest + "|" + replay->performance_json;
+  return text + "|" +
+         RunDigest(store.LoadTrials(run.id), store.LoadAffordanceMaps(run.id),
+                   store.LoadObjectClouds(run.id));
+}
+
+TEST(StreamMerge, PacksMergeIntoWhatTheMergeAtTheEndWrites) {
+  TempDir dir;
+  WriteRun(dir / "whole.sqlite", TestRun(), {"a", "bb", "ccc"}, std::nullopt);
+  WriteRun(dir / "s0.sqlite", TestRun(), {"a", "ccc"}, Static(0, 2));
+  WriteRun(dir / "s1.sqlite", TestRun(), {"bb"}, Static(1, 2));
+  MergeShardStores({dir / "s0.sqlite", dir / "s1.sqlite"}, dir / "end.sqlite");
+  const std::string out = dir / "out/results.sqlite";
+  MergeResult merged;
+  {
+    StreamMerge stream(out, dir.path());
+    // In the order the objects finish, shard 1's first.
+    stream.AddPack(PackOf(dir / "s1.sqlite", "bb"));
+    stream.AddPack(PackOf(dir / "s0.sqlite", "ccc"));
+    stream.AddPack(PackOf(dir / "s0.sqlite", "a"));
+    EXPECT_EQ(stream.objects(), 3);
+    EXPECT_EQ(stream.trials(), 3 * kPoses);
+    EXPECT_FALSE(fs::exists(out));  // only the partial output so far
+    merged = stream.Finish({dir / "s0.sqlite", dir / "s1.sqlite"});
+    EXPECT_EQ(stream.copied_at_end(), 0);  // everything had arrived
+  }
+  EXPECT_EQ(merged.objects, 3);
+  EXPECT_EQ(merged.trials, 3 * kPoses);
+  EXPECT_EQ(merged.run_digest, DigestOf(dir / "whole.sqlite"));
+  EXPECT_FALSE(fs::exists(out + "-wal"));  // closed and checkpointed
+  for (const auto& entry : fs::directory_iterator(dir / "out")) {
+    EXPECT_EQ(entry.path().filename(), "results.sqlite");  // no partial output left
+  }
+  EXPECT_FALSE(fs::exists(dir / ("affordbench-pack-" + std::to_string(getpid()) + ".sqlite")));
+  EXPECT_EQ(ContentOf(out), ContentOf(dir / "end.sqlite"));
+}
+
+TEST(StreamMerge, ObjectsThatDidNotArriveComeFromTheShardsAtTheEnd) {
+  TempDir dir;  // a resumed job: "ccc" and "bb" were stored before it, only "a" streams
+  WriteRun(dir / "s0.sqlite", TestRun(), {"a", "ccc"}, Static(0, 2));
+  WriteRun(dir / "s1.sqlite", TestRun(), {"bb"}, Static(1, 2));
+  MergeShardStores({dir / "s0.sqlite", dir / "s1.sqlite"}, dir / "end.sqlite");
+  const std::string out = dir / "results.sqlite";
+  StreamMerge stream(out, dir.path());
+  stream.AddPack(PackOf(dir / "s0.sqlite", "a"));
+  const MergeResult merged = stream.Finish({dir / "s0.sqlite", dir / "s1.sqlite"});
+  EXPECT_EQ(stream.objects(), 1);
+  EXPECT_EQ(stream.copied_at_end(), 2);
+  EXPECT_EQ(merged.trials, 3 * kPoses);
+  EXPECT_EQ(ContentOf(out), ContentOf(dir / "end.sqlite"));
+}
+
+TEST(StreamMerge, AnObjectTwiceOrOutsideTheShardsIsRefusedAndNothingIsLeft) {
+  TempDir dir;
+  WriteRun(dir / "s0.sqlite", TestRun(), {"a", "ccc"}, Static(0, 2));
+  WriteRun(dir / "s1.sqlite", TestRun(), {"bb"}, Static(1, 2));
+  WriteRun(dir / "other.sqlite", TestRun(), {"dddd"}, Static(1, 2));
+  WriteRun(dir / "b.sqlite", TestRun("run-b"), {"a"}, Static(0, 2));
+  const std::string out = dir / "out/results.sqlite";
+  {
+    StreamMerge stream(out, dir.path());
+    stream.AddPack(PackOf(dir / "s0.sqlite", "a"));
+    try {
+      stream.AddPack(PackOf(dir / "s0.sqlite", "a"));
+      ADD_FAILURE() << "an object merged twice";
+    } catch (const InputError& e) {
+      EXPECT_THAT(e.what(), HasSubstr("arrived twice"));
+    }
+    try {
+      stream.AddPack(PackOf(dir / "b.sqlite", "a"));
+      ADD_FAILURE() << "a pack of another run merged";
+    } catch (const InputError& e) {
+      EXPECT_THAT(e.what(), HasSubstr("run-b"));
+    }
+    stream.AddPack(PackOf(dir / "other.sqlite", "dddd"));  // in no shard given to Finish
+    try {
+      stream.Finish({dir / "s0.sqlite", dir / "s1.sqlite"});
+      ADD_FAILURE() << "an object no shard has was kept";
+    } catch (const InputError& e) {
+      EXPECT_THAT(e.what(), HasSubstr("dddd"));
+      EXPECT_THAT(e.what(), HasSubstr("no shard has it"));
+    }
+  }
+  EXPECT_FALSE(fs::exists(out));
+  EXPECT_TRUE(fs::is_empty(dir / "out"));  // the partial output removed
+  {  // the shards' own refusals stay (an unfinished shard here)
+    WriteRun(dir / "s1-killed.sqlite", TestRun(), {"bb"}, Static(1, 2), {"bb"});
+    StreamMerge stream(out, dir.path());
+    stream.AddPack(PackOf(dir / "s0.sqlite", "a"));
+    EXPECT_THROW(stream.Finish({dir / "s0.sqlite", dir / "s1-killed.sqlite"}), InputError);
+  }
+  EXPECT_TRUE(fs::is_empty(dir / "out"));
+}
+
+TEST(StreamMerge, APackIsAStoreOfTheObjectOnly) {
+  TempDir dir;
+  WriteRun(dir / "s0.sqlite", TestRun(), {"a", "ccc"}, Static(0, 2));
+  const std::string pack = PackOf(dir / "s0.sqlite", "ccc");
+  const std::string path = dir / "pack.sqlite";
+  {
+    FILE* f = std::fopen(path.c_str(), "wb");
+    ASSERT_NE(f, nullptr);
+    std::fwrite(pack.data(), 1, pack.size(), f);
+    std::fclose(f);
+  }
+  EXPECT_EQ(testing::UserVersion(path), kStoreSchemaVersion);
+  ResultsStore store(path, ResultsStore::Mode::kReadOnly);
+  const StoredRun run = store.FindRun("run-a");
+  EXPECT_EQ(run.trials, kPoses);
+  EXPECT_EQ(store.LoadShardObjectsDone(run.id).size(), 1u);
+  EXPECT_EQ(store.LoadShardObjectsDone(run.id).count("ccc"), 1u);
+  EXPECT_EQ(store.LoadAffordanceMaps(run.id).size(), 1u);
+  EXPECT_EQ(store.LoadObjectClouds(run.id).size(), 1u);
+  EXPECT_EQ(store.LoadObjectAssetHashes(run.id).at("ccc"), "asset-ccc");
+  const std::vector<TrialRecord> trials = store.LoadTrials(run.id);
+  ASSERT_EQ(trials.size(), static_cast<size_t>(kPoses));
+  EXPECT_EQ(trials[0].key.object_id, "ccc");
+  EXPECT_EQ(trials[1].contacts_after_close.size(), 2u);  // contacts travel with their trials
+  EXPECT_FALSE(trials[0].input_digest.empty());
+}
+
 }  // namespace
 }  // namespace affordbench::metrics

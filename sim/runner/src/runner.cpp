@@ -213,6 +213,7 @@ RunSummary RunScenario(const Scenario& scenario, const RunOptions& options) {
     summary.trials_run_now += static_cast<long>(jobs.size());
     if (!options.shard) return;
     // The shard's objects are finished: every sampled pose of every pair is stored.
+    std::vector<std::string> done_ids;
     for (int o = 0; o < static_cast<int>(objects.size()); ++o) {
       int64_t trials = 0;
       for (const QueryPair& pair : plan.pairs) {
@@ -224,7 +225,9 @@ RunSummary RunScenario(const Scenario& scenario, const RunOptions& options) {
         }
       }
       store.PutShardObjectDone(run.run_id, objects[o].id, trials);
+      done_ids.push_back(objects[o].id);
     }
+    if (options.on_objects_done) options.on_objects_done(store, run.run_id, done_ids);
   };
   if (!options.next_object) {
     run_objects(first_objects);

@@ -5,8 +5,12 @@
 #pragma once
 
 #include <cstdint>
+#include <map>
+#include <memory>
 #include <string>
 #include <vector>
+
+#include "affordbench/metrics/records.h"
 
 namespace affordbench::metrics {
 
@@ -38,5 +42,50 @@ struct MergeResult {
 //     --resume), or fewer objects than the run planned.
 MergeResult MergeShardStores(const std::vector<std::string>& shard_paths,
                              const std::string& out_path, const MergeOptions& options = {});
+
+class ResultsStore;
+
+// The merge while a run goes (`mpirun -np N affordbench run`, README "Running on a cluster"):
+// each object a rank finishes arrives as a pack (ResultsStore::ExportObjects: that object's rows
+// as a self-contained store image) and is copied into the partial output at once, with the
+// merge's own copy code; Finish then copies only what did not arrive (objects stored before a
+// --resume), checks the shards exactly as MergeShardStores does, writes the digest and renames
+// the output into place. The result equals MergeShardStores(shard_paths, out_path) (same rows
+// but trial ids; same run digest). Live shards are never read: only packs until Finish, which
+// the caller calls once every rank has finished. Not thread-safe: one caller at a time.
+class StreamMerge {
+ public:
+  // `scratch_dir`: a local directory for one pack at a time (not the shared file system).
+  StreamMerge(std::string out_path, std::string scratch_dir);
+  ~StreamMerge();  // removes the partial output unless Finish succeeded
+  StreamMerge(const StreamMerge&) = delete;
+  StreamMerge& operator=(const StreamMerge&) = delete;
+
+  // Copies the pack's objects into the partial output (written beside out_path). An InputError
+  // (an object already merged, a pack of another run) leaves the partial output as it was.
+  void AddPack(const std::string& pack);
+  int64_t objects() const { return static_cast<int64_t>(streamed_.size()); }
+  int64_t trials() const { return trials_; }
+
+  // The shards' checks (as MergeShardStores, plus: every streamed object is a finished object of
+  // a shard, with the same trial count), the objects that were not streamed copied from the
+  // shards, the digest and the replay record, then the rename. Once: the merge is then done.
+  MergeResult Finish(const std::vector<std::string>& shard_paths, const MergeOptions& options = {});
+  int64_t copied_at_end() const { return copied_at_end_; }  // objects Finish copied from shards
+
+ private:
+  void Open(const RunInfo& info);
+
+  std::string out_path_, scratch_path_, partial_;
+  std::unique_ptr<ResultsStore> out_;
+  int64_t run_id_ = 0;
+  std::string run_name_;
+  std::map<std::string, int64_t> streamed_;  // object id -> trials
+  std::vector<AffordanceMapRecord> maps_;    // the digest's (as MergeShardStores keeps them)
+  std::vector<ObjectCloudRecord> clouds_;
+  int64_t trials_ = 0;
+  int64_t copied_at_end_ = 0;
+  bool finished_ = false;
+};
 
 }  // namespace affordbench::metrics

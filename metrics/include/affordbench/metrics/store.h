@@ -112,7 +112,21 @@ class ResultsStore {
   // run `run_id` with its contacts, digests and functional tests, in one transaction, by SQL
   // (the merge: ~10x faster than InsertTrials). A key already stored here is an InputError and
   // nothing is copied. Returns the number of trials copied.
-  int64_t CopyTrialsFrom(const std::string& from_path, int64_t from_run, int64_t run_id);
+  // With `only_objects`, only the trials of those objects (the streaming merge's end: a shard's
+  // objects that did not reach it during the run).
+  int64_t CopyTrialsFrom(const std::string& from_path, int64_t from_run, int64_t run_id,
+                         const std::set<std::string>* only_objects = nullptr);
+  // The rows of run `run_id`'s objects `object_ids` (their trials with contacts, digests and
+  // functional tests, maps, clouds, object checks, asset hashes, detection times, views, done
+  // marks) and the run's own row and selections, as a self-contained store of this schema
+  // (an SQLite database image, sqlite3_serialize): what an MPI rank sends rank 0 when it has
+  // finished an object (the streaming merge, metrics/merge.h). Made on this store's own
+  // connection (a writer's shard is never opened twice); written to a file it is a store that
+  // opens read-only like any other.
+  std::string ExportObjects(int64_t run_id, const std::vector<std::string>& object_ids) const;
+  // Sets the run's row (everything but its id) to `info`: the streaming merge's output takes the
+  // first shard's row, as the merge at the end does.
+  void UpdateRunRow(int64_t run_id, const RunInfo& info);
   // For a new file nobody else reads, renamed into place only when complete (the merge's output):
   // no journal, no syncs (a crash leaves a file that is thrown away). Off again: WAL + NORMAL.
   void SetBulkLoad(bool on);

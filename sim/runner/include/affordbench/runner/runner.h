@@ -36,6 +36,11 @@ struct RunOptions {
   // returns the next position, or -1 when there is no more work.
   std::optional<metrics::ShardInfo> shard;
   std::function<int()> next_object;
+  // A shard's finished objects (their done marks stored), on the runner's thread, with the
+  // runner's own store connection: MPI ranks pack them for the streaming merge (mpi_run.cpp).
+  std::function<void(const metrics::ResultsStore& store, int64_t run_id,
+                     const std::vector<std::string>& object_ids)>
+      on_objects_done;
   std::string store_path;  // overrides DIR/results.sqlite (MPI ranks: DIR/shards/rank-K.sqlite)
 };
 
