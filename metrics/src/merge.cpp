@@ -327,35 +327,40 @@ void StreamMerge::Open(const RunInfo& info) {
 
 void StreamMerge::AddPack(const std::string& pack) {
   if (finished_) throw InputError(out_path_, "", "the streaming merge is already finished");
-  RemoveStore(scratch_path_);
-  {
-    std::ofstream file(scratch_path_, std::ios::binary | std::ios::trunc);
-    file.write(pack.data(), static_cast<std::streamsize>(pack.size()));
-    if (!file) throw InputError(scratch_path_, "", "cannot write a received object pack");
-  }
-  struct Scratch {
-    const std::string& path;
-    ~Scratch() { RemoveStore(path); }
-  } scratch{scratch_path_};
-  ResultsStore src(scratch_path_, ResultsStore::Mode::kReadOnly);
-  const std::vector<StoredRun> runs = src.Runs();
-  if (runs.size() != 1) {
-    throw InputError(scratch_path_, "runs", "an object pack holds exactly one run");
-  }
-  const StoredRun& run = runs[0];
-  if (!out_) {
-    Open(run.info);
-  } else if (run.info.name != run_name_) {
-    throw InputError(scratch_path_, "runs.name",
-                     "an object pack of run '" + run.info.name + "', not '" + run_name_ + "'");
-  }
-  const std::map<std::string, int64_t> done = src.LoadShardObjectsDone(run.id);
-  for (const auto& [id, trials] : done) {
-    if (streamed_.count(id)) {
-      throw InputError(out_path_, "shard_objects." + id, "object arrived twice while streaming");
+  if (!out_) {  // the first pack: its run's row opens the output's run
+    RemoveStore(scratch_path_);
+    struct Scratch {
+      const std::string& path;
+      ~Scratch() { RemoveStore(path); }
+    } scratch{scratch_path_};
+    {
+      std::ofstream file(scratch_path_, std::ios::binary | std::ios::trunc);
+      file.write(pack.data(), static_cast<std::streamsize>(pack.size()));
+      if (!file) throw InputError(scratch_path_, "", "cannot write a received object pack");
     }
+    ResultsStore src(scratch_path_, ResultsStore::Mode::kReadOnly);
+    const std::vector<StoredRun> runs = src.Runs();
+    if (runs.size() != 1) {
+      throw InputError(scratch_path_, "runs", "an object pack holds exactly one run");
+    }
+    Open(runs[0].info);
   }
-  trials_ += CopyObjects(*out_, run_id_, src, scratch_path_, run.id, nullptr, maps_, clouds_);
+  // By SQL on the output's connection, the pack attached in memory (bench/merge_bench).
+  std::map<std::string, int64_t> done;
+  trials_ += out_->ImportObjects(
+      pack, run_id_, [&](const std::string& name, const std::map<std::string, int64_t>& objects) {
+        if (name != run_name_) {
+          throw InputError(out_path_, "runs.name",
+                           "an object pack of run '" + name + "', not '" + run_name_ + "'");
+        }
+        for (const auto& [id, trials] : objects) {
+          if (streamed_.count(id)) {
+            throw InputError(out_path_, "shard_objects." + id,
+                             "object arrived twice while streaming");
+          }
+        }
+        done = objects;
+      });
   for (const auto& [id, trials] : done) streamed_[id] = trials;
 }
 
@@ -390,9 +395,11 @@ MergeResult StreamMerge::Finish(const std::vector<std::string>& shard_paths,
   result.shards = static_cast<int>(shards.size());
   result.objects = checked.objects;
   int64_t at_end = 0;
+  std::vector<AffordanceMapRecord> unused_maps;  // loaded again below with the streamed ones
+  std::vector<ObjectCloudRecord> unused_clouds;
   for (const Shard& s : shards) {  // what did not arrive: objects stored before a --resume
     if (!streamed_of_shard.count(s.path)) {
-      CopyObjects(*out_, run_id_, *s.store, s.path, s.run.id, nullptr, maps_, clouds_);
+      CopyObjects(*out_, run_id_, *s.store, s.path, s.run.id, nullptr, unused_maps, unused_clouds);
       at_end += static_cast<int64_t>(s.done.size());
       continue;
     }
@@ -401,11 +408,13 @@ MergeResult StreamMerge::Finish(const std::vector<std::string>& shard_paths,
       if (!streamed_.count(id)) missing.insert(id);
     }
     if (missing.empty()) continue;
-    CopyObjects(*out_, run_id_, *s.store, s.path, s.run.id, &missing, maps_, clouds_);
+    CopyObjects(*out_, run_id_, *s.store, s.path, s.run.id, &missing, unused_maps, unused_clouds);
     at_end += static_cast<int64_t>(missing.size());
   }
   out_->UpdateRunRow(run_id_, first.run.info);  // the first shard's row, as MergeShardStores
-  FinishRun(*out_, run_id_, shards, std::move(maps_), std::move(clouds_), result);
+  // The digest's maps and clouds: every object's, as the output now holds them.
+  FinishRun(*out_, run_id_, shards, out_->LoadAffordanceMaps(run_id_),
+            out_->LoadObjectClouds(run_id_), result);
   Publish(out_, partial_, out_path_);
   finished_ = true;
   copied_at_end_ = at_end;

@@ -2,6 +2,7 @@
 
 #include <sqlite3.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <limits>
@@ -979,6 +980,12 @@ int64_t ResultsStore::CopyTrialsFrom(const std::string& from_path, int64_t from_
     sqlite3* db;
     ~Detach() { sqlite3_exec(db, "DETACH DATABASE shard", nullptr, nullptr, nullptr); }
   } detach{db_};
+  return CopyAttachedTrialsLocked(from_path, from_run, run_id, only_objects);
+}
+
+int64_t ResultsStore::CopyAttachedTrialsLocked(const std::string& from_path, int64_t from_run,
+                                               int64_t run_id,
+                                               const std::set<std::string>* only_objects) {
   bool shard_functions = false, shard_selections = false, only_run = false;
   {
     Stmt version(db_, path_, "PRAGMA shard.user_version");
@@ -1072,6 +1079,85 @@ int64_t ResultsStore::CopyTrialsFrom(const std::string& from_path, int64_t from_
   }
   tx.Commit();
   return copied;
+}
+
+int64_t ResultsStore::ImportObjects(const std::string& pack, int64_t run_id,
+                                    const PackCheck& check) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (read_only_) throw InputError(path_, "", "store was opened read-only");
+  const std::string label = "object pack";
+  Exec("ATTACH DATABASE ':memory:' AS shard");
+  struct Detach {
+    sqlite3* db;
+    ~Detach() { sqlite3_exec(db, "DETACH DATABASE shard", nullptr, nullptr, nullptr); }
+  } detach{db_};
+  {
+    auto* image = static_cast<unsigned char*>(sqlite3_malloc64(pack.size()));
+    if (!image && !pack.empty()) throw InputError(label, "", "out of memory");
+    std::copy(pack.begin(), pack.end(), image);
+    if (sqlite3_deserialize(db_, "shard", image, static_cast<sqlite3_int64>(pack.size()),
+                            static_cast<sqlite3_int64>(pack.size()),
+                            SQLITE_DESERIALIZE_FREEONCLOSE) != SQLITE_OK) {
+      throw InputError(label, "", std::string("not a store image: ") + sqlite3_errmsg(db_));
+    }
+  }
+  int64_t from_run = 0;
+  std::string run_name;
+  {
+    Stmt v(db_, path_, "PRAGMA shard.user_version");
+    if (!v.Step() || v.Int(0) < 7 || v.Int(0) > kStoreSchemaVersion) {
+      throw InputError(label, "schema_version",
+                       "an object pack of another store version (this binary: " +
+                           std::to_string(kStoreSchemaVersion) + ")");
+    }
+    Stmt runs(db_, path_, "SELECT run_id, name FROM shard.runs");
+    if (!runs.Step()) throw InputError(label, "runs", "an object pack holds exactly one run");
+    from_run = runs.Int(0);
+    run_name = runs.Text(1);
+    if (runs.Step()) throw InputError(label, "runs", "an object pack holds exactly one run");
+  }
+  {
+    std::map<std::string, int64_t> done;
+    Stmt s(db_, path_, "SELECT object_id, trials FROM shard.shard_objects WHERE run_id = ?");
+    s.Bind(1, from_run);
+    while (s.Step()) done[s.Text(0)] = s.Int(1);
+    if (check) check(run_name, done);  // may refuse it: nothing copied yet
+  }
+  // The objects' own rows, column by column as both schemas name them, run_id set to the
+  // output's (the rows are the shard's as written: the same bytes the merge's Load/Put gives).
+  auto columns = [&](const std::string& schema, const std::string& table) {
+    std::vector<std::string> names;
+    Stmt s(db_, path_, ("PRAGMA " + schema + ".table_info(" + table + ")").c_str());
+    while (s.Step()) names.push_back(s.Text(1));
+    return names;
+  };
+  {
+    Transaction tx(db_, path_);
+    for (const char* table : {"object_checks", "objects", "affordance_maps", "object_assets",
+                              "object_detections", "object_views", "object_view_labels"}) {
+      const std::vector<std::string> ours = columns("main", table);
+      const std::vector<std::string> theirs = columns("shard", table);
+      if (ours.empty() || theirs.empty()) continue;
+      const std::set<std::string> in_pack(theirs.begin(), theirs.end());
+      std::string into, select;
+      for (const std::string& c : ours) {
+        if (c != "run_id" && !in_pack.count(c)) continue;  // the output's default
+        into += (into.empty() ? "" : ", ") + c;
+        select += (select.empty() ? "" : ", ") + (c == "run_id" ? std::string("?1") : c);
+      }
+      const std::string sql = std::string("INSERT INTO main.") + table + "(" + into + ") SELECT " +
+                              select + " FROM shard." + table + " WHERE run_id = ?2";
+      Stmt s(db_, path_, sql.c_str());
+      s.Bind(1, run_id).Bind(2, from_run);
+      if (s.StepRaw() != SQLITE_DONE) {
+        throw InputError(label, table,
+                         std::string("cannot copy its rows: ") + sqlite3_errmsg(db_) +
+                             " (an object stored twice?)");
+      }
+    }
+    tx.Commit();
+  }
+  return CopyAttachedTrialsLocked(label, from_run, run_id, nullptr);
 }
 
 std::string ResultsStore::ExportObjects(int64_t run_id,

@@ -55,14 +55,16 @@ class ResultsStore;
 // the caller calls once every rank has finished. Not thread-safe: one caller at a time.
 class StreamMerge {
  public:
-  // `scratch_dir`: a local directory for one pack at a time (not the shared file system).
+  // `scratch_dir`: a local directory where the first pack is read for its run's row (not the
+  // shared file system); the packs themselves are attached in memory.
   StreamMerge(std::string out_path, std::string scratch_dir);
   ~StreamMerge();  // removes the partial output unless Finish succeeded
   StreamMerge(const StreamMerge&) = delete;
   StreamMerge& operator=(const StreamMerge&) = delete;
 
-  // Copies the pack's objects into the partial output (written beside out_path). An InputError
-  // (an object already merged, a pack of another run) leaves the partial output as it was.
+  // Copies the pack's objects into the partial output (written beside out_path), by SQL with the
+  // pack attached in memory (ResultsStore::ImportObjects). Refused (InputError, nothing copied):
+  // an object already merged, a pack of another run.
   void AddPack(const std::string& pack);
   int64_t objects() const { return static_cast<int64_t>(streamed_.size()); }
   int64_t trials() const { return trials_; }
@@ -81,8 +83,6 @@ class StreamMerge {
   int64_t run_id_ = 0;
   std::string run_name_;
   std::map<std::string, int64_t> streamed_;  // object id -> trials
-  std::vector<AffordanceMapRecord> maps_;    // the digest's (as MergeShardStores keeps them)
-  std::vector<ObjectCloudRecord> clouds_;
   int64_t trials_ = 0;
   int64_t copied_at_end_ = 0;
   bool finished_ = false;

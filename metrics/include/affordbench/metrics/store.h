@@ -8,6 +8,7 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -124,6 +125,14 @@ class ResultsStore {
   // connection (a writer's shard is never opened twice); written to a file it is a store that
   // opens read-only like any other.
   std::string ExportObjects(int64_t run_id, const std::vector<std::string>& object_ids) const;
+  // Copies a pack (ExportObjects, made by this schema version) into run `run_id`, by SQL on this
+  // connection (the image attached in memory, no file): the objects' rows, then their trials as
+  // CopyTrialsFrom copies them. `check` sees the pack's run name and finished objects with their
+  // trial counts (its shard_objects, which are not copied) before anything is copied, and may
+  // refuse it by throwing. Returns the trials copied.
+  using PackCheck =
+      std::function<void(const std::string& run_name, const std::map<std::string, int64_t>& done)>;
+  int64_t ImportObjects(const std::string& pack, int64_t run_id, const PackCheck& check = {});
   // Sets the run's row (everything but its id) to `info`: the streaming merge's output takes the
   // first shard's row, as the merge at the end does.
   void UpdateRunRow(int64_t run_id, const RunInfo& info);
@@ -170,6 +179,9 @@ class ResultsStore {
 
  private:
   bool InsertTrialLocked(const TrialRecord& trial);
+  // CopyTrialsFrom's copy, from the store attached as `shard` (`from_path` names it in errors).
+  int64_t CopyAttachedTrialsLocked(const std::string& from_path, int64_t from_run, int64_t run_id,
+                                   const std::set<std::string>* only_objects);
   std::vector<std::string> RunSelectionsLocked(int64_t run_id) const;
   void Exec(const char* sql) const;
 
