@@ -25,7 +25,9 @@ namespace {
 
 namespace fs = std::filesystem;
 constexpr int kShards = 4;
-constexpr int kPosesPerObject = 64;
+// Poses (trials) per object: 64, or a benchmark's second argument (the streaming merge's cost has
+// a part per object).
+int kPosesPerObject = 64;
 
 void WriteShard(const std::string& path, int index, int trials) {
   ResultsStore store(path);
@@ -157,6 +159,7 @@ BENCHMARK(BM_PackObjects)->Arg(8192)->Unit(benchmark::kMillisecond)->Iterations(
 
 void BM_StreamMerge(benchmark::State& state) {
   const int per_shard = static_cast<int>(state.range(0));
+  kPosesPerObject = static_cast<int>(state.range(1));
   const std::string dir = "/tmp/affordbench-stream-bench-" + std::to_string(getpid());
   const std::vector<std::string> shards = WriteShards(dir, per_shard);
   const std::vector<std::string> packs = PackAll(shards, per_shard);
@@ -181,8 +184,14 @@ void BM_StreamMerge(benchmark::State& state) {
   state.counters["finish_ms"] = 1e3 * finish_wall / n;
   state.counters["finish_cpu_us_per_trial"] = 1e6 * finish_cpu / n / trials;
   fs::remove_all(dir);
+  kPosesPerObject = 64;
 }
-BENCHMARK(BM_StreamMerge)->Arg(1024)->Arg(8192)->Unit(benchmark::kMillisecond)->Iterations(2);
+BENCHMARK(BM_StreamMerge)
+    ->Args({1024, 64})
+    ->Args({8192, 64})
+    ->Args({8192, 16})
+    ->Unit(benchmark::kMillisecond)
+    ->Iterations(2);
 
 }  // namespace
 }  // namespace affordbench::metrics

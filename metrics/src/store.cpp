@@ -1101,11 +1101,12 @@ int64_t ResultsStore::ImportObjects(const std::string& pack, int64_t run_id,
       throw InputError(label, "", std::string("not a store image: ") + sqlite3_errmsg(db_));
     }
   }
-  int64_t from_run = 0;
+  int64_t from_run = 0, pack_version = 0;
   std::string run_name;
   {
     Stmt v(db_, path_, "PRAGMA shard.user_version");
-    if (!v.Step() || v.Int(0) < 7 || v.Int(0) > kStoreSchemaVersion) {
+    if (v.Step()) pack_version = v.Int(0);
+    if (pack_version < 7 || pack_version > kStoreSchemaVersion) {
       throw InputError(label, "schema_version",
                        "an object pack of another store version (this binary: " +
                            std::to_string(kStoreSchemaVersion) + ")");
@@ -1131,13 +1132,19 @@ int64_t ResultsStore::ImportObjects(const std::string& pack, int64_t run_id,
     while (s.Step()) names.push_back(s.Text(1));
     return names;
   };
-  {
-    Transaction tx(db_, path_);
-    for (const char* table : {"object_checks", "objects", "affordance_maps", "object_assets",
-                              "object_detections", "object_views", "object_view_labels"}) {
-      const std::vector<std::string> ours = columns("main", table);
-      const std::vector<std::string> theirs = columns("shard", table);
-      if (ours.empty() || theirs.empty()) continue;
+  // The statements depend only on the pack's schema version (this store's is the current one,
+  // upgraded when opened for writing), so they are built once per process and version.
+  static std::mutex cache_mutex;
+  static std::map<std::pair<std::string, int64_t>, std::string> cache;  // (table, version) -> SQL
+  auto insert_sql = [&](const std::string& table) {
+    std::lock_guard<std::mutex> cache_lock(cache_mutex);
+    const auto key = std::make_pair(table, pack_version);
+    const auto found = cache.find(key);
+    if (found != cache.end()) return found->second;
+    const std::vector<std::string> ours = columns("main", table);
+    const std::vector<std::string> theirs = columns("shard", table);
+    std::string sql;  // empty: a table the pack or this store lacks
+    if (!ours.empty() && !theirs.empty()) {
       const std::set<std::string> in_pack(theirs.begin(), theirs.end());
       std::string into, select;
       for (const std::string& c : ours) {
@@ -1145,8 +1152,17 @@ int64_t ResultsStore::ImportObjects(const std::string& pack, int64_t run_id,
         into += (into.empty() ? "" : ", ") + c;
         select += (select.empty() ? "" : ", ") + (c == "run_id" ? std::string("?1") : c);
       }
-      const std::string sql = std::string("INSERT INTO main.") + table + "(" + into + ") SELECT " +
-                              select + " FROM shard." + table + " WHERE run_id = ?2";
+      sql = "INSERT INTO main." + table + "(" + into + ") SELECT " + select + " FROM shard." +
+            table + " WHERE run_id = ?2";
+    }
+    return cache[key] = sql;
+  };
+  {
+    Transaction tx(db_, path_);
+    for (const char* table : {"object_checks", "objects", "affordance_maps", "object_assets",
+                              "object_detections", "object_views", "object_view_labels"}) {
+      const std::string sql = insert_sql(table);
+      if (sql.empty()) continue;
       Stmt s(db_, path_, sql.c_str());
       s.Bind(1, run_id).Bind(2, from_run);
       if (s.StepRaw() != SQLITE_DONE) {
