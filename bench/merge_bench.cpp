@@ -13,6 +13,7 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <cstdlib>
 #include <filesystem>
 #include <string>
 
@@ -192,6 +193,49 @@ BENCHMARK(BM_StreamMerge)
     ->Args({8192, 16})
     ->Unit(benchmark::kMillisecond)
     ->Iterations(2);
+
+// The same on a real shard (AFFORDBENCH_MERGE_BENCH_SHARD: a shard store, e.g. an MPI rank's
+// DIR/shards/rank-0.sqlite; skipped without it): its objects packed one at a time and streamed.
+void BM_StreamRealShard(benchmark::State& state) {
+  const char* shard = std::getenv("AFFORDBENCH_MERGE_BENCH_SHARD");
+  if (!shard || !*shard) {
+    state.SkipWithError("set AFFORDBENCH_MERGE_BENCH_SHARD to a shard store");
+    return;
+  }
+  const std::string dir = "/tmp/affordbench-real-stream-bench-" + std::to_string(getpid());
+  fs::create_directories(dir);
+  const std::string copy = dir + "/shard.sqlite";
+  fs::copy_file(shard, copy);
+  std::vector<std::string> packs;
+  {
+    ResultsStore store(copy);
+    const int64_t run = store.FindRun("").id;
+    for (const auto& [id, trials] : store.LoadShardObjectsDone(run)) {
+      packs.push_back(store.ExportObjects(run, {id}));
+    }
+  }
+  double add_cpu = 0, first_cpu = 0, trials = 0, bytes = 0;
+  for (auto _ : state) {
+    fs::remove(dir + "/out.sqlite");
+    StreamMerge merge(dir + "/out.sqlite", dir);
+    const double cpu0 = ThreadCpuSeconds();
+    merge.AddPack(packs[0]);
+    const double cpu1 = ThreadCpuSeconds();
+    for (size_t i = 1; i < packs.size(); ++i) merge.AddPack(packs[i]);
+    first_cpu += cpu1 - cpu0;
+    add_cpu += ThreadCpuSeconds() - cpu0;
+    trials = static_cast<double>(merge.trials());
+  }
+  for (const std::string& p : packs) bytes += static_cast<double>(p.size());
+  const double n = static_cast<double>(state.iterations());
+  state.counters["objects"] = static_cast<double>(packs.size());
+  state.counters["trials"] = trials;
+  state.counters["add_cpu_us_per_trial"] = 1e6 * add_cpu / n / trials;
+  state.counters["first_pack_ms"] = 1e3 * first_cpu / n;
+  state.counters["pack_kB"] = bytes / 1e3 / static_cast<double>(packs.size());
+  fs::remove_all(dir);
+}
+BENCHMARK(BM_StreamRealShard)->Unit(benchmark::kMillisecond)->Iterations(5);
 
 }  // namespace
 }  // namespace affordbench::metrics

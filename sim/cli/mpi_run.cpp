@@ -119,7 +119,11 @@ class Merger {
   // After Drain:
   metrics::StreamMerge& merge() { return merge_; }
   const std::string& error() const { return error_; }
-  double cpu_s() const { return cpu_s_; }  // the merger thread's CPU time in AddPack
+  // The merger thread's CPU time in AddPack: the first pack's (it creates the output store) and
+  // the others', with their trials.
+  double first_cpu_s() const { return first_cpu_s_; }
+  double cpu_s() const { return cpu_s_; }
+  int64_t trials_after_first() const { return trials_after_first_; }
 
  private:
   void Loop() {
@@ -134,12 +138,18 @@ class Merger {
       }
       if (!error_.empty()) continue;
       const double cpu = ThreadCpuSeconds();
+      const int64_t trials = merge_.trials();
       try {
         merge_.AddPack(pack);
       } catch (const std::exception& e) {
         error_ = e.what();
       }
-      cpu_s_ += ThreadCpuSeconds() - cpu;
+      if (trials == 0 && first_cpu_s_ == 0) {
+        first_cpu_s_ = ThreadCpuSeconds() - cpu;
+      } else {
+        cpu_s_ += ThreadCpuSeconds() - cpu;
+        trials_after_first_ += merge_.trials() - trials;
+      }
       std::lock_guard<std::mutex> lock(mutex_);
       merged_objects_ = merge_.objects();
     }
@@ -152,7 +162,8 @@ class Merger {
   bool closing_ = false;
   int64_t merged_objects_ = 0;
   std::string error_;
-  double cpu_s_ = 0;
+  double first_cpu_s_ = 0, cpu_s_ = 0;
+  int64_t trials_after_first_ = 0;
   std::thread thread_;  // last: starts once the rest is constructed
 };
 
@@ -340,10 +351,13 @@ int RunMpiJob(const MpiRunRequest& request) {
         std::printf(
             "streaming merge: %ld objects (%ld trials) merged while the run went (%ld before the "
             "last rank finished), %ld copied from the shards at the end; rank 0 merge CPU %.1f "
-            "us per streamed trial\n",
+            "us per streamed trial after the first object (%.1f ms, creating the output)\n",
             static_cast<long>(m.objects()), static_cast<long>(m.trials()),
             static_cast<long>(merged_before_end), static_cast<long>(m.copied_at_end()),
-            m.trials() > 0 ? 1e6 * merger->cpu_s() / static_cast<double>(m.trials()) : 0.0);
+            merger->trials_after_first() > 0
+                ? 1e6 * merger->cpu_s() / static_cast<double>(merger->trials_after_first())
+                : 0.0,
+            1e3 * merger->first_cpu_s());
       }
       std::printf(
           "merge tail: %.3f s from the last rank's end to results.sqlite in place (%.3f s "
