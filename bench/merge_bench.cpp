@@ -167,7 +167,7 @@ void BM_StreamMerge(benchmark::State& state) {
   double add_cpu = 0, finish_wall = 0, finish_cpu = 0;
   for (auto _ : state) {
     fs::remove(dir + "/out.sqlite");
-    StreamMerge merge(dir + "/out.sqlite", dir);
+    StreamMerge merge(dir + "/out.sqlite");
     const double cpu0 = ThreadCpuSeconds();
     for (const std::string& p : packs) merge.AddPack(p);
     const double cpu1 = ThreadCpuSeconds();
@@ -217,7 +217,7 @@ void BM_StreamRealShard(benchmark::State& state) {
   double add_cpu = 0, first_cpu = 0, trials = 0, bytes = 0;
   for (auto _ : state) {
     fs::remove(dir + "/out.sqlite");
-    StreamMerge merge(dir + "/out.sqlite", dir);
+    StreamMerge merge(dir + "/out.sqlite");
     const double cpu0 = ThreadCpuSeconds();
     merge.AddPack(packs[0]);
     const double cpu1 = ThreadCpuSeconds();

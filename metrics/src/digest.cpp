@@ -136,8 +136,27 @@ std::string CloudDigest(const ObjectCloudRecord& cloud) {
   return d.Hex();
 }
 
+MapPartDigest MapPartDigestOf(const AffordanceMapRecord& map) {
+  return {map.object_id, map.text, map.selection, MapDigest(map)};
+}
+
+CloudPartDigest CloudPartDigestOf(const ObjectCloudRecord& cloud) {
+  return {cloud.object_id, CloudDigest(cloud)};
+}
+
 std::string RunDigest(std::vector<TrialRecord> trials, std::vector<AffordanceMapRecord> maps,
                       std::vector<ObjectCloudRecord> clouds) {
+  std::vector<MapPartDigest> map_parts;
+  map_parts.reserve(maps.size());
+  for (const auto& m : maps) map_parts.push_back(MapPartDigestOf(m));
+  std::vector<CloudPartDigest> cloud_parts;
+  cloud_parts.reserve(clouds.size());
+  for (const auto& c : clouds) cloud_parts.push_back(CloudPartDigestOf(c));
+  return RunDigestOfParts(std::move(trials), std::move(map_parts), std::move(cloud_parts));
+}
+
+std::string RunDigestOfParts(std::vector<TrialRecord> trials, std::vector<MapPartDigest> maps,
+                             std::vector<CloudPartDigest> clouds) {
   std::sort(trials.begin(), trials.end(),
             [](const TrialRecord& a, const TrialRecord& b) { return a.key < b.key; });
   std::sort(maps.begin(), maps.end(), [](const auto& a, const auto& b) {
@@ -161,10 +180,10 @@ std::string RunDigest(std::vector<TrialRecord> trials, std::vector<AffordanceMap
   for (const auto& m : maps) {
     d.Add(m.object_id).Add(m.text);
     if (!raw_only) d.Add(m.selection);
-    d.Add(MapDigest(m));
+    d.Add(m.digest);
   }
   d.Add(static_cast<int64_t>(clouds.size()));
-  for (const auto& c : clouds) d.Add(c.object_id).Add(CloudDigest(c));
+  for (const auto& c : clouds) d.Add(c.object_id).Add(c.digest);
   return d.Hex();
 }
 

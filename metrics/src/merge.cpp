@@ -4,7 +4,6 @@
 
 #include <cstdio>
 #include <filesystem>
-#include <fstream>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <optional>
@@ -234,14 +233,21 @@ int64_t CopyObjects(ResultsStore& out, int64_t run_id, const ResultsStore& src,
   return out.CopyTrialsFrom(src_path, src_run, run_id, only);
 }
 
-// The merged run's digest and replay record (the merge's last writes).
-void FinishRun(ResultsStore& out, int64_t run_id, const std::vector<Shard>& shards,
-               std::vector<AffordanceMapRecord> maps, std::vector<ObjectCloudRecord> clouds,
-               MergeResult& result) {
+// The merged run's digest (every trial of `out`'s run and the given maps and clouds).
+std::string DigestOfStored(const ResultsStore& out, int64_t run_id,
+                           std::vector<AffordanceMapRecord> maps,
+                           std::vector<ObjectCloudRecord> clouds, int64_t& trials) {
   // The digest needs only each trial's key and digests (~100 B a trial).
   std::vector<TrialRecord> all_trials = out.LoadTrialDigests(run_id);
-  result.trials = static_cast<int64_t>(all_trials.size());
-  result.run_digest = RunDigest(std::move(all_trials), std::move(maps), std::move(clouds));
+  trials = static_cast<int64_t>(all_trials.size());
+  return RunDigest(std::move(all_trials), std::move(maps), std::move(clouds));
+}
+
+// The merged run's digest and replay record (the merge's last writes).
+void FinishRun(ResultsStore& out, int64_t run_id, const std::vector<Shard>& shards,
+               const std::string& run_digest, int64_t trials, MergeResult& result) {
+  result.trials = trials;
+  result.run_digest = run_digest;
   const Shard& first = shards[0];
   if (first.replay) {
     RunReplayInfo replay = *first.replay;
@@ -294,7 +300,10 @@ MergeResult MergeShardStores(const std::vector<std::string>& shard_paths,
     for (const Shard& s : shards) {
       CopyObjects(*out, run_id, *s.store, s.path, s.run.id, nullptr, maps, clouds);
     }
-    FinishRun(*out, run_id, shards, std::move(maps), std::move(clouds), result);
+    int64_t trials = 0;
+    const std::string digest =
+        DigestOfStored(*out, run_id, std::move(maps), std::move(clouds), trials);
+    FinishRun(*out, run_id, shards, digest, trials, result);
     Publish(out, partial, out_path);
   } catch (...) {
     RemoveStore(partial);
@@ -303,16 +312,12 @@ MergeResult MergeShardStores(const std::vector<std::string>& shard_paths,
   return result;
 }
 
-StreamMerge::StreamMerge(std::string out_path, std::string scratch_dir)
-    : out_path_(std::move(out_path)),
-      scratch_path_(std::move(scratch_dir) + "/affordbench-pack-" + std::to_string(getpid()) +
-                    ".sqlite"),
-      partial_(PartialPath(out_path_)) {}
+StreamMerge::StreamMerge(std::string out_path)
+    : out_path_(std::move(out_path)), partial_(PartialPath(out_path_)) {}
 
 StreamMerge::~StreamMerge() {
   out_.reset();
   if (!finished_) RemoveStore(partial_);
-  RemoveStore(scratch_path_);
 }
 
 void StreamMerge::Open(const RunInfo& info) {
@@ -327,24 +332,10 @@ void StreamMerge::Open(const RunInfo& info) {
 
 void StreamMerge::AddPack(const std::string& pack) {
   if (finished_) throw InputError(out_path_, "", "the streaming merge is already finished");
-  if (!out_) {  // the first pack: its run's row opens the output's run
-    RemoveStore(scratch_path_);
-    struct Scratch {
-      const std::string& path;
-      ~Scratch() { RemoveStore(path); }
-    } scratch{scratch_path_};
-    {
-      std::ofstream file(scratch_path_, std::ios::binary | std::ios::trunc);
-      file.write(pack.data(), static_cast<std::streamsize>(pack.size()));
-      if (!file) throw InputError(scratch_path_, "", "cannot write a received object pack");
-    }
-    ResultsStore src(scratch_path_, ResultsStore::Mode::kReadOnly);
-    const std::vector<StoredRun> runs = src.Runs();
-    if (runs.size() != 1) {
-      throw InputError(scratch_path_, "runs", "an object pack holds exactly one run");
-    }
-    Open(runs[0].info);
-  }
+  const std::unique_ptr<ResultsStore> src = ResultsStore::FromImage(pack);
+  const std::vector<StoredRun> runs = src->Runs();
+  if (runs.size() != 1) throw InputError(out_path_, "runs", "an object pack holds exactly one run");
+  if (!out_) Open(runs[0].info);  // the first pack: its run's row opens the output's run
   // By SQL on the output's connection, the pack attached in memory (bench/merge_bench).
   std::map<std::string, int64_t> done;
   trials_ += out_->ImportObjects(
@@ -362,6 +353,14 @@ void StreamMerge::AddPack(const std::string& pack) {
         done = objects;
       });
   for (const auto& [id, trials] : done) streamed_[id] = trials;
+  const int64_t run = runs[0].id;
+  for (TrialRecord& t : src->LoadTrialDigests(run)) trial_digests_.push_back(std::move(t));
+  for (const AffordanceMapRecord& m : src->LoadAffordanceMaps(run)) {
+    map_digests_.push_back(MapPartDigestOf(m));
+  }
+  for (const ObjectCloudRecord& c : src->LoadObjectClouds(run)) {
+    cloud_digests_.push_back(CloudPartDigestOf(c));
+  }
 }
 
 MergeResult StreamMerge::Finish(const std::vector<std::string>& shard_paths,
@@ -412,9 +411,17 @@ MergeResult StreamMerge::Finish(const std::vector<std::string>& shard_paths,
     at_end += static_cast<int64_t>(missing.size());
   }
   out_->UpdateRunRow(run_id_, first.run.info);  // the first shard's row, as MergeShardStores
-  // The digest's maps and clouds: every object's, as the output now holds them.
-  FinishRun(*out_, run_id_, shards, out_->LoadAffordanceMaps(run_id_),
-            out_->LoadObjectClouds(run_id_), result);
+  int64_t trials = 0;
+  std::string digest;
+  if (at_end == 0) {  // every object streamed: the digest from what arrived, nothing read back
+    trials = static_cast<int64_t>(trial_digests_.size());
+    digest = RunDigestOfParts(std::move(trial_digests_), std::move(map_digests_),
+                              std::move(cloud_digests_));
+  } else {  // with objects from the shards: from every object as the output now holds it
+    digest = DigestOfStored(*out_, run_id_, out_->LoadAffordanceMaps(run_id_),
+                            out_->LoadObjectClouds(run_id_), trials);
+  }
+  FinishRun(*out_, run_id_, shards, digest, trials, result);
   Publish(out_, partial_, out_path_);
   finished_ = true;
   copied_at_end_ = at_end;

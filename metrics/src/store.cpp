@@ -1246,6 +1246,39 @@ std::string ResultsStore::ExportObjects(int64_t run_id,
   return blob;
 }
 
+ResultsStore::ResultsStore(sqlite3* db, std::string path)
+    : path_(std::move(path)), db_(db), read_only_(true) {}
+
+std::unique_ptr<ResultsStore> ResultsStore::FromImage(const std::string& image) {
+  sqlite3* db = nullptr;
+  if (sqlite3_open_v2(":memory:", &db, SQLITE_OPEN_READWRITE | SQLITE_OPEN_NOMUTEX, nullptr) !=
+      SQLITE_OK) {
+    sqlite3_close(db);
+    throw InputError("object pack", "", "cannot open an in-memory database");
+  }
+  std::unique_ptr<ResultsStore> store(new ResultsStore(db, "object pack"));
+  auto* bytes = static_cast<unsigned char*>(sqlite3_malloc64(image.size()));
+  if (!bytes && !image.empty()) throw InputError(store->path_, "", "out of memory");
+  std::copy(image.begin(), image.end(), bytes);
+  if (sqlite3_deserialize(store->db_, "main", bytes, static_cast<sqlite3_int64>(image.size()),
+                          static_cast<sqlite3_int64>(image.size()),
+                          SQLITE_DESERIALIZE_FREEONCLOSE | SQLITE_DESERIALIZE_READONLY) !=
+      SQLITE_OK) {
+    throw InputError(store->path_, "",
+                     std::string("not a store image: ") + sqlite3_errmsg(store->db_));
+  }
+  Stmt v(store->db_, store->path_, "PRAGMA user_version");
+  if (!v.Step() || v.Int(0) != kStoreSchemaVersion) {
+    throw InputError(store->path_, "schema_version",
+                     "an object pack of another store version (this binary: " +
+                         std::to_string(kStoreSchemaVersion) + ")");
+  }
+  // This version's tables, all of them (ExportObjects copies every table of a current store).
+  store->has_object_checks_ = store->has_replay_ = store->has_functions_ = true;
+  store->has_shards_ = store->has_selections_ = store->has_views_ = true;
+  return store;
+}
+
 void ResultsStore::UpdateRunRow(int64_t run_id, const RunInfo& info) {
   std::lock_guard<std::mutex> lock(mutex_);
   if (read_only_) throw InputError(path_, "", "store was opened read-only");

@@ -93,8 +93,7 @@ double SecondsSince(std::chrono::steady_clock::time_point start) {
 // then reports it and exits 2, the partial output removed.
 class Merger {
  public:
-  Merger(const std::string& out_path, const std::string& scratch_dir)
-      : merge_(out_path, scratch_dir), thread_([this] { Loop(); }) {}
+  explicit Merger(const std::string& out_path) : merge_(out_path), thread_([this] { Loop(); }) {}
   ~Merger() { Drain(); }
   void Add(std::string pack) {
     {
@@ -300,8 +299,7 @@ int RunMpiJob(const MpiRunRequest& request) {
     if (rank == 0) {
       options.next_object = [&queue] { return queue.Next(0); };
       if (stream) {
-        merger = std::make_unique<Merger>(out_dir + "/results.sqlite",
-                                          fs::temp_directory_path().string());
+        merger = std::make_unique<Merger>(out_dir + "/results.sqlite");
         dispatcher = std::make_unique<mpi::Dispatcher>(
             queue, size, mpi::Dispatcher::ResultFn{},
             [&merger](int, const std::string& bytes) { merger->Add(bytes); });

@@ -282,7 +282,7 @@ TEST(StreamMerge, PacksMergeIntoWhatTheMergeAtTheEndWrites) {
   const std::string out = dir / "out/results.sqlite";
   MergeResult merged;
   {
-    StreamMerge stream(out, dir.path());
+    StreamMerge stream(out);
     // In the order the objects finish, shard 1's first.
     stream.AddPack(PackOf(dir / "s1.sqlite", "bb"));
     stream.AddPack(PackOf(dir / "s0.sqlite", "ccc"));
@@ -300,7 +300,6 @@ TEST(StreamMerge, PacksMergeIntoWhatTheMergeAtTheEndWrites) {
   for (const auto& entry : fs::directory_iterator(dir / "out")) {
     EXPECT_EQ(entry.path().filename(), "results.sqlite");  // no partial output left
   }
-  EXPECT_FALSE(fs::exists(dir / ("affordbench-pack-" + std::to_string(getpid()) + ".sqlite")));
   EXPECT_EQ(ContentOf(out), ContentOf(dir / "end.sqlite"));
 }
 
@@ -310,7 +309,7 @@ TEST(StreamMerge, ObjectsThatDidNotArriveComeFromTheShardsAtTheEnd) {
   WriteRun(dir / "s1.sqlite", TestRun(), {"bb"}, Static(1, 2));
   MergeShardStores({dir / "s0.sqlite", dir / "s1.sqlite"}, dir / "end.sqlite");
   const std::string out = dir / "results.sqlite";
-  StreamMerge stream(out, dir.path());
+  StreamMerge stream(out);
   stream.AddPack(PackOf(dir / "s0.sqlite", "a"));
   const MergeResult merged = stream.Finish({dir / "s0.sqlite", dir / "s1.sqlite"});
   EXPECT_EQ(stream.objects(), 1);
@@ -327,7 +326,7 @@ TEST(StreamMerge, AnObjectTwiceOrOutsideTheShardsIsRefusedAndNothingIsLeft) {
   WriteRun(dir / "b.sqlite", TestRun("run-b"), {"a"}, Static(0, 2));
   const std::string out = dir / "out/results.sqlite";
   {
-    StreamMerge stream(out, dir.path());
+    StreamMerge stream(out);
     stream.AddPack(PackOf(dir / "s0.sqlite", "a"));
     try {
       stream.AddPack(PackOf(dir / "s0.sqlite", "a"));
@@ -354,7 +353,7 @@ TEST(StreamMerge, AnObjectTwiceOrOutsideTheShardsIsRefusedAndNothingIsLeft) {
   EXPECT_TRUE(fs::is_empty(dir / "out"));  // the partial output removed
   {  // the shards' own refusals stay (an unfinished shard here)
     WriteRun(dir / "s1-killed.sqlite", TestRun(), {"bb"}, Static(1, 2), {"bb"});
-    StreamMerge stream(out, dir.path());
+    StreamMerge stream(out);
     stream.AddPack(PackOf(dir / "s0.sqlite", "a"));
     EXPECT_THROW(stream.Finish({dir / "s0.sqlite", dir / "s1-killed.sqlite"}), InputError);
   }

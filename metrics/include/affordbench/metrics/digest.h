@@ -55,4 +55,18 @@ std::string CloudDigest(const ObjectCloudRecord& cloud);
 std::string RunDigest(std::vector<TrialRecord> trials, std::vector<AffordanceMapRecord> maps,
                       std::vector<ObjectCloudRecord> clouds);
 
+// The same digest from each map's and cloud's digest computed beforehand (the streaming merge,
+// merge.h, digests them as their objects arrive): RunDigest is this over MapDigest and
+// CloudDigest of its records.
+struct MapPartDigest {
+  std::string object_id, text, selection, digest;
+};
+struct CloudPartDigest {
+  std::string object_id, digest;
+};
+MapPartDigest MapPartDigestOf(const AffordanceMapRecord& map);
+CloudPartDigest CloudPartDigestOf(const ObjectCloudRecord& cloud);
+std::string RunDigestOfParts(std::vector<TrialRecord> trials, std::vector<MapPartDigest> maps,
+                             std::vector<CloudPartDigest> clouds);
+
 }  // namespace affordbench::metrics

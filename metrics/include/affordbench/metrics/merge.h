@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "affordbench/metrics/digest.h"
 #include "affordbench/metrics/records.h"
 
 namespace affordbench::metrics {
@@ -55,16 +56,16 @@ class ResultsStore;
 // the caller calls once every rank has finished. Not thread-safe: one caller at a time.
 class StreamMerge {
  public:
-  // `scratch_dir`: a local directory where the first pack is read for its run's row (not the
-  // shared file system); the packs themselves are attached in memory.
-  StreamMerge(std::string out_path, std::string scratch_dir);
+  explicit StreamMerge(std::string out_path);
   ~StreamMerge();  // removes the partial output unless Finish succeeded
   StreamMerge(const StreamMerge&) = delete;
   StreamMerge& operator=(const StreamMerge&) = delete;
 
   // Copies the pack's objects into the partial output (written beside out_path), by SQL with the
-  // pack attached in memory (ResultsStore::ImportObjects). Refused (InputError, nothing copied):
-  // an object already merged, a pack of another run.
+  // pack attached in memory (ResultsStore::ImportObjects), and keeps what the run digest needs of
+  // them (each trial's key and digests, each map's and cloud's digest), so that Finish reads
+  // nothing back. Refused (InputError, nothing copied): an object already merged, a pack of
+  // another run.
   void AddPack(const std::string& pack);
   int64_t objects() const { return static_cast<int64_t>(streamed_.size()); }
   int64_t trials() const { return trials_; }
@@ -78,11 +79,15 @@ class StreamMerge {
  private:
   void Open(const RunInfo& info);
 
-  std::string out_path_, scratch_path_, partial_;
+  std::string out_path_, partial_;
   std::unique_ptr<ResultsStore> out_;
   int64_t run_id_ = 0;
   std::string run_name_;
   std::map<std::string, int64_t> streamed_;  // object id -> trials
+  // The run digest's parts of the streamed objects (as MergeShardStores keeps them in memory).
+  std::vector<TrialRecord> trial_digests_;
+  std::vector<MapPartDigest> map_digests_;
+  std::vector<CloudPartDigest> cloud_digests_;
   int64_t trials_ = 0;
   int64_t copied_at_end_ = 0;
   bool finished_ = false;

@@ -125,6 +125,9 @@ class ResultsStore {
   // connection (a writer's shard is never opened twice); written to a file it is a store that
   // opens read-only like any other.
   std::string ExportObjects(int64_t run_id, const std::vector<std::string>& object_ids) const;
+  // A read-only store over such an image, in memory (no file): its rows read as any store's.
+  // Refused (InputError) unless it is a store of this schema version.
+  static std::unique_ptr<ResultsStore> FromImage(const std::string& image);
   // Copies a pack (ExportObjects, made by this schema version) into run `run_id`, by SQL on this
   // connection (the image attached in memory, no file): the objects' rows, then their trials as
   // CopyTrialsFrom copies them. `check` sees the pack's run name and finished objects with their
@@ -178,6 +181,8 @@ class ResultsStore {
   std::vector<ObjectViewRecord> LoadObjectViews(int64_t run_id) const;
 
  private:
+  // FromImage's: an open connection, read-only.
+  ResultsStore(sqlite3* db, std::string path);
   bool InsertTrialLocked(const TrialRecord& trial);
   // CopyTrialsFrom's copy, from the store attached as `shard` (`from_path` names it in errors).
   int64_t CopyAttachedTrialsLocked(const std::string& from_path, int64_t from_run, int64_t run_id,
