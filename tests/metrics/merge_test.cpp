@@ -385,6 +385,11 @@ TEST(StreamMerge, APackIsAStoreOfTheObjectOnly) {
   EXPECT_EQ(trials[0].key.object_id, "ccc");
   EXPECT_EQ(trials[1].contacts_after_close.size(), 2u);  // contacts travel with their trials
   EXPECT_FALSE(trials[0].input_digest.empty());
+  // The same rows from the image in memory; what is not a store image is refused.
+  const std::unique_ptr<ResultsStore> image = ResultsStore::FromImage(pack);
+  EXPECT_EQ(image->LoadTrials(image->FindRun("run-a").id).size(), static_cast<size_t>(kPoses));
+  EXPECT_EQ(image->LoadAffordanceMaps(image->FindRun("run-a").id).size(), 1u);
+  EXPECT_THROW(ResultsStore::FromImage(std::string(4096, 'x')), InputError);
 }
 
 }  // namespace
