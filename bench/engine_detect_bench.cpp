@@ -206,48 +206,21 @@ BENCHMARK(BM_DetectDdpm1000)
     ->UseRealTime()
     ->Iterations(1)
     ->Repetitions(1);
-BENCHMARK(BM_DetectRunObjectFast10)
-    ->Arg(1)
-    ->Unit(benchmark::kMillisecond)
-    ->MeasureProcessCPUTime()
-    ->UseRealTime()
-    ->Iterations(5)
-    ->Repetitions(3);
-BENCHMARK(BM_DetectRunObjectFast10Evaluator4)
-    ->Arg(1)
-    ->Unit(benchmark::kMillisecond)
-    ->MeasureProcessCPUTime()
-    ->UseRealTime()
-    ->Iterations(5)
-    ->Repetitions(3);
-BENCHMARK(BM_DetectRunObjectFast10Evaluator2)
-    ->Arg(1)
-    ->Unit(benchmark::kMillisecond)
-    ->MeasureProcessCPUTime()
-    ->UseRealTime()
-    ->Iterations(5)
-    ->Repetitions(3);
-BENCHMARK(BM_DetectScanObjectFast10)
-    ->Arg(1)
-    ->Unit(benchmark::kMillisecond)
-    ->MeasureProcessCPUTime()
-    ->UseRealTime()
-    ->Iterations(5)
-    ->Repetitions(3);
-BENCHMARK(BM_DetectScanObjectFast10Evaluator4)
-    ->Arg(1)
-    ->Unit(benchmark::kMillisecond)
-    ->MeasureProcessCPUTime()
-    ->UseRealTime()
-    ->Iterations(5)
-    ->Repetitions(3);
-BENCHMARK(BM_DetectRunObjectFast10Evaluator4FullPool)
-    ->Arg(1)
-    ->Unit(benchmark::kMillisecond)
-    ->MeasureProcessCPUTime()
-    ->UseRealTime()
-    ->Iterations(5)
-    ->Repetitions(3);
+// One object's detection, as a run does it: 1 thread, 5 iterations x 3 repetitions.
+void RunObjectSettings(benchmark::internal::Benchmark* b) {
+  b->Arg(1)
+      ->Unit(benchmark::kMillisecond)
+      ->MeasureProcessCPUTime()
+      ->UseRealTime()
+      ->Iterations(5)
+      ->Repetitions(3);
+}
+BENCHMARK(BM_DetectRunObjectFast10)->Apply(RunObjectSettings);
+BENCHMARK(BM_DetectRunObjectFast10Evaluator4)->Apply(RunObjectSettings);
+BENCHMARK(BM_DetectRunObjectFast10Evaluator2)->Apply(RunObjectSettings);
+BENCHMARK(BM_DetectScanObjectFast10)->Apply(RunObjectSettings);
+BENCHMARK(BM_DetectScanObjectFast10Evaluator4)->Apply(RunObjectSettings);
+BENCHMARK(BM_DetectRunObjectFast10Evaluator4FullPool)->Apply(RunObjectSettings);
 BENCHMARK(BM_DetectRunObjectDdim50)
     ->Arg(1)
     ->Unit(benchmark::kMillisecond)

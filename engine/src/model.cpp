@@ -416,7 +416,7 @@ Detection Model::Detect(const std::vector<Eigen::Vector3f>& points_O,
   const double raw_w = options.guidance < 0 ? impl_->config.guidance : options.guidance;
   // The evaluator selection draws oversample x as many, with its own steps and guidance; the raw
   // selection returns the draws.
-  const double w = evaluate && options.pool_guidance >= 0 ? options.pool_guidance : raw_w;
+  const double w = evaluate ? PoolSamplerGuidance(raw_w, options.pool_guidance) : raw_w;
   const int steps = evaluate ? PoolSamplerSteps(options.sampler, options.steps, options.pool_steps)
                              : options.steps;
   const int draws = evaluate ? options.num_poses * options.oversample : options.num_poses;

@@ -86,6 +86,10 @@ int PoolSamplerSteps(Sampler sampler, int steps, int pool_steps) {
   return (3 * s + 4) / 5;  // 60 %, rounded up
 }
 
+double PoolSamplerGuidance(double guidance, double pool_guidance) {
+  return pool_guidance >= 0 ? pool_guidance : guidance;
+}
+
 Selection ParseSelection(const std::string& name) {
   if (name == "raw") return Selection::kRaw;
   if (name == "evaluator") return Selection::kEvaluator;

@@ -337,6 +337,8 @@ void AddDetect(CLI::App& app, int& exit_code) {
     } catch (const InputError& e) {
       throw InputError(o->cloud, "", e.what());  // e.what() already starts with the field
     }
+    // The raw draws' guidance w as resolved (the checkpoint's default when --guidance < 0).
+    const double guidance = d.guidance < 0 ? model->config().guidance : d.guidance;
     nlohmann::json j;
     j["model"] = model_path;
     j["texts"] = det.texts;
@@ -368,9 +370,7 @@ void AddDetect(CLI::App& app, int& exit_code) {
           d.sampler == engine::Sampler::kDdpm
               ? model->config().diffusion_steps
               : engine::PoolSamplerSteps(d.sampler, d.steps, d.pool_steps);
-      j["selection"]["pool_guidance"] =
-          d.pool_guidance >= 0 ? d.pool_guidance
-                               : (d.guidance < 0 ? model->config().guidance : d.guidance);
+      j["selection"]["pool_guidance"] = engine::PoolSamplerGuidance(guidance, d.pool_guidance);
       j["selection"]["collision_boxes"] = d.gripper_boxes_G.size();
     }
     j["pose_format"] = "X_OG as [qx,qy,qz,qw,tx,ty,tz], quaternion scalar-last, qw >= 0, metres";
@@ -378,7 +378,7 @@ void AddDetect(CLI::App& app, int& exit_code) {
                     {"steps", d.sampler == engine::Sampler::kDdpm ? model->config().diffusion_steps
                               : d.steps > 0                       ? d.steps
                                             : engine::DefaultSamplerSteps(d.sampler)},
-                    {"guidance", d.guidance < 0 ? model->config().guidance : d.guidance},
+                    {"guidance", guidance},
                     {"seed", o->seed}};
     j["timing_ms"] = {{"text", det.timing.text},
                       {"points", det.timing.points},

@@ -188,7 +188,7 @@ class Parser {
       s.sampler.refine_steps =
           static_cast<int>(m.Integer("refine_steps", s.sampler.refine_steps, 0, 1000));
       s.sampler.pool_steps =
-          static_cast<int>(m.Integer("pool_steps", (3 * s.sampler.steps + 4) / 5, 1, 1000));
+          static_cast<int>(m.Integer("pool_steps", DefaultPoolSteps(s.sampler.steps), 1, 1000));
       s.sampler.pool_guidance = m.Number("pool_guidance", s.sampler.pool_guidance, 0.0, 100.0);
       m.Finish();
     }

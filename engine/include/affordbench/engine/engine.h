@@ -104,6 +104,9 @@ int DefaultSamplerSteps(Sampler sampler);
 // The evaluator selection's steps for the oversampled draws: pool_steps, or when 0 60 % of the
 // raw selection's steps (steps, or DefaultSamplerSteps when 0), rounded up: fast 6, DDIM 30.
 int PoolSamplerSteps(Sampler sampler, int steps, int pool_steps);
+// The evaluator selection's guidance for the oversampled draws: pool_guidance, or when < 0 the
+// raw selection's (`guidance` resolved: the checkpoint's default when it is < 0).
+double PoolSamplerGuidance(double guidance, double pool_guidance);
 
 // How Detect picks the poses it returns (engine/README.md, "Grasp evaluator"). kRaw: the
 // sampler's first num_poses draws, the paper's method. kEvaluator: num_poses x oversample draws,

@@ -71,6 +71,9 @@ struct QuerySpec {
 /// include the engine).
 inline constexpr int kFastSamplerDefaultSteps = 10;
 
+/// Default `sampler.pool_steps` for `steps`: 60 %, rounded up (engine::PoolSamplerSteps).
+inline constexpr int DefaultPoolSteps(int steps) { return (3 * steps + 4) / 5; }
+
 /// The engine's pose sampler settings (`sampler`).
 struct SamplerSpec {
   // "fast" (the default: DPM-Solver++ 2M on the fused denoiser, `steps` steps, default 10),
@@ -87,7 +90,7 @@ struct SamplerSpec {
   int refine_steps = 0;  // evaluator: gradient-ascent steps on the evaluator's score (>= 0)
   /// evaluator: the oversampled draws' steps (default 60 % of `steps`, rounded up) and
   /// guidance (default 0: text-conditioned, unguided). The raw selection keeps steps/guidance.
-  int pool_steps = (3 * kFastSamplerDefaultSteps + 4) / 5;
+  int pool_steps = DefaultPoolSteps(kFastSamplerDefaultSteps);
   double pool_guidance = 0.0;
 };
 
